@@ -1,0 +1,328 @@
+"""``ThirdDerivativeEstimator``: a thin scikit-learn face over the numerical core.
+
+The estimator validates input, resolves ``h="auto"`` and ``degree="auto"`` into
+``h_`` and ``degree_``, holds the fitted :class:`~sph3learn.particles.ParticleSet`
+and dispatches ``predict`` to the scheme functions.  All numerics live in
+:mod:`sph3learn.schemes` and :mod:`sph3learn.bandwidth`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from . import _validation as V
+from .bandwidth import DEGREES, BandwidthChoice, select_bandwidth
+from .kernels import KERNELS, WINDOWS
+from .neighbours import nearest_index
+from .particles import GRID_RTOL, ParticleSet
+from .schemes import cspm as cspm_mod
+from .schemes import gridded
+from .schemes.local1d import corrected_1d
+
+FloatArray = NDArray[np.float64]
+
+DERIVATIVE_KERNELS = ("cubic_spline", "gaussian", "delta", "corrected")
+BOUNDARIES = ("raise", "corrected")
+CSPM_H_IN_SPACINGS = 5.0
+"""``h="auto"`` for CSPM: five mean spacings, the paper's ratio (h = 0.1 for 51
+particles on [0, 1])."""
+
+
+class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
+    """Estimate f''' from samples ``(x_j, f_j)`` with SPH kernels.
+
+    Parameters
+    ----------
+    scheme : {"corrected", "trapezoid", "simpson", "cspm"}, default="corrected"
+        ``"trapezoid"`` and ``"simpson"`` are the paper's eqs. (12) and (13)
+        (the stencil nodes must be fitted particles); ``"cspm"`` is eq. (15);
+        ``"corrected"`` enforces the paper's moment conditions discretely
+        (exact for polynomials of degree ``degree``, accurate at the ends).
+    h : float or "auto", default="auto"
+        Smoothing length.  For the paper's schemes it is the kernel support
+        radius (``psi`` lives on ``[-h, h]``); ``"auto"`` is ``2 dx``
+        (trapezoid), ``4 dx`` (Simpson) on a uniform grid and five mean
+        spacings for CSPM.  For ``"corrected"`` it is the window half-width,
+        and ``"auto"`` balances truncation and rounding, see
+        :func:`sph3learn.bandwidth.select_bandwidth`.
+    degree : int or "auto", default="auto"
+        Local polynomial degree of the corrected scheme (3 to 15).
+    window : str, default="triweight"
+        Window weight of the corrected scheme's local fit.
+    boundary : {"raise", "corrected"}, default="raise"
+        For the gridded schemes: where a stencil runs off the data, raise, or
+        fall back to the corrected scheme at those queries.
+    derivative_kernel : {"corrected", "cubic_spline", "gaussian", "delta"}, default="corrected"
+        How CSPM gets f' and f'' where they are not supplied to ``fit``: from
+        the corrected scheme's local fit (default), or by the paper's route,
+        CSPM with the cubic spline's or Gaussian's first and second derivatives
+        (smoothing length ``h/2``, so the support is ``[-h, h]``) or with
+        ``delta'`` and ``delta''`` (length ``h``).  Measured on 51 i.i.d.
+        particles, exp(x), h = 0.1: MAE 0.047 with exact or ``"corrected"``
+        f', f''; 12, 29 and 127 with the cubic-spline, Gaussian and delta
+        estimates, whose f'' errors (about 0.2) eq. (15) amplifies by
+        ``3 M2 / M3``.
+
+    Attributes
+    ----------
+    particles_ : ParticleSet
+        Sorted, duplicate-merged particles.
+    h_ : float
+        Smoothing length used.
+    degree_ : int or None
+        Degree used by the corrected scheme (``None`` for the others).
+    bandwidth_ : BandwidthChoice or None
+        Diagnostics of the automatic choice.
+    n_features_in_ : int
+        Number of input features (1).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sph3learn import ThirdDerivativeEstimator
+    >>> x = np.linspace(0.0, 1.0, 101)
+    >>> est = ThirdDerivativeEstimator().fit(x, x**3)
+    >>> np.round(est.predict([0.0, 0.5, 1.0]), 6)
+    array([6., 6., 6.])
+    """
+
+    def __init__(
+        self,
+        scheme: str = "corrected",
+        h: float | str = "auto",
+        degree: int | str = "auto",
+        window: str = "triweight",
+        boundary: str = "raise",
+        derivative_kernel: str = "corrected",
+    ) -> None:
+        self.scheme = scheme
+        self.h = h
+        self.degree = degree
+        self.window = window
+        self.boundary = boundary
+        self.derivative_kernel = derivative_kernel
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, X: Any, y: Any, df: Any = None, d2f: Any = None) -> ThirdDerivativeEstimator:
+        """Store the particles and resolve the smoothing length.
+
+        Parameters
+        ----------
+        X : array-like of shape (n,) or (n, 1)
+            Particle positions.
+        y : array-like of shape (n,) or (n, k)
+            Samples of f (``k`` signals at once are allowed).
+        df, d2f : array-like like ``y``, optional
+            f' and f'' at the particles, used as given by ``scheme="cspm"``.
+
+        Returns
+        -------
+        self
+        """
+        scheme = V.check_choice(self.scheme, "scheme", V.SCHEMES)
+        h = V.check_smoothing_length(self.h)
+        degree = V.check_degree(self.degree)
+        V.check_choice(self.window, "window", tuple(WINDOWS))
+        V.check_choice(self.boundary, "boundary", BOUNDARIES)
+        V.check_choice(self.derivative_kernel, "derivative_kernel", DERIVATIVE_KERNELS)
+        x = V.check_points(X, "X")
+        validate_data(self, X, reset=True, skip_check_array=True)
+        if x.shape[1] != 1:
+            raise ValueError(
+                f"X has {x.shape[1]} features; ThirdDerivativeEstimator estimates f''' along "
+                "one coordinate, so X must have shape (n,) or (n, 1)"
+            )
+        values = V.check_values(y, len(x), "y")
+        extras = [None if v is None else V.check_values(v, len(x), name) for v, name in ((df, "df"), (d2f, "d2f"))]
+        for v, name in zip(extras, ("df", "d2f")):
+            if v is not None and v.shape != values.shape:
+                raise ValueError(f"{name} must have the shape of y, {values.shape}, got {v.shape}")
+        self._single_output = values.ndim == 1
+        cols = lambda v: None if v is None else v.reshape(len(x), -1)  # noqa: E731
+        self.particles_ = ParticleSet(x, cols(values), cols(extras[0]), cols(extras[1]))
+        p = self.particles_
+        self.degree_ = None
+        self.bandwidth_ = None
+        if scheme == "corrected" or (scheme in gridded.STENCILS and self.boundary == "corrected"):
+            self._fit_corrected(h if scheme == "corrected" else "auto", degree)
+            if scheme == "corrected":
+                return self
+        if p.n < 2:
+            raise ValueError(f"too few particles: scheme={scheme!r} needs at least 2, got {p.n}")
+        if scheme in gridded.STENCILS:
+            if h == "auto":
+                if p.grid is None:
+                    raise ValueError(
+                        f"h='auto' for scheme={scheme!r} needs particles on a uniform grid "
+                        "(it is 2 dx or 4 dx, as in the paper); pass h explicitly or use "
+                        "scheme='corrected'"
+                    )
+                h = gridded.DEFAULT_H_IN_STEPS[scheme] * p.grid.step
+            self.h_ = float(h)
+        else:  # cspm
+            if self.derivative_kernel == "corrected" and (p.df is None or p.d2f is None):
+                self._fit_corrected("auto", degree)
+            self.h_ = float(CSPM_H_IN_SPACINGS * p.mean_spacing if h == "auto" else h)
+        return self
+
+    def _fit_corrected(self, h: float | str, degree: int | str) -> None:
+        p = self.particles_
+        degrees = DEGREES if degree == "auto" else (int(degree),)
+        if h == "auto":
+            choice = select_bandwidth(
+                p.x1, p.f, degrees, window=self.window, fixed_degree=degree != "auto"
+            )
+            self.bandwidth_ = choice
+            self.h_, self.degree_ = choice.h, choice.degree
+        else:
+            self.h_ = float(h)
+            self.degree_ = 6 if degree == "auto" else int(degree)
+        if p.n < self.degree_ + 1:
+            raise ValueError(
+                f"too few particles: a degree-{self.degree_} corrected fit needs at least "
+                f"{self.degree_ + 1} distinct x values, got {p.n}"
+            )
+        self._corrected_h, self._corrected_degree = self.h_, self.degree_
+
+    # -------------------------------------------------------------- predict
+    def _queries(self, X: Any) -> FloatArray:
+        check_is_fitted(self, "particles_")
+        q = V.check_points(X, "X", n_features=1)
+        V.check_in_range(q, self.particles_.lower, self.particles_.upper)
+        return q[:, 0]
+
+    def _shape(self, values: FloatArray) -> FloatArray:
+        return values[:, 0] if self._single_output else values
+
+    def predict(self, X: Any) -> FloatArray:
+        """Estimate f''' at the query points.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_queries,) or (n_queries, 1)
+            Query positions inside the fitted data range.
+
+        Returns
+        -------
+        ndarray of shape (n_queries,) or (n_queries, k)
+        """
+        q = self._queries(X)
+        if self.scheme == "corrected":
+            return self._shape(self._corrected(q, (3,))[:, 0, :])
+        if self.scheme in gridded.STENCILS:
+            return self._shape(self._gridded(q))
+        return self._shape(self._cspm(q))
+
+    def predict_derivatives(self, X: Any, orders: tuple[int, ...] = (0, 1, 2, 3)) -> FloatArray:
+        """f and its derivatives from the corrected scheme's local fit.
+
+        Returns an array of shape ``(n_queries, len(orders))`` (or
+        ``(n_queries, len(orders), k)`` for ``k`` outputs) from one solve per
+        query; ``orders`` may include any order up to ``degree_``.
+        """
+        q = self._queries(X)
+        if not hasattr(self, "_corrected_h"):
+            raise ValueError("predict_derivatives needs scheme='corrected'")
+        out = self._corrected(q, tuple(int(o) for o in orders))
+        return out[:, :, 0] if self._single_output else out
+
+    def _corrected(self, q: FloatArray, orders: tuple[int, ...]) -> FloatArray:
+        p = self.particles_
+        if max(orders) > self._corrected_degree:
+            raise ValueError(f"derivative order {max(orders)} exceeds degree {self._corrected_degree}")
+        return corrected_1d(
+            p.x1, p.f, q, self._corrected_h, self._corrected_degree, orders, window=self.window
+        ).values
+
+    def _gridded(self, q: FloatArray) -> FloatArray:
+        p = self.particles_
+        grid = p.grid
+        if grid is not None and len(q) > 1:
+            fast = self._gridded_consecutive(q)
+            if fast is not None:
+                return fast
+        idx, found, coef = gridded.stencil_indices(p.x1, q, self.h_, self.scheme, grid)
+        ok = found.all(axis=1)
+        out = np.empty((len(q), p.f.shape[1]))
+        out[ok] = np.einsum("s,qsk->qk", coef, p.f[idx[ok]])
+        if not ok.all():
+            if self.boundary != "corrected":
+                i = int(np.flatnonzero(~ok)[0])
+                offsets = np.array([o for o, _ in gridded.STENCILS[self.scheme]])
+                raise ValueError(
+                    gridded.missing_nodes_message(self.scheme, i, float(q[i]), offsets[~found[i]], self.h_)
+                )
+            out[~ok] = self._corrected(q[~ok], (3,))[:, 0, :]
+        return out
+
+    def _gridded_consecutive(self, q: FloatArray) -> FloatArray | None:
+        """Slicing fast path: queries are consecutive grid nodes, stencils inside."""
+        grid = self.particles_.grid
+        assert grid is not None
+        plan = gridded.stencil_on_grid_slices(grid, self.h_, self.scheme)
+        if plan is None:
+            return None
+        steps, coef = plan
+        first = int(np.rint((q[0] - grid.start) / grid.step))
+        ideal = grid.start + (first + np.arange(len(q))) * grid.step
+        if not np.all(np.abs(q - ideal) <= grid.tolerance(q)):
+            return None
+        if first + steps.min() < 0 or first + len(q) - 1 + steps.max() > grid.size - 1:
+            return None
+        return gridded.apply_grid_stencil(self.particles_.f, first, len(q), steps, coef)
+
+    def _cspm(self, q: FloatArray) -> FloatArray:
+        p = self.particles_
+        x = p.x1
+        j = nearest_index(x, q)
+        on_particle = np.abs(x[j] - q) <= GRID_RTOL * p.mean_spacing + 4 * np.finfo(float).eps * np.abs(q)
+        need_fit = not on_particle.all()
+        local = None
+        if need_fit or self.derivative_kernel == "corrected" and (p.df is None or p.d2f is None):
+            if not hasattr(self, "_corrected_h"):
+                self._fit_corrected("auto", "auto")
+            local = self._corrected(q, (0, 1, 2))
+
+        def at_query(values: FloatArray | None, order: int) -> FloatArray | None:
+            if values is None:
+                return None
+            out = values[j].copy()
+            if need_fit:
+                assert local is not None
+                out[~on_particle] = local[~on_particle, order, :]
+            return out
+
+        f0 = at_query(p.f, 0)
+        df, d2f = at_query(p.df, 1), at_query(p.d2f, 2)
+        if df is None or d2f is None:
+            if self.derivative_kernel == "corrected":
+                assert local is not None
+                df = local[:, 1, :] if df is None else df
+                d2f = local[:, 2, :] if d2f is None else d2f
+            else:
+                k1, k2, hd = self._derivative_kernels()
+                if df is None:
+                    df = cspm_mod.cspm_derivative(1, k1, hd, x, p.f, p.volumes, q, [f0])
+                if d2f is None:
+                    d2f = cspm_mod.cspm_derivative(2, k2, hd, x, p.f, p.volumes, q, [f0, df])
+        return cspm_mod.cspm_derivative(3, KERNELS["psi"], self.h_, x, p.f, p.volumes, q, [f0, df, d2f])
+
+    def _derivative_kernels(self) -> tuple[Any, Any, float]:
+        name = self.derivative_kernel
+        if name == "delta":
+            return KERNELS["delta1"], KERNELS["delta2"], self.h_
+        return KERNELS[f"{name}_d1"], KERNELS[f"{name}_d2"], self.h_ / 2.0
+
+    def __sklearn_tags__(self):  # type: ignore[no-untyped-def]
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        tags.regressor_tags.poor_score = True
+        return tags
+
+
+__all__ = ["ThirdDerivativeEstimator", "BandwidthChoice"]

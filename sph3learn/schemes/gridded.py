@@ -1,0 +1,123 @@
+"""The paper's fixed stencils: trapezoid rule, eq. (12), and Simpson's rule, eq. (13).
+
+Both come from eq. (11), ``f'''(x) ~ (16 A - 48 B + 48 C - 16 D) / h^4``, with
+the four sub-integrals of ``f`` over ``[x+h/2, x+h]``, ``[x, x+h/2]``,
+``[x-h/2, x]``, ``[x-h, x-h/2]`` (errata: the trapezoid sub-integrals are
+sums, e.g. ``A = (h/4)(f(x+h) + f(x+h/2))``):
+
+* trapezoid (12): ``(4/h^3) [f(x+h) - 2f(x+h/2) + 2f(x-h/2) - f(x-h)]``;
+  with ``h = 2 dx`` it is the standard central difference, error
+  ``(h^2/16) f^(5)``;
+* Simpson (13): ``(4/(3h^3)) [f(x+h) + 4f(x+3h/4) - 2f(x+h/2) - 12f(x+h/4)
+  + 12f(x-h/4) + 2f(x-h/2) - 4f(x-3h/4) - f(x-h)]``, error ``(h^2/24) f^(5)``.
+
+The stencil nodes must be fitted particles (within ``1e-9`` of the spacing):
+nothing is interpolated.  On a uniform grid the nodes are found by
+arithmetic, elsewhere by ``searchsorted``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..neighbours import nearest_index
+from ..particles import GRID_RTOL, UniformGrid
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+# Stencils as (offset in units of h, coefficient in units of 1/h^3).
+TRAPEZOID: tuple[tuple[float, float], ...] = ((-1.0, -4.0), (-0.5, 8.0), (0.5, -8.0), (1.0, 4.0))
+SIMPSON: tuple[tuple[float, float], ...] = tuple(
+    (o, 4.0 / 3.0 * c)
+    for o, c in (
+        (-1.0, -1.0),
+        (-0.75, -4.0),
+        (-0.5, 2.0),
+        (-0.25, 12.0),
+        (0.25, -12.0),
+        (0.5, -2.0),
+        (0.75, 4.0),
+        (1.0, 1.0),
+    )
+)
+STENCILS = {"trapezoid": TRAPEZOID, "simpson": SIMPSON}
+DEFAULT_H_IN_STEPS = {"trapezoid": 2, "simpson": 4}
+"""The paper's choice: ``h = 2 dx`` for scheme 1 and ``h = 4 dx`` for scheme 2."""
+
+
+def locate_nodes(
+    x_sorted: FloatArray, nodes: FloatArray, grid: UniformGrid | None
+) -> tuple[IntArray, NDArray[np.bool_]]:
+    """Indices of the particles at ``nodes`` and a mask of which nodes were found.
+
+    A node matches a particle within ``GRID_RTOL`` times the local spacing
+    (plus a few ulps of ``|x|``).
+    """
+    n = len(x_sorted)
+    if grid is not None:
+        k = (nodes - grid.start) / grid.step
+        idx = np.rint(k)
+        found = (np.abs(nodes - (grid.start + idx * grid.step)) <= grid.tolerance(nodes)) & (
+            idx >= 0
+        ) & (idx <= n - 1)
+        return np.clip(idx, 0, n - 1).astype(np.intp), found
+    idx = nearest_index(x_sorted, nodes)
+    gaps = np.diff(x_sorted)
+    local = np.minimum(gaps[np.clip(idx - 1, 0, n - 2)], gaps[np.clip(idx, 0, n - 2)])
+    tol = GRID_RTOL * local + 4 * np.finfo(float).eps * np.abs(nodes)
+    found = np.abs(x_sorted[idx] - nodes) <= tol
+    return idx, found
+
+
+def stencil_indices(
+    x_sorted: FloatArray,
+    queries: FloatArray,
+    h: float,
+    scheme: str,
+    grid: UniformGrid | None,
+) -> tuple[IntArray, NDArray[np.bool_], FloatArray]:
+    """Particle indices ``(Q, s)`` of each query's stencil nodes, found mask, coefficients.
+
+    Coefficients are already divided by ``h^3``.
+    """
+    stencil = STENCILS[scheme]
+    offsets = np.array([o for o, _ in stencil]) * h
+    coef = np.array([c for _, c in stencil]) / h**3
+    idx, found = locate_nodes(x_sorted, queries[:, None] + offsets[None, :], grid)
+    return idx, found, coef
+
+
+def stencil_on_grid_slices(grid: UniformGrid, h: float, scheme: str) -> tuple[IntArray, FloatArray] | None:
+    """Integer node steps of a stencil on ``grid`` (``None`` if the nodes are off-grid)."""
+    stencil = STENCILS[scheme]
+    steps = np.array([o for o, _ in stencil]) * h / grid.step
+    rounded = np.rint(steps)
+    if np.any(np.abs(steps - rounded) > GRID_RTOL * np.maximum(1.0, np.abs(steps))):
+        return None
+    return rounded.astype(np.intp), np.array([c for _, c in stencil]) / h**3
+
+
+def apply_grid_stencil(f: FloatArray, first: int, count: int, steps: IntArray, coef: FloatArray) -> FloatArray:
+    """``sum_s coef_s f[i + steps_s]`` for the ``count`` consecutive grid indices from ``first``.
+
+    Pure slicing, no gather: the fast path for queries at consecutive nodes.
+    """
+    out = coef[0] * f[first + steps[0] : first + steps[0] + count]
+    for s, c in zip(steps[1:], coef[1:]):
+        out = out + c * f[first + s : first + s + count]
+    return out
+
+
+def missing_nodes_message(
+    scheme: str, query_index: int, query: float, offsets_missing: FloatArray, h: float
+) -> str:
+    """The ``ValueError`` text for a query whose stencil nodes are not particles."""
+    names = ", ".join(f"x{'+' if o > 0 else '-'}{abs(o):g}h={query + o * h:.12g}" for o in offsets_missing)
+    return (
+        f"scheme={scheme!r} needs f at the stencil nodes of query {query_index} "
+        f"(x={query:.12g}, h={h:.6g}), but these nodes are not fitted particles: {names}. "
+        "The gridded schemes never interpolate; use scheme='cspm' or 'corrected', "
+        "or boundary='corrected' to fall back where the stencil runs off the data"
+    )
