@@ -66,16 +66,19 @@ def min_particles(degree: int) -> int:
     return degree + 1
 
 
-def _fit_block(
+def _block_weights(
     x: FloatArray,
-    f: FloatArray,
     queries: FloatArray,
     h: FloatArray,
     degree: int,
     orders: tuple[int, ...],
     window: str,
     max_neighbours: int | None,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+) -> tuple[NDArray[np.intp], FloatArray, FloatArray]:
+    """Neighbour indices ``(Q, m)``, x-unit weights ``(Q, m, T)`` and ``rcond`` of a block.
+
+    Padding entries carry zero weight.
+    """
     n = len(x)
     centre = np.clip(queries, x[0] + h, x[-1] - h)
     lo, hi = interval_bounds(x, centre - h, centre + h)
@@ -89,14 +92,104 @@ def _fit_block(
     order_idx = np.array(orders, dtype=np.intp)[:, None]
     lw = local_polynomial_weights(U[:, :, None], W, u0, degree, order_idx)
     scale = h[:, None] ** -order_idx[:, 0][None, :].astype(float)  # (Q, T)
-    w = lw.weights * scale[:, None, :]
+    support = np.count_nonzero(W > 0, axis=1)
+    rcond = np.where(support >= min_particles(degree), lw.rcond, 0.0)
+    return index, lw.weights * scale[:, None, :], rcond
+
+
+def _fit_block(
+    x: FloatArray,
+    f: FloatArray,
+    queries: FloatArray,
+    h: FloatArray,
+    degree: int,
+    orders: tuple[int, ...],
+    window: str,
+    max_neighbours: int | None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    index, w, rcond = _block_weights(x, queries, h, degree, orders, window, max_neighbours)
     fn = f[index]  # (Q, m, k)
     values = np.einsum("qmt,qmk->qtk", w, fn)
     norm = np.sqrt(np.einsum("qmt,qmt->qt", w, w))
     rounding = np.finfo(float).eps * np.einsum("qmt,qmk->qtk", np.abs(w), np.abs(fn))
-    support = np.count_nonzero(W > 0, axis=1)
-    rcond = np.where(support >= min_particles(degree), lw.rcond, 0.0)
-    return values, norm, rounding, rcond, h
+    return values, norm, rounding, rcond
+
+
+def _widen(
+    queries: FloatArray, hq: FloatArray, rcond: FloatArray, todo: NDArray[np.intp], cap: float,
+    degree: int, n: int,
+) -> NDArray[np.intp]:
+    """Queries of ``todo`` to retry wider (``hq`` updated in place); raise if at the cap."""
+    bad = todo[rcond[todo] < RCOND_MIN]
+    stuck = bad[hq[bad] >= cap]
+    if len(stuck):
+        q = int(stuck[0])
+        raise ValueError(
+            f"the degree-{degree} local fit at query {q} (x={queries[q]!r}) is singular even "
+            f"with all {n} particles (rcond={rcond[q]:.1e}); use a lower degree or more "
+            "distinct particles"
+        )
+    hq[bad] = np.minimum(hq[bad] * WIDEN_FACTOR, cap)
+    return bad
+
+
+def _prepare(x: FloatArray, queries: FloatArray, h: float | FloatArray, degree: int) -> tuple[FloatArray, float]:
+    if len(x) < min_particles(degree):
+        raise ValueError(
+            f"too few particles: a degree-{degree} fit needs at least "
+            f"{min_particles(degree)} distinct x values, got {len(x)}"
+        )
+    cap = 0.5 * float(x[-1] - x[0])
+    hq = np.minimum(np.broadcast_to(np.asarray(h, dtype=np.float64), (len(queries),)), cap).copy()
+    return hq, cap
+
+
+@dataclass(frozen=True)
+class WindowWeights:
+    """Explicit weights: ``estimate[q, t] = sum_m weights[q, m, t] * f[index[q, m]]``."""
+
+    index: NDArray[np.intp]
+    weights: FloatArray
+    h: FloatArray
+    rcond: FloatArray
+
+
+def corrected_weights_1d(
+    x: FloatArray,
+    queries: FloatArray,
+    h: float | FloatArray,
+    degree: int,
+    orders: tuple[int, ...] = (3,),
+    window: str = "triweight",
+    max_neighbours: int | None = None,
+) -> WindowWeights:
+    """The corrected scheme's weights themselves, for reuse across many signals.
+
+    Same neighbourhoods, widening and errors as :func:`corrected_1d`, but the
+    weights are returned (unchunked: ``Q * width * len(orders)`` floats) so
+    that they can be applied to many ``f`` sampled at the same ``x``, e.g. as a
+    sparse matrix.
+    """
+    hq, cap = _prepare(x, queries, h, degree)
+    Q = len(queries)
+    rcond = np.empty(Q)
+    passes: list[tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]] = []
+    todo = np.arange(Q)
+    while len(todo):
+        index, w, rcond[todo] = _block_weights(
+            x, queries[todo], hq[todo], degree, orders, window, max_neighbours
+        )
+        passes.append((todo, index, w))
+        todo = _widen(queries, hq, rcond, todo, cap, degree, len(x))
+    width = max(p[1].shape[1] for p in passes)
+    index = np.zeros((Q, width), dtype=np.intp)
+    weights = np.zeros((Q, width, len(orders)))
+    for rows, idx, w in passes:  # later passes (widened) overwrite earlier ones
+        index[rows] = 0
+        weights[rows] = 0.0
+        index[rows, : idx.shape[1]] = idx
+        weights[rows, : idx.shape[1]] = w
+    return WindowWeights(index, weights, hq, rcond)
 
 
 def corrected_1d(
@@ -142,16 +235,8 @@ def corrected_1d(
     ValueError
         If a window stays degenerate even when widened to the whole data.
     """
-    n = len(x)
+    hq, cap = _prepare(x, queries, h, degree)
     Q = len(queries)
-    span = float(x[-1] - x[0])
-    if n < min_particles(degree):
-        raise ValueError(
-            f"too few particles: a degree-{degree} fit needs at least "
-            f"{min_particles(degree)} distinct x values, got {n}"
-        )
-    cap = 0.5 * span
-    hq = np.minimum(np.broadcast_to(np.asarray(h, dtype=np.float64), (Q,)), cap).copy()
     k = f.shape[1]
     T = len(orders)
     values = np.empty((Q, T, k))
@@ -168,18 +253,6 @@ def corrected_1d(
         for part in chunks(len(todo), per_item, block):
             sel = todo[part]
             out = _fit_block(x, f, queries[sel], hq[sel], degree, orders, window, max_neighbours)
-            values[sel], norm[sel], rounding[sel], rcond[sel], _ = out
-        bad = todo[rcond[todo] < RCOND_MIN]
-        if len(bad) == 0:
-            break
-        stuck = bad[hq[bad] >= cap]
-        if len(stuck):
-            q = int(stuck[0])
-            raise ValueError(
-                f"the degree-{degree} local fit at query {q} (x={queries[q]!r}) is singular even "
-                f"with all {n} particles (rcond={rcond[q]:.1e}); use a lower degree or more "
-                "distinct particles"
-            )
-        hq[bad] = np.minimum(hq[bad] * WIDEN_FACTOR, cap)
-        todo = bad
+            values[sel], norm[sel], rounding[sel], rcond[sel] = out
+        todo = _widen(queries, hq, rcond, todo, cap, degree, len(x))
     return LocalEstimate(values, norm, rounding, hq, rcond)
