@@ -73,9 +73,7 @@ def tables() -> dict[str, dict[str, tuple[float, float]]]:
         rows["2"] = gridded_errors(name, "simpson")
         draws = np.array([random_errors(name, "cspm", s) for s in SEEDS])
         rows["3"] = tuple(np.median(draws, axis=0))
-        rows["3 rank"] = tuple(
-            float(np.mean(draws[:, i] < PAPER[name][3][i])) for i in range(2)
-        )
+        rows["3 rank"] = tuple(float(np.mean(draws[:, i] < PAPER[name][3][i])) for i in range(2))
         corrected = np.array([random_errors(name, "corrected", s) for s in SEEDS])
         rows["corrected random"] = tuple(np.median(corrected, axis=0))
         x = np.linspace(0.0, 1.0, N)

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 SCHEMES = ("corrected", "trapezoid", "simpson", "cspm")
+NAN_POLICIES = ("raise", "omit")
 
 
 def _to_float_array(values: Any, name: str) -> FloatArray:
@@ -41,8 +42,13 @@ def check_finite(arr: FloatArray, name: str) -> None:
         idx = np.argwhere(bad)[0]
         where = int(idx[0]) if arr.ndim else 0
         kind = "NaN" if np.isnan(arr[tuple(idx)]) else "inf"
+        hint = (
+            "; or pass nan_policy='omit' to leave NaN samples out"
+            if name in ("y", "df", "d2f") and kind == "NaN"
+            else ""
+        )
         raise ValueError(
-            f"{name} contains {kind} (first at row {where}); remove or fill non-finite values"
+            f"{name} contains {kind} (first at row {where}); remove or fill non-finite values{hint}"
         )
 
 
@@ -143,3 +149,29 @@ def check_in_range(
             f"= {queries[row, col]!r} on feature {col}, range [{lower[col]!r}, {upper[col]!r}]. "
             "sph3learn does not extrapolate"
         )
+
+
+def apply_nan_policy(
+    x: FloatArray, y: Any, df: Any, d2f: Any, policy: str
+) -> tuple[FloatArray, Any, Any, Any]:
+    """Drop the rows where ``y`` (or ``df``, ``d2f``) is NaN when ``policy == "omit"``.
+
+    With ``"raise"`` nothing is dropped and :func:`check_values` reports the
+    NaN.  The rows kept must still number at least one.
+    """
+    if policy != "omit":
+        return x, y, df, d2f
+    arrays = [
+        None if v is None else _to_float_array(v, name)
+        for v, name in ((y, "y"), (df, "df"), (d2f, "d2f"))
+    ]
+    keep = np.ones(len(x), dtype=bool)
+    for v in arrays:
+        if v is not None and v.shape[:1] == (len(x),):
+            keep &= ~np.isnan(v.reshape(len(x), -1)).any(axis=1)
+    if keep.all():
+        return x, y, df, d2f
+    if not keep.any():
+        raise ValueError("y is NaN at every row: nothing left to fit with nan_policy='omit'")
+    out = [None if v is None else v[keep] for v in arrays]
+    return x[keep], out[0], out[1], out[2]

@@ -168,7 +168,9 @@ def select_bandwidth(
         pairs = [(lo, hi, hi) for lo, hi in zip(degrees[:-1], degrees[1:])]
     needed = sorted({d for pair in pairs for d in pair[:2]})
     hs = h_ladder(x, needed[0])
-    cache = {d: ladder_estimates(x, f, probes, hs, d, sigma, window, max_neighbours) for d in needed}
+    cache = {
+        d: ladder_estimates(x, f, probes, hs, d, sigma, window, max_neighbours) for d in needed
+    }
     best: BandwidthChoice | None = None
     ladders: dict[int, dict[str, FloatArray]] = {}
     with np.errstate(invalid="ignore"):

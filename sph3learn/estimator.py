@@ -99,6 +99,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         window: str = "triweight",
         boundary: str = "raise",
         derivative_kernel: str = "corrected",
+        nan_policy: str = "raise",
     ) -> None:
         self.scheme = scheme
         self.h = h
@@ -106,6 +107,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         self.window = window
         self.boundary = boundary
         self.derivative_kernel = derivative_kernel
+        self.nan_policy = nan_policy
 
     # ------------------------------------------------------------------ fit
     def fit(self, X: Any, y: Any, df: Any = None, d2f: Any = None) -> ThirdDerivativeEstimator:
@@ -137,8 +139,13 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
                 f"X has {x.shape[1]} features; ThirdDerivativeEstimator estimates f''' along "
                 "one coordinate, so X must have shape (n,) or (n, 1)"
             )
+        V.check_choice(self.nan_policy, "nan_policy", V.NAN_POLICIES)
+        x, y, df, d2f = V.apply_nan_policy(x, y, df, d2f, self.nan_policy)
         values = V.check_values(y, len(x), "y")
-        extras = [None if v is None else V.check_values(v, len(x), name) for v, name in ((df, "df"), (d2f, "d2f"))]
+        extras = [
+            None if v is None else V.check_values(v, len(x), name)
+            for v, name in ((df, "df"), (d2f, "d2f"))
+        ]
         for v, name in zip(extras, ("df", "d2f")):
             if v is not None and v.shape != values.shape:
                 raise ValueError(f"{name} must have the shape of y, {values.shape}, got {v.shape}")
@@ -234,7 +241,9 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
     def _corrected(self, q: FloatArray, orders: tuple[int, ...]) -> FloatArray:
         p = self.particles_
         if max(orders) > self._corrected_degree:
-            raise ValueError(f"derivative order {max(orders)} exceeds degree {self._corrected_degree}")
+            raise ValueError(
+                f"derivative order {max(orders)} exceeds degree {self._corrected_degree}"
+            )
         return corrected_1d(
             p.x1, p.f, q, self._corrected_h, self._corrected_degree, orders, window=self.window
         ).values
@@ -255,7 +264,9 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
                 i = int(np.flatnonzero(~ok)[0])
                 offsets = np.array([o for o, _ in gridded.STENCILS[self.scheme]])
                 raise ValueError(
-                    gridded.missing_nodes_message(self.scheme, i, float(q[i]), offsets[~found[i]], self.h_)
+                    gridded.missing_nodes_message(
+                        self.scheme, i, float(q[i]), offsets[~found[i]], self.h_
+                    )
                 )
             out[~ok] = self._corrected(q[~ok], (3,))[:, 0, :]
         return out
@@ -280,7 +291,9 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         p = self.particles_
         x = p.x1
         j = nearest_index(x, q)
-        on_particle = np.abs(x[j] - q) <= GRID_RTOL * p.mean_spacing + 4 * np.finfo(float).eps * np.abs(q)
+        on_particle = np.abs(x[j] - q) <= GRID_RTOL * p.mean_spacing + 4 * np.finfo(
+            float
+        ).eps * np.abs(q)
         need_fit = not on_particle.all()
         local = None
         if need_fit or self.derivative_kernel == "corrected" and (p.df is None or p.d2f is None):
@@ -310,7 +323,9 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
                     df = cspm_mod.cspm_derivative(1, k1, hd, x, p.f, p.volumes, q, [f0])
                 if d2f is None:
                     d2f = cspm_mod.cspm_derivative(2, k2, hd, x, p.f, p.volumes, q, [f0, df])
-        return cspm_mod.cspm_derivative(3, KERNELS["psi"], self.h_, x, p.f, p.volumes, q, [f0, df, d2f])
+        return cspm_mod.cspm_derivative(
+            3, KERNELS["psi"], self.h_, x, p.f, p.volumes, q, [f0, df, d2f]
+        )
 
     def _derivative_kernels(self) -> tuple[Any, Any, float]:
         name = self.derivative_kernel

@@ -22,8 +22,8 @@ first and second ``r``-derivatives, which the CSPM scheme uses for f' and f''.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray

@@ -21,7 +21,9 @@ DEFAULT_BLOCK = 1 << 21
 """Target number of (query, neighbour) pairs per chunk: ~16 MiB per float array."""
 
 
-def interval_bounds(x_sorted: FloatArray, left: FloatArray, right: FloatArray) -> tuple[IntArray, IntArray]:
+def interval_bounds(
+    x_sorted: FloatArray, left: FloatArray, right: FloatArray
+) -> tuple[IntArray, IntArray]:
     """Index range ``[lo, hi)`` of the sorted particles inside each ``[left, right]``."""
     lo = np.searchsorted(x_sorted, left, side="left")
     hi = np.searchsorted(x_sorted, right, side="right")

@@ -33,7 +33,11 @@ def test_supplied_derivatives_are_used_as_given(rng):
     x = np.sort(rng.uniform(0, 1, 60))
     f, df, d2f = cubic(x)
     a = ThirdDerivativeEstimator(scheme="cspm", h=0.1).fit(x, f, df=df, d2f=d2f).predict(x[5:8])
-    b = ThirdDerivativeEstimator(scheme="cspm", h=0.1).fit(x, f, df=df + 1.0, d2f=d2f).predict(x[5:8])
+    b = (
+        ThirdDerivativeEstimator(scheme="cspm", h=0.1)
+        .fit(x, f, df=df + 1.0, d2f=d2f)
+        .predict(x[5:8])
+    )
     assert np.all(np.abs(a - b) > 1e-6)  # a wrong df changes the answer: it is not re-estimated
 
 
@@ -44,8 +48,11 @@ def test_first_derivative_exact_on_lines_second_on_quadratics(rng, name):
     x = np.sort(rng.uniform(0, 1, 100))
     q = x[20:80]
     p = ParticleSet(x[:, None], np.zeros((100, 1)))
-    k1, k2, h = (KERNELS["delta1"], KERNELS["delta2"], 0.1) if name == "delta" else (
-        KERNELS[name + "_d1"], KERNELS[name + "_d2"], 0.05)
+    k1, k2, h = (
+        (KERNELS["delta1"], KERNELS["delta2"], 0.1)
+        if name == "delta"
+        else (KERNELS[name + "_d1"], KERNELS[name + "_d2"], 0.05)
+    )
     line = (1 + 3 * x)[:, None]
     d1 = cspm_derivative(1, k1, h, x, line, p.volumes, q, [line[20:80]])
     np.testing.assert_allclose(d1[:, 0], 3.0, rtol=1e-10)
@@ -65,7 +72,9 @@ def test_voronoi_volumes_tile_the_range(rng):
 def test_vanishing_moment_is_reported():
     x = np.array([0.0, 1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="discrete moment M3 vanishes"):
-        ThirdDerivativeEstimator(scheme="cspm", h=0.5).fit(x, x**3, df=3 * x**2, d2f=6 * x).predict([1.0])
+        ThirdDerivativeEstimator(scheme="cspm", h=0.5).fit(x, x**3, df=3 * x**2, d2f=6 * x).predict(
+            [1.0]
+        )
 
 
 def test_paper_scale_of_scheme3_error():
@@ -73,6 +82,8 @@ def test_paper_scale_of_scheme3_error():
     maes = []
     for seed in range(20):
         x = np.sort(np.random.default_rng(seed).uniform(0, 1, 51))
-        est = ThirdDerivativeEstimator(scheme="cspm", h=0.1).fit(x, np.exp(x), df=np.exp(x), d2f=np.exp(x))
+        est = ThirdDerivativeEstimator(scheme="cspm", h=0.1).fit(
+            x, np.exp(x), df=np.exp(x), d2f=np.exp(x)
+        )
         maes.append(np.abs(est.predict(x) - np.exp(x)).mean())
     assert 5e-3 < np.median(maes) < 1e-1

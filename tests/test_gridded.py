@@ -2,12 +2,11 @@
 
 import numpy as np
 import pytest
+from helpers import slope
 
 from sph3learn import ThirdDerivativeEstimator
 from sph3learn.particles import ParticleSet
 from sph3learn.schemes import gridded
-
-from helpers import slope
 
 CUBIC = (lambda x: 0.3 - 1.2 * x + 0.7 * x**2 + 2.5 * x**3, 15.0)
 
@@ -76,12 +75,16 @@ def test_boundary_corrected_fills_the_ends():
     assert np.all(np.isfinite(pred))
     assert np.abs(pred[:2] - np.exp(x[:2])).max() < 1e-6
     # interior keeps the paper's stencil exactly
-    inner = (np.exp(x[4:]) - 2 * np.exp(x[3:-1]) + 2 * np.exp(x[1:-3]) - np.exp(x[:-4])) / (2 * 0.02**3)
+    inner = (np.exp(x[4:]) - 2 * np.exp(x[3:-1]) + 2 * np.exp(x[1:-3]) - np.exp(x[:-4])) / (
+        2 * 0.02**3
+    )
     np.testing.assert_allclose(pred[2:-2], inner, rtol=1e-9)
 
 
 def test_uniform_grid_detection():
-    assert ParticleSet(np.linspace(3, 4, 11)[:, None], np.zeros((11, 1))).grid.step == pytest.approx(0.1)
+    assert ParticleSet(
+        np.linspace(3, 4, 11)[:, None], np.zeros((11, 1))
+    ).grid.step == pytest.approx(0.1)
     jitter = np.linspace(0, 1, 11)
     jitter[3] += 1e-6
     assert ParticleSet(jitter[:, None], np.zeros((11, 1))).grid is None

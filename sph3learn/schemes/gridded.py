@@ -59,9 +59,11 @@ def locate_nodes(
     if grid is not None:
         k = (nodes - grid.start) / grid.step
         idx = np.rint(k)
-        found = (np.abs(nodes - (grid.start + idx * grid.step)) <= grid.tolerance(nodes)) & (
-            idx >= 0
-        ) & (idx <= n - 1)
+        found = (
+            (np.abs(nodes - (grid.start + idx * grid.step)) <= grid.tolerance(nodes))
+            & (idx >= 0)
+            & (idx <= n - 1)
+        )
         return np.clip(idx, 0, n - 1).astype(np.intp), found
     idx = nearest_index(x_sorted, nodes)
     gaps = np.diff(x_sorted)
@@ -89,7 +91,9 @@ def stencil_indices(
     return idx, found, coef
 
 
-def stencil_on_grid_slices(grid: UniformGrid, h: float, scheme: str) -> tuple[IntArray, FloatArray] | None:
+def stencil_on_grid_slices(
+    grid: UniformGrid, h: float, scheme: str
+) -> tuple[IntArray, FloatArray] | None:
     """Integer node steps of a stencil on ``grid`` (``None`` if the nodes are off-grid)."""
     stencil = STENCILS[scheme]
     steps = np.array([o for o, _ in stencil]) * h / grid.step
@@ -99,7 +103,9 @@ def stencil_on_grid_slices(grid: UniformGrid, h: float, scheme: str) -> tuple[In
     return rounded.astype(np.intp), np.array([c for _, c in stencil]) / h**3
 
 
-def apply_grid_stencil(f: FloatArray, first: int, count: int, steps: IntArray, coef: FloatArray) -> FloatArray:
+def apply_grid_stencil(
+    f: FloatArray, first: int, count: int, steps: IntArray, coef: FloatArray
+) -> FloatArray:
     """``sum_s coef_s f[i + steps_s]`` for the ``count`` consecutive grid indices from ``first``.
 
     Pure slicing, no gather: the fast path for queries at consecutive nodes.
@@ -114,7 +120,9 @@ def missing_nodes_message(
     scheme: str, query_index: int, query: float, offsets_missing: FloatArray, h: float
 ) -> str:
     """The ``ValueError`` text for a query whose stencil nodes are not particles."""
-    names = ", ".join(f"x{'+' if o > 0 else '-'}{abs(o):g}h={query + o * h:.12g}" for o in offsets_missing)
+    names = ", ".join(
+        f"x{'+' if o > 0 else '-'}{abs(o):g}h={query + o * h:.12g}" for o in offsets_missing
+    )
     return (
         f"scheme={scheme!r} needs f at the stencil nodes of query {query_index} "
         f"(x={query:.12g}, h={h:.6g}), but these nodes are not fitted particles: {names}. "

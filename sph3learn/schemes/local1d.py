@@ -116,8 +116,13 @@ def _fit_block(
 
 
 def _widen(
-    queries: FloatArray, hq: FloatArray, rcond: FloatArray, todo: NDArray[np.intp], cap: float,
-    degree: int, n: int,
+    queries: FloatArray,
+    hq: FloatArray,
+    rcond: FloatArray,
+    todo: NDArray[np.intp],
+    cap: float,
+    degree: int,
+    n: int,
 ) -> NDArray[np.intp]:
     """Queries of ``todo`` to retry wider (``hq`` updated in place); raise if at the cap."""
     bad = todo[rcond[todo] < RCOND_MIN]
@@ -133,7 +138,9 @@ def _widen(
     return bad
 
 
-def _prepare(x: FloatArray, queries: FloatArray, h: float | FloatArray, degree: int) -> tuple[FloatArray, float]:
+def _prepare(
+    x: FloatArray, queries: FloatArray, h: float | FloatArray, degree: int
+) -> tuple[FloatArray, float]:
     if len(x) < min_particles(degree):
         raise ValueError(
             f"too few particles: a degree-{degree} fit needs at least "
