@@ -7,6 +7,14 @@ is accurate on scattered particles and at the ends of the data.
 
 from .bandwidth import BandwidthChoice, select_bandwidth
 from .estimator import ThirdDerivativeEstimator
+from .frames import third_derivative
+from .transformer import ThirdDerivativeTransformer
 
-__all__ = ["BandwidthChoice", "ThirdDerivativeEstimator", "select_bandwidth"]
+__all__ = [
+    "BandwidthChoice",
+    "ThirdDerivativeEstimator",
+    "ThirdDerivativeTransformer",
+    "select_bandwidth",
+    "third_derivative",
+]
 __version__ = "0.1.0"

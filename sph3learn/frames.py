@@ -1,0 +1,258 @@
+"""pandas face: :func:`third_derivative` of a Series or of each column of a DataFrame.
+
+The coordinate is the index (numeric, or datetime/timedelta converted to a time
+unit) or an explicit ``x``.  Each column is fitted on its own, so with
+``h="auto"`` every signal gets its own smoothing length.  With a fixed numeric
+``h`` and ``degree`` (``scheme="corrected"``) the weights depend on ``x`` only;
+they are cached and applied as one sparse product, which makes
+``groupby(...).transform`` over many trajectories sampled at the same ``x``
+cheap.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+from scipy import sparse
+
+from . import _validation as V
+from .estimator import ThirdDerivativeEstimator
+from .kernels import WINDOWS
+from .schemes.local1d import corrected_weights_1d
+
+FloatArray = NDArray[np.float64]
+
+_CACHE: OrderedDict[tuple[Any, ...], sparse.csr_array] = OrderedDict()
+CACHE_SIZE = 8
+"""Weight matrices kept for reuse (about ``n * width`` floats each)."""
+
+
+def weight_matrix(
+    x: FloatArray, queries: FloatArray, h: float, degree: int, window: str = "triweight"
+) -> sparse.csr_array:
+    """Sparse ``W`` with ``W @ f`` the corrected scheme's f''' at ``queries``.
+
+    ``x`` may be unsorted and hold duplicates: duplicate samples are averaged,
+    as :class:`~sph3learn.ThirdDerivativeEstimator` does.  Shape ``(Q, n)``.
+    """
+    xu, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
+    ww = corrected_weights_1d(xu, queries, h, degree, orders=(3,), window=window)
+    Q, m = ww.index.shape
+    rows = np.repeat(np.arange(Q), m)
+    W = sparse.csr_array((ww.weights[:, :, 0].ravel(), (rows, ww.index.ravel())), (Q, len(xu)))
+    # average of duplicates: f_unique = A @ f, A[u, i] = 1/count[u] where inverse[i] == u
+    A = sparse.csr_array((1.0 / counts[inverse], (inverse, np.arange(len(x)))), (len(xu), len(x)))
+    out = sparse.csr_array(W @ A)
+    out.eliminate_zeros()
+    return out
+
+
+def _cached_weights(x: FloatArray, h: float, degree: int, window: str) -> sparse.csr_array:
+    key = (x.tobytes(), h, degree, window)
+    W = _CACHE.get(key)
+    if W is None:
+        W = weight_matrix(x, x, h, degree, window)
+        _CACHE[key] = W
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return W
+
+
+def coordinates(values: Any, unit: str | None = None, name: str = "the index") -> FloatArray:
+    """Float coordinates from numeric, datetime or timedelta values.
+
+    Datetimes become time since the earliest one, timedeltas their length, both
+    in ``unit`` (a pandas timedelta unit; default seconds).
+    """
+    if isinstance(values, pd.Index):
+        idx = values
+    elif isinstance(values, pd.Series):
+        idx = pd.Index(values.array)
+    else:
+        arr = np.asarray(values)
+        if arr.ndim != 1:
+            raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}")
+        idx = pd.Index(arr)
+    kind = idx.dtype.kind
+    if kind in "Mm":
+        try:
+            step = pd.Timedelta(1, unit=unit or "s")
+        except (ValueError, TypeError):
+            raise ValueError(
+                f"unknown unit {unit!r}; use a pandas timedelta unit such as "
+                "'ms', 's', 'min', 'h' or 'D'"
+            ) from None
+        delta = idx - idx.min() if kind == "M" else idx
+        x = np.asarray((delta / step), dtype=np.float64)
+    else:
+        if unit is not None:
+            raise ValueError(
+                f"unit={unit!r} applies to datetime or timedelta coordinates only; "
+                f"{name} has dtype {idx.dtype}"
+            )
+        if not (pd.api.types.is_numeric_dtype(idx.dtype) and kind != "b"):
+            raise ValueError(
+                f"{name} must be numeric, datetime or timedelta to serve as x; "
+                f"it has dtype {idx.dtype} (pass x=...)"
+            )
+        x = idx.to_numpy(dtype=np.float64, na_value=np.nan)
+    bad = ~np.isfinite(x)
+    if bad.any():
+        raise ValueError(f"{name} contains NaN, NaT or inf (first at row {np.flatnonzero(bad)[0]})")
+    return x
+
+
+def _fast_path(params: dict[str, Any]) -> bool:
+    h, degree = params.get("h", "auto"), params.get("degree", "auto")
+    return (
+        params.get("scheme", "corrected") == "corrected"
+        and isinstance(h, numbers.Real)
+        and not isinstance(h, bool)
+        and isinstance(degree, numbers.Integral)
+        and not isinstance(degree, bool)
+    )
+
+
+def derivative_columns(
+    x: FloatArray,
+    Y: FloatArray,
+    labels: list[Hashable],
+    nan_policy: str = "raise",
+    progress: Callable[[float], None] | None = None,
+    **estimator_params: Any,
+) -> tuple[FloatArray, list[dict[str, Any]]]:
+    """f''' of each column of ``Y`` (n, k) at the rows' ``x``; NaN where omitted.
+
+    Returns the ``(n, k)`` estimates and, per column, a dict with the ``h``,
+    ``degree`` and ``noise_std`` used (``noise_std`` is ``None`` when the
+    estimator does not provide one).
+    """
+    V.check_choice(nan_policy, "nan_policy", V.NAN_POLICIES)
+    est = ThirdDerivativeEstimator(nan_policy="raise", **estimator_params)
+    V.check_smoothing_length(est.h)
+    V.check_degree(est.degree)
+    V.check_choice(est.window, "window", tuple(WINDOWS))
+    n, k = Y.shape
+    out = np.full((n, k), np.nan)
+    info: list[dict[str, Any]] = []
+    fast = _fast_path(estimator_params)
+    for j in range(k):
+        keep = ~np.isnan(Y[:, j])
+        if not keep.all() and nan_policy == "raise":
+            raise ValueError(
+                f"column {labels[j]!r} contains NaN (first at row {np.flatnonzero(~keep)[0]}); "
+                "fill it, or pass nan_policy='omit' to leave NaN samples out"
+            )
+        xj, yj = x[keep], Y[keep, j]
+        V.check_finite(yj, f"column {labels[j]!r}")
+        if not keep.any():
+            raise ValueError(f"column {labels[j]!r} is NaN at every row: nothing left to fit")
+        if fast:
+            h, degree = float(est.h), int(est.degree)
+            W = _cached_weights(xj, h, degree, est.window)
+            out[keep, j] = W @ yj
+            info.append({"h": h, "degree": degree, "noise_std": None})
+        else:
+            est.fit(xj, yj)
+            out[keep, j] = est.predict(xj)
+            noise = getattr(est, "noise_std_", None)
+            info.append({"h": est.h_, "degree": est.degree_, "noise_std": noise})
+        if progress is not None:
+            progress((j + 1) / k)
+    return out, info
+
+
+def third_derivative(
+    obj: pd.Series | pd.DataFrame,
+    x: Any = None,
+    unit: str | None = None,
+    nan_policy: str = "raise",
+    **estimator_params: Any,
+) -> pd.Series | pd.DataFrame:
+    """Third derivative of a Series, or of every column of a DataFrame.
+
+    Parameters
+    ----------
+    obj : pandas.Series or pandas.DataFrame
+        Samples; each DataFrame column is a signal, fitted on its own.
+    x : array-like or column label, optional
+        Coordinates, used positionally (an index on ``x`` is ignored).  A
+        column label of a DataFrame ``obj`` uses that column, which is then
+        left out of the result.  Default: the index.  Numeric values are used
+        as they are; datetimes become time since the earliest sample and
+        timedeltas their length, in ``unit``.
+    unit : str, optional
+        Time unit of datetime/timedelta coordinates: ``"ms"``, ``"s"``
+        (default), ``"min"``, ``"h"``, ``"D"``, ... The result is then per
+        ``unit**3``.
+    nan_policy : {"raise", "omit"}, default="raise"
+        ``"raise"``: NaN in ``obj`` is a ``ValueError``.  ``"omit"``: each
+        column is fitted without its NaN samples and is NaN at those rows.
+    **estimator_params
+        Passed to :class:`~sph3learn.ThirdDerivativeEstimator` (``scheme``,
+        ``h``, ``degree``, ``window``, ...).
+
+    Returns
+    -------
+    pandas.Series or pandas.DataFrame
+        f''' at every row, float64, same type, index, ``name`` and column
+        names as ``obj`` (names are not changed: use ``.add_suffix("_d3")`` or
+        ``.rename(...)`` for a new name).  Rows keep their order, sorted or
+        not; rows with equal ``x`` get the same value (their samples are
+        averaged).
+
+    Raises
+    ------
+    TypeError
+        If ``obj`` is not a Series or DataFrame.
+    ValueError
+        On non-numeric data or coordinates, NaN with ``nan_policy="raise"``,
+        too few rows, or invalid estimator parameters.
+
+    Examples
+    --------
+    >>> import numpy as np, pandas as pd
+    >>> from sph3learn import third_derivative
+    >>> s = pd.Series(np.linspace(0, 1, 21) ** 3, index=np.linspace(0, 1, 21), name="u")
+    >>> d3 = third_derivative(s)
+    >>> d3.name, round(float(d3.iloc[10]), 8)
+    ('u', 6.0)
+    >>> t = pd.date_range("2024-01-01", periods=30, freq="min")
+    >>> pos = pd.DataFrame({"p": (np.arange(30) * 60.0) ** 3}, index=t)
+    >>> round(float(third_derivative(pos).iloc[0, 0]), 6)
+    6.0
+    >>> round(float(third_derivative(pos, unit="min").iloc[0, 0]), 3)
+    1296000.0
+    """
+    if not isinstance(obj, (pd.Series, pd.DataFrame)):
+        raise TypeError(f"obj must be a pandas Series or DataFrame, got {type(obj).__name__}")
+    frame = obj.to_frame() if isinstance(obj, pd.Series) else obj
+    if x is None:
+        coord = coordinates(obj.index, unit, "the index")
+    elif isinstance(obj, pd.DataFrame) and isinstance(x, Hashable) and x in obj.columns:
+        coord = coordinates(obj[x], unit, f"column {x!r}")
+        frame = obj.drop(columns=[x])
+    else:
+        coord = coordinates(x, unit, "x")
+        if len(coord) != len(obj):
+            raise ValueError(f"length mismatch: obj has {len(obj)} rows but x has {len(coord)}")
+    labels = list(frame.columns)
+    for label in labels:
+        if not pd.api.types.is_numeric_dtype(frame[label].dtype):
+            raise ValueError(f"column {label!r} must be numeric; it has dtype {frame[label].dtype}")
+    Y = frame.to_numpy(dtype=np.float64, na_value=np.nan)
+    values, _ = derivative_columns(coord, Y, labels, nan_policy, **estimator_params)
+    if isinstance(obj, pd.Series):
+        return pd.Series(values[:, 0], index=obj.index, name=obj.name)
+    return pd.DataFrame(values, index=frame.index, columns=frame.columns)
+
+
+__all__ = ["third_derivative"]
