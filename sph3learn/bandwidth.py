@@ -37,6 +37,8 @@ LADDER_RATIO = 1.3
 KAPPA = 2.0
 ERROR_QUANTILE = 0.9
 N_PROBES = 48
+NOISY_DEGREES = (4, 6, 8)
+"""Candidate degrees when the data are noisy."""
 
 
 @dataclass(frozen=True)
@@ -188,4 +190,95 @@ def select_bandwidth(
             f"too few particles for the corrected scheme's automatic h: need at least {need} "
             f"distinct x values, got {len(x)}; pass a lower degree or more particles"
         )
+    return BandwidthChoice(best.h, best.degree, best.expected_error, ladders)
+
+
+def select_bandwidth_lepskii(
+    x: FloatArray,
+    f: FloatArray,
+    sigma: FloatArray,
+    degrees: tuple[int, ...] = NOISY_DEGREES,
+    window: str = "triweight",
+    n_probes: int = N_PROBES,
+    kappa: float = 3.0,
+    quantile: float = 0.2,
+    degree_shift: int = 2,
+    lift_bias: float = 1.0,
+) -> BandwidthChoice:
+    """Choose ``(h, degree)`` for noisy data by Lepskii's method.
+
+    With the noise level ``sigma`` (``noise_std_``) the stochastic error of
+    every estimate is known from its weights, ``s = sqrt(sigma^2 ||w||^2 + r^2)``.
+    For each candidate degree the ladder ``h_0 < h_1 < ...`` is climbed at every
+    probe while the new estimate agrees with all narrower ones,
+
+    .. math:: |\\hat f^{(3)}_k - \\hat f^{(3)}_j| \\le \\kappa\\, s_j \\quad \\forall j < k,
+
+    so the bias stays below ``kappa`` times the noise (Lepskii 1991;
+    Goldenshluger & Nemirovski 1997).  The global level is the ``quantile``
+    of the probes' levels.  Among degrees the one with the smallest
+    ``(1 + kappa) * median(s)`` at its level wins.  Measured on the noisy-data
+    study (``examples/noisy_study.py``) this lands closer to the best fixed
+    ``(h, degree)`` than the asymptotic plug-in of :mod:`sph3learn.plugin`.
+
+    Parameters
+    ----------
+    x, f : ndarray (n,), (n, k)
+        Sorted distinct positions and samples.
+    sigma : ndarray (k,)
+        Noise standard deviation per column.
+    degrees : tuple of int
+        Candidate degrees.
+    window : str
+        Window weight.
+    n_probes : int
+        Number of probe particles.
+    kappa : float
+        Agreement threshold in units of the stochastic error.
+    quantile : float
+        Quantile of the per-probe levels taken as the global level.
+    degree_shift : int
+        Degrees added after the choice of ``h`` (0 for plain Lepskii).
+    lift_bias : float
+        Bias allowance of the lifted estimate, in units of its noise.
+
+    Returns
+    -------
+    BandwidthChoice
+    """
+    probes = x[probe_indices(len(x), n_probes)]
+    sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (f.shape[1],))
+    best: BandwidthChoice | None = None
+    ladders: dict[int, dict[str, FloatArray]] = {}
+    for p in degrees:
+        if len(x) < 2 * min_particles(p):
+            continue
+        hs = h_ladder(x, p, ratio=1.2)
+        est, stoch = ladder_estimates(x, f, probes, hs, p, sig, window, None)
+        valid = np.all(np.isfinite(est), axis=(1, 2))
+        if not valid.any():
+            continue
+        first = int(np.argmax(valid))
+        est, stoch, hs = est[first:], stoch[first:], hs[first:]
+        levels = np.zeros(est.shape[1], dtype=np.intp)
+        alive = np.ones(est.shape[1], dtype=bool)
+        for k in range(1, len(hs)):
+            diff = np.abs(est[k][None] - est[:k])
+            ok = np.all(diff <= kappa * stoch[:k], axis=(0, 2))
+            alive &= ok
+            levels[alive] = k
+        k = int(np.quantile(levels, quantile, method="lower"))
+        ladders[p] = {"h": hs, "error": np.median(stoch.max(axis=2), axis=1)}
+        degree, err = p, float(np.median(stoch[k].max(axis=1))) * (1 + kappa)
+        if degree_shift and len(x) >= 2 * min_particles(p + degree_shift):
+            # undersmooth by degree: keep h, raise the degree, so the bias that
+            # Lepskii allows (up to kappa * s) drops below the noise
+            lifted = corrected_1d(x, f, probes, hs[k], p + degree_shift, window=window)
+            noise = sig[None, :] * lifted.weight_norm[:, 0, None]
+            s_lift = np.sqrt(noise**2 + lifted.rounding[:, 0, :] ** 2).max(axis=1)
+            degree, err = p + degree_shift, float(np.median(s_lift)) * (1 + lift_bias)
+        if best is None or err < best.expected_error:
+            best = BandwidthChoice(float(hs[k]), degree, err)
+    if best is None:
+        return select_bandwidth(x, f, noise_std=sigma, window=window)
     return BandwidthChoice(best.h, best.degree, best.expected_error, ladders)

@@ -16,13 +16,20 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
-from .bandwidth import DEGREES, BandwidthChoice, select_bandwidth
+from .bandwidth import (
+    DEGREES,
+    NOISY_DEGREES,
+    BandwidthChoice,
+    select_bandwidth,
+    select_bandwidth_lepskii,
+)
 from .kernels import KERNELS, WINDOWS
 from .neighbours import nearest_index
+from .noise import noise_std
 from .particles import GRID_RTOL, ParticleSet
 from .schemes import cspm as cspm_mod
 from .schemes import gridded
-from .schemes.local1d import corrected_1d
+from .schemes.local1d import LocalEstimate, corrected_1d
 
 FloatArray = NDArray[np.float64]
 
@@ -155,6 +162,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         p = self.particles_
         self.degree_ = None
         self.bandwidth_ = None
+        self._noise = None
         if scheme == "corrected" or (scheme in gridded.STENCILS and self.boundary == "corrected"):
             self._fit_corrected(h if scheme == "corrected" else "auto", degree)
             if scheme == "corrected":
@@ -179,11 +187,16 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
 
     def _fit_corrected(self, h: float | str, degree: int | str) -> None:
         p = self.particles_
-        degrees = DEGREES if degree == "auto" else (int(degree),)
         if h == "auto":
-            choice = select_bandwidth(
-                p.x1, p.f, degrees, window=self.window, fixed_degree=degree != "auto"
-            )
+            sigma = self._noise_array()
+            if np.any(sigma > 0):
+                degrees = NOISY_DEGREES if degree == "auto" else (int(degree),)
+                choice = select_bandwidth_lepskii(p.x1, p.f, sigma, degrees, window=self.window)
+            else:
+                degrees = DEGREES if degree == "auto" else (int(degree),)
+                choice = select_bandwidth(
+                    p.x1, p.f, degrees, window=self.window, fixed_degree=degree != "auto"
+                )
             self.bandwidth_ = choice
             self.h_, self.degree_ = choice.h, choice.degree
         else:
@@ -196,6 +209,24 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             )
         self._corrected_h, self._corrected_degree = self.h_, self.degree_
 
+    def _noise_array(self) -> FloatArray:
+        if getattr(self, "_noise", None) is None:
+            p = self.particles_
+            self._noise = noise_std(p.x1, p.f, window=self.window)
+        return self._noise
+
+    @property
+    def noise_std_(self) -> float | FloatArray:
+        """Estimated noise standard deviation of ``y`` (per column for several outputs).
+
+        Residuals of wide local polynomial pilot fits, see
+        :func:`sph3learn.noise.noise_std`; 0 for data exact to rounding.  It is
+        computed in ``fit`` when ``h="auto"`` needs it, else on first use.
+        """
+        check_is_fitted(self, "particles_")
+        sigma = self._noise_array()
+        return float(sigma[0]) if self._single_output else sigma.copy()
+
     # -------------------------------------------------------------- predict
     def _queries(self, X: Any) -> FloatArray:
         check_is_fitted(self, "particles_")
@@ -206,24 +237,63 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
     def _shape(self, values: FloatArray) -> FloatArray:
         return values[:, 0] if self._single_output else values
 
-    def predict(self, X: Any) -> FloatArray:
+    def predict(
+        self, X: Any, return_std: bool = False
+    ) -> FloatArray | tuple[FloatArray, FloatArray]:
         """Estimate f''' at the query points.
 
         Parameters
         ----------
         X : array-like of shape (n_queries,) or (n_queries, 1)
             Query positions inside the fitted data range.
+        return_std : bool, default=False
+            Also return the standard error of each estimate,
+            ``noise_std_ * sqrt(sum_j w_j^2)`` from the estimate's linear
+            weights ``w_j`` (the fixed stencils of the gridded schemes, the
+            local weights of the corrected scheme).  It covers the noise
+            variance only, not the bias (truncation) error.  Not available for
+            CSPM, whose estimated f' and f'' make its weights data-dependent.
 
         Returns
         -------
-        ndarray of shape (n_queries,) or (n_queries, k)
+        f3 : ndarray of shape (n_queries,) or (n_queries, k)
+        std : ndarray like ``f3``, only with ``return_std=True``
         """
         q = self._queries(X)
+        if self.scheme == "cspm":
+            if return_std:
+                raise ValueError("return_std is not available for scheme='cspm'")
+            return self._shape(self._cspm(q))
         if self.scheme == "corrected":
-            return self._shape(self._corrected(q, (3,))[:, 0, :])
-        if self.scheme in gridded.STENCILS:
-            return self._shape(self._gridded(q))
-        return self._shape(self._cspm(q))
+            est = self._corrected_fit(q, (3,))
+            values, norm = est.values[:, 0, :], est.weight_norm[:, 0]
+        else:
+            values, norm = self._gridded(q)
+        if not return_std:
+            return self._shape(values)
+        std = norm[:, None] * self._noise_array()[None, :]
+        return self._shape(values), self._shape(std)
+
+    def score(self, X: Any, y: Any) -> float:
+        """R^2 of reconstructing ``y`` at ``X`` with the same local fit.
+
+        ``RegressorMixin``'s R^2 of f''' against ``y`` is meaningless, so the
+        score is that of the corrected scheme's order-0 estimate (the local
+        polynomial of degree ``degree_`` and half-width ``h_``) against the
+        held-out ``y``: ``GridSearchCV(ThirdDerivativeEstimator(), {"h": ...})``
+        then picks the ``h`` that best predicts f at unseen points.  Its bias:
+        reconstructing f favours a smaller ``h`` than is best for f''' (the
+        variance of f''' grows like ``h^-7``, that of f like ``h^-1``), so read
+        it as a lower bound for ``h``; ``h="auto"`` is tuned for f''' itself.
+        """
+        q = self._queries(X)
+        target = V.check_values(y, len(q), "y").reshape(len(q), -1)
+        if not hasattr(self, "_corrected_h"):
+            self._corrected_h, self._corrected_degree = self.h_, 6
+        fitted = self._corrected_fit(q, (0,)).values[:, 0, :]
+        resid = float(np.sum((target - fitted) ** 2))
+        total = float(np.sum((target - target.mean(axis=0)) ** 2))
+        return 1.0 - resid / total if total > 0 else -resid
 
     def predict_derivatives(self, X: Any, orders: tuple[int, ...] = (0, 1, 2, 3)) -> FloatArray:
         """f and its derivatives from the corrected scheme's local fit.
@@ -238,7 +308,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         out = self._corrected(q, tuple(int(o) for o in orders))
         return out[:, :, 0] if self._single_output else out
 
-    def _corrected(self, q: FloatArray, orders: tuple[int, ...]) -> FloatArray:
+    def _corrected_fit(self, q: FloatArray, orders: tuple[int, ...]) -> LocalEstimate:
         p = self.particles_
         if max(orders) > self._corrected_degree:
             raise ValueError(
@@ -246,15 +316,23 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             )
         return corrected_1d(
             p.x1, p.f, q, self._corrected_h, self._corrected_degree, orders, window=self.window
-        ).values
+        )
 
-    def _gridded(self, q: FloatArray) -> FloatArray:
+    def _corrected(self, q: FloatArray, orders: tuple[int, ...]) -> FloatArray:
+        return self._corrected_fit(q, orders).values
+
+    def _gridded(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Stencil values and weight norms; stencils off the data per ``boundary``."""
         p = self.particles_
         grid = p.grid
+        stencil_norm = float(
+            np.sqrt(np.sum(np.array([c for _, c in gridded.STENCILS[self.scheme]]) ** 2))
+        )
+        norm = np.full(len(q), stencil_norm / self.h_**3)
         if grid is not None and len(q) > 1:
             fast = self._gridded_consecutive(q)
             if fast is not None:
-                return fast
+                return fast, norm
         idx, found, coef = gridded.stencil_indices(p.x1, q, self.h_, self.scheme, grid)
         ok = found.all(axis=1)
         out = np.empty((len(q), p.f.shape[1]))
@@ -268,8 +346,10 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
                         self.scheme, i, float(q[i]), offsets[~found[i]], self.h_
                     )
                 )
-            out[~ok] = self._corrected(q[~ok], (3,))[:, 0, :]
-        return out
+            est = self._corrected_fit(q[~ok], (3,))
+            out[~ok] = est.values[:, 0, :]
+            norm[~ok] = est.weight_norm[:, 0]
+        return out, norm
 
     def _gridded_consecutive(self, q: FloatArray) -> FloatArray | None:
         """Slicing fast path: queries are consecutive grid nodes, stencils inside."""

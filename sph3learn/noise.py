@@ -1,0 +1,91 @@
+"""Noise level of the samples, from residuals of local polynomial pilot fits.
+
+Difference-based estimators (Rice 1984; Gasser, Sroka & Jennen-Steinmetz 1986;
+Hall, Kay & Titterington 1990) take pseudo-residuals of a few neighbours.  On a
+smooth function their bias is of the order of the neighbour spacing to the
+power of the difference order, which for exact data of a few hundred samples is
+far above the rounding level, so "exact" data would look noisy.  Here the
+pseudo-residuals are those of wide local polynomial fits of the corrected
+scheme, whose bias on smooth data is at the rounding level:
+
+.. math::
+    e_i = f_i - \\hat f(x_i) = f_i - \\sum_j w_{ij} f_j, \\qquad
+    \\mathrm{Var}(e_i) = \\sigma^2 \\Big(1 - 2 w_{ii} + \\sum_j w_{ij}^2\\Big),
+
+and ``sigma`` is estimated robustly by ``1.4826 * median(|e_i| / sqrt(1 - 2 w_ii +
+sum_j w_ij^2))``.  Several pilot fits (degrees and widths) are tried and the
+smallest estimate is kept: every pilot over-estimates ``sigma`` by its own bias,
+so the least biased pilot gives the smallest value.  Residuals are evaluated at
+no more than :data:`MAX_RESIDUALS` particles spread evenly by rank.  An
+estimate below ``RELATIVE_FLOOR * rms(f)`` is reported as 0 (exact data).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .schemes.local1d import corrected_weights_1d, min_particles
+
+FloatArray = NDArray[np.float64]
+
+MAX_RESIDUALS = 2000
+RELATIVE_FLOOR = 1e-12
+PILOT_DEGREES = (2, 6, 10)
+PILOT_NEIGHBOURS = (12, 40, 160)
+MAD_TO_SIGMA = 1.482602218505602
+
+
+def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatArray:
+    """Estimate the noise standard deviation of each column of ``f``.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted distinct positions.
+    f : ndarray (n, k)
+        Samples.
+    window : str
+        Window of the pilot fits.
+
+    Returns
+    -------
+    ndarray (k,)
+        ``sigma`` per column; 0 where the data are exact to rounding.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.linspace(0, 1, 500)
+    >>> float(noise_std(x, np.sin(3 * x)[:, None])[0])
+    0.0
+    >>> noisy = np.sin(3 * x) + 0.01 * np.random.default_rng(0).normal(size=500)
+    >>> round(float(noise_std(x, noisy[:, None])[0]), 3)
+    0.01
+    """
+    n = len(x)
+    rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
+    spacing = float(x[-1] - x[0]) / max(n - 1, 1)
+    best = np.full(f.shape[1], np.inf)
+    for degree in PILOT_DEGREES:
+        for neighbours in PILOT_NEIGHBOURS:
+            if n < max(min_particles(degree) + 2, neighbours // 2):
+                continue
+            h = 0.5 * max(neighbours, 2 * min_particles(degree)) * spacing
+            try:
+                w = corrected_weights_1d(x, x[rows], h, degree, orders=(0,), window=window)
+            except ValueError:
+                continue
+            weights = w.weights[:, :, 0]
+            fitted = np.einsum("qm,qmk->qk", weights, f[w.index])
+            self_weight = np.where(w.index == rows[:, None], weights, 0.0).sum(axis=1)
+            factor = 1.0 - 2.0 * self_weight + np.einsum("qm,qm->q", weights, weights)
+            ok = factor > 1e-3
+            if ok.sum() < 8:
+                continue
+            scaled = np.abs(f[rows] - fitted)[ok] / np.sqrt(factor[ok])[:, None]
+            best = np.minimum(best, MAD_TO_SIGMA * np.median(scaled, axis=0))
+    if not np.all(np.isfinite(best)):
+        return np.zeros(f.shape[1])
+    rms = np.sqrt(np.mean(f**2, axis=0))
+    return np.where(best <= RELATIVE_FLOOR * np.maximum(rms, np.finfo(float).tiny), 0.0, best)
