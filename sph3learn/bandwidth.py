@@ -200,8 +200,8 @@ def select_bandwidth_lepskii(
     degrees: tuple[int, ...] = NOISY_DEGREES,
     window: str = "triweight",
     n_probes: int = N_PROBES,
-    kappa: float = 3.0,
-    quantile: float = 0.2,
+    kappa: float = 2.5,
+    quantile: float = 0.5,
     degree_shift: int = 2,
     lift_bias: float = 1.0,
 ) -> BandwidthChoice:
@@ -215,7 +215,7 @@ def select_bandwidth_lepskii(
     .. math:: |\\hat f^{(3)}_k - \\hat f^{(3)}_j| \\le \\kappa\\, s_j \\quad \\forall j < k,
 
     so the bias stays below ``kappa`` times the noise (Lepskii 1991;
-    Goldenshluger & Nemirovski 1997).  The global level is the ``quantile``
+    Goldenshluger & Nemirovski 1997).  The global level is the median (``quantile``)
     of the probes' levels.  Among degrees the one with the smallest
     ``(1 + kappa) * median(s)`` at its level wins.  Measured on the noisy-data
     study (``examples/noisy_study.py``) this lands closer to the best fixed

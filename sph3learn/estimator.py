@@ -285,9 +285,16 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         reconstructing f favours a smaller ``h`` than is best for f''' (the
         variance of f''' grows like ``h^-7``, that of f like ``h^-1``), so read
         it as a lower bound for ``h``; ``h="auto"`` is tuned for f''' itself.
+        Points of ``X`` outside the fitted range (the ends of a shuffled
+        cross-validation fold) are left out of the score, never extrapolated.
         """
-        q = self._queries(X)
+        check_is_fitted(self, "particles_")
+        q = V.check_points(X, "X", n_features=1)[:, 0]
         target = V.check_values(y, len(q), "y").reshape(len(q), -1)
+        inside = (q >= self.particles_.lower[0]) & (q <= self.particles_.upper[0])
+        if not inside.any():
+            raise ValueError("score: no point of X lies inside the fitted data range")
+        q, target = q[inside], target[inside]
         if not hasattr(self, "_corrected_h"):
             self._corrected_h, self._corrected_degree = self.h_, 6
         fitted = self._corrected_fit(q, (0,)).values[:, 0, :]
