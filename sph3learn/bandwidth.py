@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .schemes.local1d import corrected_1d, min_particles
+from .schemes.local1d import corrected_1d, exact_data_neighbours, min_particles
 
 FloatArray = NDArray[np.float64]
 
@@ -89,7 +89,7 @@ def ladder_estimates(
     degree: int,
     sigma: FloatArray,
     window: str,
-    max_neighbours: int | None,
+    max_neighbours: int | None | str,
 ) -> tuple[FloatArray, FloatArray]:
     """Estimates and stochastic errors, each ``(L, P, k)``, of one degree on a ladder.
 
@@ -99,18 +99,37 @@ def ladder_estimates(
     est = np.full((len(hs), len(probes), f.shape[1]), np.inf)
     stoch = np.full_like(est, np.inf)
     spacing = float(x[-1] - x[0]) / max(len(x) - 1, 1)
-    for i, h in enumerate(hs):
-        if 2 * h < (min_particles(degree) + 1) * spacing:
-            continue
-        try:
-            r = corrected_1d(x, f, probes, h, degree, window=window, max_neighbours=max_neighbours)
-        except ValueError:
-            continue
-        widened = r.h > h * (1 + 1e-12)
-        est[i] = np.where(widened[:, None], np.inf, r.values[:, 0, :])
-        noise = sigma[None, :] * r.weight_norm[:, 0, None]
-        stoch[i] = np.sqrt(noise**2 + r.rounding[:, 0, :] ** 2)
+    levels = np.flatnonzero(2 * hs >= (min_particles(degree) + 1) * spacing)
+    if len(levels) == 0:
+        return est, stoch
+    cap = exact_data_neighbours(degree, len(x)) if max_neighbours == "auto" else max_neighbours
+    P = len(probes)
+    h_all = np.repeat(hs[levels], P)
+    try:  # every (level, probe) pair in one batched call
+        r = corrected_1d(
+            x, f, np.tile(probes, len(levels)), h_all, degree, window=window, max_neighbours=cap
+        )
+    except ValueError:  # some level is singular even when widened: score level by level
+        for i in levels:
+            try:
+                one = corrected_1d(x, f, probes, hs[i], degree, window=window, max_neighbours=cap)
+            except ValueError:
+                continue
+            _store(est, stoch, np.array([i]), one, hs[i] * np.ones(P), sigma)
+        return est, stoch
+    _store(est, stoch, levels, r, h_all, sigma)
     return est, stoch
+
+
+def _store(est, stoch, levels, r, h_asked, sigma) -> None:  # type: ignore[no-untyped-def]
+    """Write a batched ladder result into ``est``/``stoch``; widened windows stay ``inf``."""
+    P = est.shape[1]
+    widened = (r.h > h_asked * (1 + 1e-12)).reshape(len(levels), P)
+    values = r.values[:, 0, :].reshape(len(levels), P, -1)
+    noise = sigma[None, :] * r.weight_norm[:, 0, None]
+    s = np.sqrt(noise**2 + r.rounding[:, 0, :] ** 2).reshape(len(levels), P, -1)
+    est[levels] = np.where(widened[:, :, None], np.inf, values)
+    stoch[levels] = np.where(widened[:, :, None], np.inf, s)
 
 
 def select_bandwidth(
@@ -119,9 +138,10 @@ def select_bandwidth(
     degrees: tuple[int, ...] = DEGREES,
     noise_std: float | FloatArray = 0.0,
     window: str = "triweight",
-    max_neighbours: int | None = None,
+    max_neighbours: int | None | str = "auto",
     n_probes: int = N_PROBES,
     fixed_degree: bool = False,
+    rtol: float = 0.0,
 ) -> BandwidthChoice:
     """Choose ``(h, degree)`` for the corrected scheme.
 
@@ -147,11 +167,16 @@ def select_bandwidth(
     noise_std : float or ndarray (k,)
         Noise standard deviation per output (0 for exact data).
     window, max_neighbours
-        As for :func:`~sph3learn.schemes.local1d.corrected_1d`.
+        As for :func:`~sph3learn.schemes.local1d.corrected_1d`; ``"auto"``
+        thins each degree to :func:`~sph3learn.schemes.local1d.exact_data_neighbours`.
     n_probes : int
         Number of probe particles.
     fixed_degree : bool
         Score the single degree in ``degrees`` rather than choose one.
+    rtol : float
+        Accuracy goal relative to the typical ``|f'''|``: the lowest degree
+        whose estimated error is within ``max(2 * best, rtol * typical)`` is
+        taken, since lower degrees are cheaper (``0``: the most accurate).
 
     Returns
     -------
@@ -173,8 +198,8 @@ def select_bandwidth(
     cache = {
         d: ladder_estimates(x, f, probes, hs, d, sigma, window, max_neighbours) for d in needed
     }
-    best: BandwidthChoice | None = None
     ladders: dict[int, dict[str, FloatArray]] = {}
+    per_degree: list[BandwidthChoice] = []
     with np.errstate(invalid="ignore"):
         for lo, hi, used in pairs:
             score = np.abs(cache[lo][0] - cache[hi][0]) + KAPPA * cache[used][1]
@@ -182,8 +207,16 @@ def select_bandwidth(
             err = np.quantile(score, ERROR_QUANTILE, axis=1, method="higher")
             ladders[used] = {"h": hs, "error": err}
             k = int(np.argmin(err))
-            if np.isfinite(err[k]) and (best is None or err[k] < best.expected_error):
-                best = BandwidthChoice(float(hs[k]), used, float(err[k]))
+            if np.isfinite(err[k]):
+                per_degree.append(BandwidthChoice(float(hs[k]), used, float(err[k])))
+    best = min(per_degree, key=lambda c: c.expected_error) if per_degree else None
+    if best is not None and rtol > 0:
+        # the cheapest (lowest) degree that is good enough: within 2x of the best,
+        # or within rtol of the typical |f'''|
+        finite = np.where(np.isfinite(cache[best.degree][0]), cache[best.degree][0], np.nan)
+        typical = float(np.nanmedian(np.abs(finite))) if np.isfinite(finite).any() else 0.0
+        goal = max(2.0 * best.expected_error, rtol * typical)
+        best = min((c for c in per_degree if c.expected_error <= goal), key=lambda c: c.degree)
     if best is None:
         need = min_particles(needed[-1]) + 1
         raise ValueError(

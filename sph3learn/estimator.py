@@ -29,7 +29,7 @@ from .noise import noise_std
 from .particles import GRID_RTOL, ParticleSet
 from .schemes import cspm as cspm_mod
 from .schemes import gridded
-from .schemes.local1d import LocalEstimate, corrected_1d
+from .schemes.local1d import TAPER, LocalEstimate, corrected_1d, exact_data_neighbours
 
 FloatArray = NDArray[np.float64]
 
@@ -75,6 +75,12 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         estimates, whose f'' errors (about 0.2) eq. (15) amplifies by
         ``3 M2 / M3``.
 
+    rtol : float, default=1e-8
+        Accuracy goal of ``h="auto"`` on exact data, relative to the typical
+        ``|f'''|``: the lowest (cheapest) degree whose estimated error is within
+        ``max(2 x best, rtol x typical)`` is used.  ``0`` always takes the most
+        accurate setting, however costly.
+
     Attributes
     ----------
     particles_ : ParticleSet
@@ -107,6 +113,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         boundary: str = "raise",
         derivative_kernel: str = "corrected",
         nan_policy: str = "raise",
+        rtol: float = 1e-8,
     ) -> None:
         self.scheme = scheme
         self.h = h
@@ -115,6 +122,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         self.boundary = boundary
         self.derivative_kernel = derivative_kernel
         self.nan_policy = nan_policy
+        self.rtol = rtol
 
     # ------------------------------------------------------------------ fit
     def fit(self, X: Any, y: Any, df: Any = None, d2f: Any = None) -> ThirdDerivativeEstimator:
@@ -195,7 +203,12 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             else:
                 degrees = DEGREES if degree == "auto" else (int(degree),)
                 choice = select_bandwidth(
-                    p.x1, p.f, degrees, window=self.window, fixed_degree=degree != "auto"
+                    p.x1,
+                    p.f,
+                    degrees,
+                    window=self.window,
+                    fixed_degree=degree != "auto",
+                    rtol=self.rtol,
                 )
             self.bandwidth_ = choice
             self.h_, self.degree_ = choice.h, choice.degree
@@ -265,7 +278,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
                 raise ValueError("return_std is not available for scheme='cspm'")
             return self._shape(self._cspm(q))
         if self.scheme == "corrected":
-            est = self._corrected_fit(q, (3,))
+            est = self._corrected_fit(q, (3,), need_norm=return_std)
             values, norm = est.values[:, 0, :], est.weight_norm[:, 0]
         else:
             values, norm = self._gridded(q)
@@ -315,18 +328,32 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         out = self._corrected(q, tuple(int(o) for o in orders))
         return out[:, :, 0] if self._single_output else out
 
-    def _corrected_fit(self, q: FloatArray, orders: tuple[int, ...]) -> LocalEstimate:
+    def _corrected_fit(
+        self, q: FloatArray, orders: tuple[int, ...], need_norm: bool = True
+    ) -> LocalEstimate:
         p = self.particles_
         if max(orders) > self._corrected_degree:
             raise ValueError(
                 f"derivative order {max(orders)} exceeds degree {self._corrected_degree}"
             )
+        cap = exact_data_neighbours(self._corrected_degree, p.n)
+        typical = 2 * TAPER * self._corrected_h / p.mean_spacing
+        if cap is not None and typical > cap and np.any(self._noise_array() > 0):
+            cap = None  # noisy data are never thinned: every sample lowers the variance
         return corrected_1d(
-            p.x1, p.f, q, self._corrected_h, self._corrected_degree, orders, window=self.window
+            p.x1,
+            p.f,
+            q,
+            self._corrected_h,
+            self._corrected_degree,
+            orders,
+            window=self.window,
+            max_neighbours=cap,
+            need_norm=need_norm,
         )
 
     def _corrected(self, q: FloatArray, orders: tuple[int, ...]) -> FloatArray:
-        return self._corrected_fit(q, orders).values
+        return self._corrected_fit(q, orders, need_norm=False).values
 
     def _gridded(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Stencil values and weight norms; stencils off the data per ``boundary``."""

@@ -31,6 +31,8 @@ FloatArray = NDArray[np.float64]
 _CACHE: OrderedDict[tuple[Any, ...], sparse.csr_array] = OrderedDict()
 CACHE_SIZE = 8
 """Weight matrices kept for reuse (about ``n * width`` floats each)."""
+PREDICT_CHUNK = 20_000
+"""Queries per ``predict`` call between progress reports."""
 
 
 def weight_matrix(
@@ -40,6 +42,14 @@ def weight_matrix(
 
     ``x`` may be unsorted and hold duplicates: duplicate samples are averaged,
     as :class:`~sph3learn.ThirdDerivativeEstimator` does.  Shape ``(Q, n)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.linspace(0.0, 1.0, 11)
+    >>> W = weight_matrix(x, np.array([0.0, 0.5]), h=0.3, degree=4)
+    >>> W.shape, np.round(W @ x**3, 8) + 0.0
+    ((2, 11), array([6., 6.]))
     """
     xu, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
     ww = corrected_weights_1d(xu, queries, h, degree, orders=(3,), window=window)
@@ -71,6 +81,12 @@ def coordinates(values: Any, unit: str | None = None, name: str = "the index") -
 
     Datetimes become time since the earliest one, timedeltas their length, both
     in ``unit`` (a pandas timedelta unit; default seconds).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> coordinates(pd.date_range("2024", periods=3, freq="90s"), unit="min")
+    array([0. , 1.5, 3. ])
     """
     if isinstance(values, pd.Index):
         idx = values
@@ -101,7 +117,7 @@ def coordinates(values: Any, unit: str | None = None, name: str = "the index") -
         if not (pd.api.types.is_numeric_dtype(idx.dtype) and kind != "b"):
             raise ValueError(
                 f"{name} must be numeric, datetime or timedelta to serve as x; "
-                f"it has dtype {idx.dtype} (pass x=...)"
+                f"it has dtype {idx.dtype}" + (" (pass x=...)" if name == "the index" else "")
             )
         x = idx.to_numpy(dtype=np.float64, na_value=np.nan)
     bad = ~np.isfinite(x)
@@ -134,6 +150,18 @@ def derivative_columns(
     Returns the ``(n, k)`` estimates and, per column, a dict with the ``h``,
     ``degree`` and ``noise_std`` used (``noise_std`` is ``None`` when the
     estimator does not provide one).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.linspace(0.0, 1.0, 20)
+    >>> Y = np.column_stack([x**3, np.where(x > 0.9, np.nan, 2 * x**3)])
+    >>> d3, info = derivative_columns(x, Y, ["a", "b"], "omit", h=0.5, degree=4)
+    >>> np.round(d3[[0, -1]], 6) + 0.0
+    array([[ 6., 12.],
+           [ 6., nan]])
+    >>> info[0]
+    {'h': 0.5, 'degree': 4, 'noise_std': None}
     """
     V.check_choice(nan_policy, "nan_policy", V.NAN_POLICIES)
     est = ThirdDerivativeEstimator(nan_policy="raise", **estimator_params)
@@ -162,7 +190,12 @@ def derivative_columns(
             info.append({"h": h, "degree": degree, "noise_std": None})
         else:
             est.fit(xj, yj)
-            out[keep, j] = est.predict(xj)
+            rows = np.flatnonzero(keep)
+            for lo in range(0, len(rows), PREDICT_CHUNK):
+                part = rows[lo : lo + PREDICT_CHUNK]
+                out[part, j] = est.predict(x[part])
+                if progress is not None:
+                    progress((j + (lo + len(part)) / len(rows)) / k)
             noise = getattr(est, "noise_std_", None)
             info.append({"h": est.h_, "degree": est.degree_, "noise_std": noise})
         if progress is not None:

@@ -53,7 +53,7 @@ def padded_windows(
     """
     step = np.ones_like(lo) if stride is None else stride
     count = (hi - lo + step - 1) // step
-    width = int(count.max()) if len(count) else 0
+    width = max(int(count.max()) if len(count) else 0, 1)
     col = np.arange(width)
     index = lo[:, None] + col[None, :] * step[:, None]
     valid = col[None, :] < count[:, None]

@@ -1,15 +1,22 @@
 """The corrected scheme on sorted 1-D particles: contiguous windows, batched fits.
 
-For a query ``x`` and half-width ``h`` the neighbourhood is the particles in
-``[c - h, c + h]`` with the window centre ``c = clip(x, x_0 + h, x_{n-1} - h)``.
-Inside the data this is the symmetric window ``c = x``; within ``h`` of an end
-it is the one-sided window of the same width, so every query sees the same
-number of particles and no stencil runs off the data.  The local fit of
-:mod:`sph3learn.schemes.corrected` is evaluated at ``u_0 = (x - c)/h``.
+For a query ``x`` and smoothing length ``h`` the window centre is
+``c = clip(x, x_0 + h, x_{n-1} - h)`` and the neighbourhood is the particles
+within the support radius ``s = TAPER * h`` of ``c``, weighted by
+``W(|x_j - c| / s)``.  Inside the data this is the symmetric window ``c = x``;
+within ``h`` of an end it is one-sided of the same width, so every query sees
+about the same number of particles and no stencil runs off the data.  The
+weights vanish continuously at the support's edge (a particle on the edge is
+not in or out by round-off) but not at the data's ends, where ``|x_j - c| <= h``
+keeps the end particle's weight at ``W(1/TAPER)``.  The local fit of
+:mod:`sph3learn.schemes.corrected` is evaluated at ``v_0 = (x - c)/s``.
 
-Windows come from ``searchsorted`` on the sorted positions; queries are
-processed in chunks so that the padded ``(chunk, width)`` blocks stay within
-:data:`sph3learn.neighbours.DEFAULT_BLOCK` pairs.
+Windows come from ``searchsorted`` on the sorted positions.  A window holding
+more than ``max_neighbours`` particles is thinned to every ``k``-th one (exact
+data lose nothing measurable: the rounding floor still falls as ``h`` grows).
+Wide windows use the moment form of :mod:`sph3learn.schemes.moments1d`.
+Queries are processed in chunks of at most
+:data:`sph3learn.neighbours.DEFAULT_BLOCK` (query, neighbour) pairs.
 """
 
 from __future__ import annotations
@@ -21,19 +28,20 @@ from numpy.typing import NDArray
 
 from ..kernels import window_weight
 from ..neighbours import DEFAULT_BLOCK, chunks, interval_bounds, padded_windows
+from . import moments1d
 from .corrected import RCOND_MIN, local_polynomial_weights
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 TAPER = 1.5
-"""Window weights are ``W(|u| / TAPER)``: they taper over the window but do not
-vanish at its edge, so the end particle of a one-sided window keeps a weight.
-Measured on 51 i.i.d. particles (exp, sin, degree 11): a window that vanishes at
-its edge loses about 10x at the ends, and the taper recovers it."""
+"""Support radius over ``h``.  Measured on 51 i.i.d. particles (exp, sin,
+degree 11): a window that vanishes at the data's end loses about 10x there;
+with ``|x_0 - c| <= h = s / TAPER`` the end particle keeps ``W(2/3)``."""
 
 WIDEN_FACTOR = 1.5
 """A degenerate neighbourhood (too few particles, or ``rcond < RCOND_MIN``) is
-retried with its half-width multiplied by this factor, up to the data span."""
+retried with its ``h`` multiplied by this factor, up to half the data span."""
 
 
 @dataclass(frozen=True)
@@ -47,9 +55,10 @@ class LocalEstimate:
     weight_norm : ndarray (Q, T)
         ``sqrt(sum_j w_j^2)`` in x units: the standard error per unit noise.
     rounding : ndarray (Q, T, k)
-        ``eps * sum_j |w_j f_j|``: the size of the rounding error of the sum.
+        ``eps * ||w||_2 * ||f_window||_2``, a bound on ``eps * sum_j |w_j f_j|``:
+        the size of the rounding error of the sum (the rounding floor).
     h : ndarray (Q,)
-        Half-width actually used (after any widening).
+        Smoothing length actually used (after any widening).
     rcond : ndarray (Q,)
         Pivot ratio of each local Gram matrix.
     """
@@ -66,6 +75,52 @@ def min_particles(degree: int) -> int:
     return degree + 1
 
 
+THIN_MIN_PARTICLES = 20000
+"""Exact data are thinned only above this many particles: below it the full
+windows are cheap, and results stay identical to the explicit weights of
+:func:`corrected_weights_1d` (used by the transformer and the pandas face)."""
+
+
+def exact_data_neighbours(degree: int, n: int | None = None) -> int | None:
+    """Window size to thin to on exact data: ``max(24, 4 (p + 1))`` particles.
+
+    On exact data a wider window only lowers the rounding floor by
+    ``1/sqrt(m)``; measured at n = 1e5 (sin 2 pi x, degrees 6-12), thinning from
+    thousands of particles to 64 changes the error by less than 2x while the
+    cost falls in proportion.  Noisy data are never thinned, nor are data with
+    at most :data:`THIN_MIN_PARTICLES` particles (``None`` is returned).
+    """
+    if n is not None and n <= THIN_MIN_PARTICLES:
+        return None
+    return max(24, 4 * (degree + 1))
+
+
+def _windows(
+    x: FloatArray, queries: FloatArray, h: FloatArray, max_neighbours: int | None
+) -> tuple[IntArray, NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Padded neighbour indices and mask, window centres and radii, basis centres and radii.
+
+    The window weight of particle ``j`` is ``W(|x_j - c| / s)``.  The polynomial
+    basis uses ``xi = (x_j - mid) / rad`` with ``[mid - rad, mid + rad]`` the span
+    of the neighbours actually present, so that ``|xi| <= 1`` fills the Legendre
+    interval at the ends of the data as well as inside (best conditioning).
+    """
+    centre = np.clip(queries, x[0] + h, x[-1] - h)
+    scale = TAPER * h
+    lo, hi = interval_bounds(x, centre - scale, centre + scale)
+    stride = None
+    if max_neighbours is not None:
+        stride = np.maximum(1, -(-(hi - lo) // max_neighbours))
+    index, valid = padded_windows(lo, hi, len(x), stride)
+    count = valid.sum(axis=1)
+    first = x[index[:, 0]]
+    last = x[index[np.arange(len(index)), np.maximum(count - 1, 0)]]
+    mid = 0.5 * (first + last)
+    rad = 0.5 * (last - first)
+    rad = np.where(rad > 0, rad, scale)
+    return index, valid, centre, scale, mid, rad
+
+
 def _block_weights(
     x: FloatArray,
     queries: FloatArray,
@@ -74,27 +129,25 @@ def _block_weights(
     orders: tuple[int, ...],
     window: str,
     max_neighbours: int | None,
-) -> tuple[NDArray[np.intp], FloatArray, FloatArray]:
+    counts: FloatArray | None = None,
+) -> tuple[IntArray, FloatArray, FloatArray]:
     """Neighbour indices ``(Q, m)``, x-unit weights ``(Q, m, T)`` and ``rcond`` of a block.
 
     Padding entries carry zero weight.
     """
-    n = len(x)
-    centre = np.clip(queries, x[0] + h, x[-1] - h)
-    lo, hi = interval_bounds(x, centre - h, centre + h)
-    stride = None
-    if max_neighbours is not None:
-        stride = np.maximum(1, -(-(hi - lo) // max_neighbours))
-    index, valid = padded_windows(lo, hi, n, stride)
-    U = (x[index] - centre[:, None]) / h[:, None]
-    W = window_weight(np.abs(U) / TAPER, window) * valid
-    u0 = ((queries - centre) / h)[:, None]
+    index, valid, centre, scale, mid, rad = _windows(x, queries, h, max_neighbours)
+    xn = x[index]
+    W = window_weight(np.abs(xn - centre[:, None]) / scale[:, None], window) * valid
+    if counts is not None:
+        W = W * counts[index]
     order_idx = np.array(orders, dtype=np.intp)[:, None]
-    lw = local_polynomial_weights(U[:, :, None], W, u0, degree, order_idx)
-    scale = h[:, None] ** -order_idx[:, 0][None, :].astype(float)  # (Q, T)
+    xi = (xn - mid[:, None]) / rad[:, None]
+    xi0 = ((queries - mid) / rad)[:, None]
+    lw = local_polynomial_weights(xi[:, :, None], W, xi0, degree, order_idx)
+    per_x = rad[:, None] ** -order_idx[:, 0][None, :].astype(float)  # (Q, T)
     support = np.count_nonzero(W > 0, axis=1)
     rcond = np.where(support >= min_particles(degree), lw.rcond, 0.0)
-    return index, lw.weights * scale[:, None, :], rcond
+    return index, lw.weights * per_x[:, None, :], rcond
 
 
 def _fit_block(
@@ -106,12 +159,36 @@ def _fit_block(
     orders: tuple[int, ...],
     window: str,
     max_neighbours: int | None,
+    counts: FloatArray | None,
+    need_norm: bool,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    index, w, rcond = _block_weights(x, queries, h, degree, orders, window, max_neighbours)
+    index, valid, centre, scale, mid, rad = _windows(x, queries, h, max_neighbours)
+    wide = index.shape[1] > moments1d.MIN_WIDTH_FACTOR * (degree + 1)
+    if wide and degree <= moments1d.MAX_DEGREE:
+        values, norm, rounding, rcond = moments1d.moment_fit(
+            x,
+            f,
+            index,
+            valid,
+            (centre, scale),
+            (mid, rad),
+            queries,
+            degree,
+            orders,
+            window,
+            counts,
+            need_norm,
+        )
+        support = np.count_nonzero(valid, axis=1)
+        return values, norm, rounding, np.where(support >= min_particles(degree), rcond, 0.0)
+    index, w, rcond = _block_weights(x, queries, h, degree, orders, window, max_neighbours, counts)
     fn = f[index]  # (Q, m, k)
     values = np.einsum("qmt,qmk->qtk", w, fn)
-    norm = np.sqrt(np.einsum("qmt,qmt->qt", w, w))
-    rounding = np.finfo(float).eps * np.einsum("qmt,qmk->qtk", np.abs(w), np.abs(fn))
+    inv_count = 1.0 if counts is None else 1.0 / counts[index][:, :, None]
+    norm = np.sqrt(np.einsum("qmt,qmt->qt", w, w * inv_count))
+    used = np.any(w != 0, axis=2)  # padding carries zero weight
+    f_norm = np.sqrt(np.einsum("qm,qmk,qmk->qk", used.astype(float), fn, fn))
+    rounding = np.finfo(float).eps * norm[:, :, None] * f_norm[:, None, :]
     return values, norm, rounding, rcond
 
 
@@ -119,11 +196,11 @@ def _widen(
     queries: FloatArray,
     hq: FloatArray,
     rcond: FloatArray,
-    todo: NDArray[np.intp],
+    todo: IntArray,
     cap: float,
     degree: int,
     n: int,
-) -> NDArray[np.intp]:
+) -> IntArray:
     """Queries of ``todo`` to retry wider (``hq`` updated in place); raise if at the cap."""
     bad = todo[rcond[todo] < RCOND_MIN]
     stuck = bad[hq[bad] >= cap]
@@ -147,15 +224,15 @@ def _prepare(
             f"{min_particles(degree)} distinct x values, got {len(x)}"
         )
     cap = 0.5 * float(x[-1] - x[0])
-    hq = np.minimum(np.broadcast_to(np.asarray(h, dtype=np.float64), (len(queries),)), cap).copy()
-    return hq, cap
+    hq = np.minimum(np.broadcast_to(np.asarray(h, dtype=np.float64), (len(queries),)), cap)
+    return hq.copy(), cap
 
 
 @dataclass(frozen=True)
 class WindowWeights:
     """Explicit weights: ``estimate[q, t] = sum_m weights[q, m, t] * f[index[q, m]]``."""
 
-    index: NDArray[np.intp]
+    index: IntArray
     weights: FloatArray
     h: FloatArray
     rcond: FloatArray
@@ -180,7 +257,7 @@ def corrected_weights_1d(
     hq, cap = _prepare(x, queries, h, degree)
     Q = len(queries)
     rcond = np.empty(Q)
-    passes: list[tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]] = []
+    passes: list[tuple[IntArray, IntArray, FloatArray]] = []
     todo = np.arange(Q)
     while len(todo):
         index, w, rcond[todo] = _block_weights(
@@ -209,6 +286,8 @@ def corrected_1d(
     window: str = "triweight",
     max_neighbours: int | None = None,
     block: int = DEFAULT_BLOCK,
+    counts: FloatArray | None = None,
+    need_norm: bool = True,
 ) -> LocalEstimate:
     """Moment-corrected derivative estimates at 1-D query points.
 
@@ -221,7 +300,7 @@ def corrected_1d(
     queries : ndarray (Q,)
         Query positions inside ``[x[0], x[-1]]``.
     h : float or ndarray (Q,)
-        Half-width of each window; capped at half the data span.
+        Smoothing length (support radius ``TAPER * h``); capped at half the span.
     degree : int
         Local polynomial degree ``p >= max(orders)``.
     orders : tuple of int
@@ -229,9 +308,16 @@ def corrected_1d(
     window : str
         Window weight, see :data:`sph3learn.kernels.WINDOWS`.
     max_neighbours : int, optional
-        Thin windows holding more particles than this to every ``s``-th one.
+        Thin windows holding more particles than this to every ``k``-th one.
     block : int
         Target ``(query, neighbour)`` pairs per chunk.
+    counts : ndarray (n,), optional
+        Multiplicity of each particle, for binned data (see
+        :func:`sph3learn.particles.bin_consecutive`): each sample counts
+        ``c_j`` times in the fit and has variance ``sigma^2 / c_j``.
+    need_norm : bool
+        Whether ``weight_norm`` (and ``rounding``) are needed; skipping them
+        saves about a third of the work of wide windows.
 
     Returns
     -------
@@ -252,14 +338,20 @@ def corrected_1d(
     rcond = np.empty(Q)
     todo = np.arange(Q)
     while len(todo):
-        lo, hi = interval_bounds(x, queries[todo] - hq[todo], queries[todo] + hq[todo])
+        s = TAPER * hq[todo]
+        lo, hi = interval_bounds(x, queries[todo] - s, queries[todo] + s)
         width = int((hi - lo).max()) + 1
         if max_neighbours is not None:
             width = min(width, max_neighbours + 1)
-        per_item = width * (degree + 1) * (degree + 1 + T)
-        for part in chunks(len(todo), per_item, block):
+        per_item = width * (degree + 1 + T + k)
+
+        def run(part: slice, todo: IntArray = todo) -> None:
             sel = todo[part]
-            out = _fit_block(x, f, queries[sel], hq[sel], degree, orders, window, max_neighbours)
+            args = (degree, orders, window, max_neighbours, counts, need_norm)
+            out = _fit_block(x, f, queries[sel], hq[sel], *args)
             values[sel], norm[sel], rounding[sel], rcond[sel] = out
+
+        for part in chunks(len(todo), per_item, block):
+            run(part)
         todo = _widen(queries, hq, rcond, todo, cap, degree, len(x))
     return LocalEstimate(values, norm, rounding, hq, rcond)

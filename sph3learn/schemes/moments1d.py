@@ -1,0 +1,142 @@
+"""The 1-D corrected fit from window moments, without forming per-neighbour weights.
+
+In one dimension the Gram matrix of the window-weighted local fit is a Hankel
+matrix of the window's power moments.  With ``v_j = (x_j - mid)/rad`` (``|v_j| <= 1``
+over the neighbours) and window weights ``W_j``,
+
+.. math::
+    S_m = \\sum_j W_j v_j^m \\ (m \\le 2p), \\qquad
+    B_k = \\sum_j W_j v_j^k f_j \\ (k \\le p), \\qquad
+    G = T H T^\\top,\\ H_{il} = S_{i+l}, \\qquad b = T B,
+
+where ``T`` holds the monomial coefficients of the Legendre polynomials
+``P_0 .. P_p``.  The derivative estimate is ``d^T G^{-1} b`` and its weight
+norm ``sqrt(z^T T H^{(2)} T^T z)`` with ``z = G^{-1} d`` and ``H^(2)`` the Hankel
+matrix of ``sum_j W_j^2 v_j^m``.  This costs ``O(p m)`` per query instead of the
+``O(p^2 m)`` of forming the basis matrix, and gives the same numbers to about
+``eps * |T|^2``: ``|v| <= 1`` keeps every power moment bounded by ``S_0``, and the
+Legendre coefficients stay below ``2^p``.  It is used for wide windows
+(:data:`MIN_WIDTH_FACTOR`), and only up to degree :data:`MAX_DEGREE`.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..kernels import window_weight
+from .corrected import basis_derivatives, batched_cholesky, cholesky_solve
+
+FloatArray = NDArray[np.float64]
+
+MAX_DEGREE = 6
+"""Above this degree the monomial moments cost too many digits: measured, degree 10
+estimates differ from the direct path by ~1e-7 relative, degree 6 by ~1e-10."""
+
+MIN_WIDTH_FACTOR = 4
+"""The moment path is used when the padded window holds more than this many
+particles per basis function."""
+
+
+@lru_cache(maxsize=32)
+def legendre_monomial_matrix(degree: int) -> FloatArray:
+    """``T[k, i]``: coefficient of ``v^i`` in the Legendre polynomial ``P_k(v)``."""
+    T = np.zeros((degree + 1, degree + 1))
+    for k in range(degree + 1):
+        T[k, : k + 1] = np.polynomial.legendre.leg2poly(np.eye(degree + 1)[k][: k + 1])
+    T.setflags(write=False)
+    return T
+
+
+def moment_fit(
+    x: FloatArray,
+    f: FloatArray,
+    index: NDArray[np.intp],
+    valid: NDArray[np.bool_],
+    window_frame: tuple[FloatArray, FloatArray],
+    basis_frame: tuple[FloatArray, FloatArray],
+    queries: FloatArray,
+    degree: int,
+    orders: tuple[int, ...],
+    window: str,
+    counts: FloatArray | None = None,
+    need_norm: bool = True,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Values ``(Q, T, k)``, weight norms ``(Q, T)``, rounding ``(Q, T, k)`` and ``rcond``.
+
+    Parameters
+    ----------
+    x, f : ndarray (n,), (n, k)
+        Sorted particles and samples.
+    index, valid : ndarray (Q, m)
+        Padded neighbour indices and their mask.
+    window_frame : (ndarray (Q,), ndarray (Q,))
+        Window centres ``c`` and support radii ``s``: weights ``W(|x_j - c|/s)``.
+    basis_frame : (ndarray (Q,), ndarray (Q,))
+        Basis centres and radii: ``v = (x_j - mid)/rad`` lies in ``[-1, 1]``.
+    queries : ndarray (Q,)
+        Query positions.
+    degree : int
+        Local polynomial degree ``p``.
+    orders : tuple of int
+        Derivative orders.
+    window : str
+        Window weight name.
+    counts : ndarray (n,), optional
+        Multiplicity of each particle (binned data: the fit weight is
+        ``W_j c_j`` and the sample variance ``sigma^2 / c_j``).
+    need_norm : bool
+        Compute the weight norms (else they are NaN and so is ``rounding``).
+    """
+    centre, scale = window_frame
+    mid, rad = basis_frame
+    xn = x[index]
+    W = window_weight(np.abs(xn - centre[:, None]) / scale[:, None], window) * valid
+    V = (xn - mid[:, None]) / rad[:, None]
+    if counts is not None:
+        c = counts[index]
+        W2 = W * W * c
+        W = W * c
+    else:
+        W2 = W * W
+    F = f[index]
+    nb = degree + 1
+    S = np.empty((len(V), 2 * degree + 1))
+    S2 = np.empty_like(S)
+    B = np.empty((len(V), nb, f.shape[1]))
+    power = W.copy()
+    power2 = W2
+    for m in range(2 * degree + 1):
+        if m:
+            power *= V
+            if need_norm:
+                power2 *= V
+        S[:, m] = power.sum(axis=1)
+        if need_norm:
+            S2[:, m] = power2.sum(axis=1)
+        if m < nb:
+            B[:, m] = np.einsum("qj,qjk->qk", power, F)
+    T = legendre_monomial_matrix(degree)
+    hankel = np.add.outer(np.arange(nb), np.arange(nb))
+    G = T @ S[:, hankel] @ T.T
+    b = T @ B
+    diag = np.einsum("qii->qi", G)
+    eq = 1.0 / np.sqrt(np.where(diag > 0, diag, np.inf))
+    G *= eq[:, :, None] * eq[:, None, :]
+    L, rcond = batched_cholesky(G)
+    rcond = np.where(np.all(diag > 0, axis=1), rcond, 0.0)
+    order_idx = np.array(orders, dtype=np.intp)[:, None]
+    D = basis_derivatives(((queries - mid) / rad)[:, None], degree, order_idx)
+    D = D * (rad[:, None] ** -order_idx[:, 0].astype(float))[:, None, :]
+    Z = cholesky_solve(L, D * eq[:, :, None]) * eq[:, :, None]  # (Q, nb, T)
+    values = np.einsum("qat,qak->qtk", Z, b)
+    if need_norm:
+        G2 = T @ S2[:, hankel] @ T.T
+        norm = np.sqrt(np.maximum(np.einsum("qat,qab,qbt->qt", Z, G2, Z), 0.0))
+    else:
+        norm = np.full(Z.shape[::2], np.nan)
+    f_norm = np.sqrt(np.einsum("qj,qjk->qk", valid.astype(float), F * F))
+    rounding = np.finfo(float).eps * norm[:, :, None] * f_norm[:, None, :]
+    return values, norm, rounding, rcond

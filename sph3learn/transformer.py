@@ -1,0 +1,222 @@
+"""``ThirdDerivativeTransformer``: f''' of every row of a matrix of signals.
+
+Rows are signals (spectra, curves) sampled at the shared coordinates ``x``.
+The scheme is linear in the samples, so ``fit`` builds the weights once as a
+sparse ``(n_out, n_features)`` matrix ``W`` and ``transform`` is one sparse
+product ``X @ W.T``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import sparse
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from . import _validation as V
+from .estimator import ThirdDerivativeEstimator
+from .frames import weight_matrix
+
+FloatArray = NDArray[np.float64]
+
+MIN_FEATURES = 4
+"""A third derivative needs at least four distinct coordinates (degree 3)."""
+
+
+def _as_coordinates(values: Any, name: str) -> FloatArray:
+    arr = V._to_float_array(values, name)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}")
+    V.check_finite(arr, name)
+    return arr
+
+
+class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
+    """Third derivative of each row of ``X``, the rows sampled at shared ``x``.
+
+    Parameters
+    ----------
+    x : array-like of shape (n_features,), optional
+        Coordinates of the columns (any order, non-uniform, duplicates are
+        averaged).  Default ``arange(n_features)``.
+    x_out : array-like of shape (n_out,), optional
+        Where to evaluate f''' (inside the range of ``x``).  Default ``x``.
+    scheme, h, degree, window
+        As for :class:`~sph3learn.ThirdDerivativeEstimator`.  ``h="auto"``
+        and ``degree="auto"`` are chosen once at ``fit`` from the mean of the
+        rows without NaN.  For ``scheme="corrected"`` ``W`` comes straight
+        from the local fits; for the other schemes it is the estimator applied
+        to the unit vectors (``O(n_features**2)`` at fit).
+    nan_policy : {"raise", "omit"}, default="raise"
+        ``"raise"``: NaN in ``X`` is a ``ValueError``.  ``"omit"``: NaN
+        entries are left out by marking as NaN every output whose weights touch
+        one; the other outputs of the row are unchanged (their weights do not
+        involve the missing samples).  ``h="auto"`` then uses the rows without
+        NaN.  inf is always an error.
+
+    Attributes
+    ----------
+    weights_ : scipy.sparse.csr_array of shape (n_out, n_features)
+        ``transform(X) = X @ weights_.T``.
+    x_, x_out_ : ndarray
+        Coordinates used.
+    h_ : float
+        Smoothing length used.
+    degree_ : int or None
+        Degree used (corrected scheme).
+    n_features_in_ : int
+    feature_names_in_ : ndarray of str
+        When ``X`` at ``fit`` has string column names.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sph3learn import ThirdDerivativeTransformer
+    >>> x = np.linspace(0.0, 2.0, 41)
+    >>> X = np.stack([x**3, 2 * x**3 - x**2, np.ones_like(x)])
+    >>> t = ThirdDerivativeTransformer(x=x, x_out=[0.0, 1.0, 2.0]).fit(X)
+    >>> np.round(t.transform(X), 8) + 0.0
+    array([[ 6.,  6.,  6.],
+           [12., 12., 12.],
+           [ 0.,  0.,  0.]])
+    >>> t.get_feature_names_out().tolist()
+    ['d3_at_0', 'd3_at_1', 'd3_at_2']
+    """
+
+    def __init__(
+        self,
+        x: Any = None,
+        x_out: Any = None,
+        scheme: str = "corrected",
+        h: float | str = "auto",
+        degree: int | str = "auto",
+        window: str = "triweight",
+        nan_policy: str = "raise",
+    ) -> None:
+        self.x = x
+        self.x_out = x_out
+        self.scheme = scheme
+        self.h = h
+        self.degree = degree
+        self.window = window
+        self.nan_policy = nan_policy
+
+    def _check_X(self, X: Any, reset: bool) -> FloatArray:
+        V.check_choice(self.nan_policy, "nan_policy", V.NAN_POLICIES)
+        X = validate_data(self, X, reset=reset, dtype=np.float64, ensure_all_finite="allow-nan")
+        if np.isinf(X).any():
+            r, c = np.argwhere(np.isinf(X))[0]
+            raise ValueError(f"X contains inf (first at row {r}, column {c})")
+        if self.nan_policy == "raise" and np.isnan(X).any():
+            r, c = np.argwhere(np.isnan(X))[0]
+            raise ValueError(
+                f"X contains NaN (first at row {r}, column {c}); fill it, or pass "
+                "nan_policy='omit' to mark the outputs that depend on it as NaN"
+            )
+        return X
+
+    def fit(self, X: Any, y: Any = None) -> ThirdDerivativeTransformer:
+        """Choose ``h`` and ``degree`` if needed and build ``weights_``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Signals, one per row.
+        y : None
+            Ignored.
+
+        Returns
+        -------
+        self
+        """
+        X = self._check_X(X, reset=True)
+        n = X.shape[1]
+        if n < MIN_FEATURES:
+            raise ValueError(
+                f"too few features: a third derivative needs at least {MIN_FEATURES} sample "
+                f"coordinates (columns of X), got n_features = {n}"
+            )
+        x = np.arange(n, dtype=np.float64) if self.x is None else _as_coordinates(self.x, "x")
+        if len(x) != n:
+            raise ValueError(f"x has {len(x)} coordinates but X has n_features = {n} columns")
+        x_out = x if self.x_out is None else _as_coordinates(self.x_out, "x_out")
+        V.check_in_range(x_out[:, None], x.min(keepdims=True), x.max(keepdims=True), "x_out")
+        complete = ~np.isnan(X).any(axis=1)
+        if not complete.any():
+            raise ValueError("every row of X contains NaN: no complete row to fit h from")
+        params = dict(scheme=self.scheme, window=self.window, nan_policy="raise")
+        est = ThirdDerivativeEstimator(h=self.h, degree=self.degree, **params)
+        est.fit(x, X[complete].mean(axis=0))
+        self.h_, self.degree_ = float(est.h_), est.degree_
+        if self.scheme == "corrected":
+            W = weight_matrix(x, x_out, self.h_, int(est.degree_), self.window)
+        else:
+            deg = "auto" if est.degree_ is None else est.degree_
+            unit = ThirdDerivativeEstimator(h=self.h_, degree=deg, **params).fit(x, np.eye(n))
+            W = sparse.csr_array(unit.predict(x_out))
+        self.weights_ = W
+        self.x_, self.x_out_ = x, x_out
+        return self
+
+    def transform(self, X: Any) -> FloatArray:
+        """f''' of each row at ``x_out_``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        ndarray of shape (n_samples, n_out)
+        """
+        check_is_fitted(self, "weights_")
+        X = self._check_X(X, reset=False)
+        W = self.weights_
+        nan = np.isnan(X)
+        if not nan.any():
+            return np.ascontiguousarray((W @ X.T).T)
+        out = np.ascontiguousarray((W @ np.where(nan, 0.0, X).T).T)
+        touched = (abs(W) @ nan.T.astype(np.float64)).T > 0
+        out[touched] = np.nan
+        return out
+
+    def get_feature_names_out(self, input_features: Any = None) -> NDArray[np.object_]:
+        """Output names: ``"<input>_d3"``, or ``"d3_at_<x_out>"`` when ``x_out`` is given.
+
+        Parameters
+        ----------
+        input_features : array-like of str, optional
+            Input names; must match ``feature_names_in_`` when that is set.
+
+        Returns
+        -------
+        ndarray of str objects
+        """
+        check_is_fitted(self, "weights_")
+        names_in = getattr(self, "feature_names_in_", None)
+        if input_features is None:
+            input_features = (
+                names_in if names_in is not None else [f"x{i}" for i in range(self.n_features_in_)]
+            )
+        input_features = np.asarray(input_features, dtype=object)
+        if len(input_features) != self.n_features_in_:
+            raise ValueError(
+                f"input_features should have length equal to number of features "
+                f"({self.n_features_in_}), got {len(input_features)}"
+            )
+        if names_in is not None and not np.array_equal(input_features, names_in):
+            raise ValueError("input_features is not equal to feature_names_in_")
+        if self.x_out is None:
+            return np.asarray([f"{name}_d3" for name in input_features], dtype=object)
+        return np.asarray([f"d3_at_{v:.12g}" for v in self.x_out_], dtype=object)
+
+    def __sklearn_tags__(self):  # type: ignore[no-untyped-def]
+        tags = super().__sklearn_tags__()
+        tags.input_tags.allow_nan = self.nan_policy == "omit"
+        return tags
+
+
+__all__ = ["ThirdDerivativeTransformer"]

@@ -1,0 +1,24 @@
+"""The noisy-data study runs in quick mode and passes its own checks."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "examples" / "noisy_study.py"
+
+
+@pytest.mark.examples
+def test_noisy_study_quick():
+    """``noisy_study.py --quick`` exits 0 and prints its table and summary."""
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPT), "--quick"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+        cwd=SCRIPT.parents[1],
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "auto/best-fixed ratio" in proc.stdout
