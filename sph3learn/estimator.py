@@ -16,6 +16,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
+from ._nd import NDMixin
 from .bandwidth import (
     DEGREES,
     NOISY_DEGREES,
@@ -40,7 +41,7 @@ CSPM_H_IN_SPACINGS = 5.0
 particles on [0, 1])."""
 
 
-class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
+class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
     """Estimate f''' from samples ``(x_j, f_j)`` with SPH kernels.
 
     Parameters
@@ -114,6 +115,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         derivative_kernel: str = "corrected",
         nan_policy: str = "raise",
         rtol: float = 1e-8,
+        derivative: tuple[int, ...] | None = None,
     ) -> None:
         self.scheme = scheme
         self.h = h
@@ -123,6 +125,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         self.derivative_kernel = derivative_kernel
         self.nan_policy = nan_policy
         self.rtol = rtol
+        self.derivative = derivative
 
     # ------------------------------------------------------------------ fit
     def fit(self, X: Any, y: Any, df: Any = None, d2f: Any = None) -> ThirdDerivativeEstimator:
@@ -149,11 +152,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         V.check_choice(self.derivative_kernel, "derivative_kernel", DERIVATIVE_KERNELS)
         x = V.check_points(X, "X")
         validate_data(self, X, reset=True, skip_check_array=True)
-        if x.shape[1] != 1:
-            raise ValueError(
-                f"X has {x.shape[1]} features; ThirdDerivativeEstimator estimates f''' along "
-                "one coordinate, so X must have shape (n,) or (n, 1)"
-            )
+        self.n_features_in_ = x.shape[1]
         V.check_choice(self.nan_policy, "nan_policy", V.NAN_POLICIES)
         x, y, df, d2f = V.apply_nan_policy(x, y, df, d2f, self.nan_policy)
         values = V.check_values(y, len(x), "y")
@@ -164,6 +163,13 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         for v, name in zip(extras, ("df", "d2f")):
             if v is not None and v.shape != values.shape:
                 raise ValueError(f"{name} must have the shape of y, {values.shape}, got {v.shape}")
+        if x.shape[1] > 1:
+            if df is not None or d2f is not None:
+                raise ValueError("df and d2f (for scheme='cspm') are 1-D only")
+            self._fit_nd(x, values, degree, h)
+            return self
+        if self.derivative is not None and tuple(np.ravel(self.derivative)) != (3,):
+            raise ValueError(f"derivative={self.derivative!r}: 1-D data have only d3/dx3, (3,)")
         self._single_output = values.ndim == 1
         cols = lambda v: None if v is None else v.reshape(len(x), -1)  # noqa: E731
         self.particles_ = ParticleSet(x, cols(values), cols(extras[0]), cols(extras[1]))
@@ -223,6 +229,8 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         self._corrected_h, self._corrected_degree = self.h_, self.degree_
 
     def _noise_array(self) -> FloatArray:
+        if self.particles_.dim > 1:
+            return self._noise_nd()
         if getattr(self, "_noise", None) is None:
             p = self.particles_
             self._noise = noise_std(p.x1, p.f, window=self.window)
@@ -272,6 +280,9 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         f3 : ndarray of shape (n_queries,) or (n_queries, k)
         std : ndarray like ``f3``, only with ``return_std=True``
         """
+        check_is_fitted(self, "particles_")
+        if self.particles_.dim > 1:
+            return self._predict_nd(X, return_std)
         q = self._queries(X)
         if self.scheme == "cspm":
             if return_std:
@@ -320,8 +331,19 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
 
         Returns an array of shape ``(n_queries, len(orders))`` (or
         ``(n_queries, len(orders), k)`` for ``k`` outputs) from one solve per
-        query; ``orders`` may include any order up to ``degree_``.
+        query; ``orders`` may include any order up to ``degree_``.  In N-D each
+        order is a multi-index, e.g. ``[(0, 0), (1, 0), (0, 1)]`` for f and
+        its gradient.
         """
+        check_is_fitted(self, "particles_")
+        if self.particles_.dim > 1:
+            q = self._queries_nd(X)
+            alphas = np.array(orders, dtype=np.intp).reshape(len(orders), -1)
+            if alphas.shape[1] != q.shape[1] or np.any(alphas < 0):
+                raise ValueError(f"orders must be multi-indices of length {q.shape[1]} in N-D")
+            if alphas.sum(axis=1).max() > self.degree_:
+                raise ValueError(f"derivative order exceeds degree {self.degree_}")
+            return self._out(self._partials(q, alphas).values)
         q = self._queries(X)
         if not hasattr(self, "_corrected_h"):
             raise ValueError("predict_derivatives needs scheme='corrected'")

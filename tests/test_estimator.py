@@ -66,7 +66,10 @@ BAD_FIT = [
     (dict(X=np.arange(5.0), y=np.arange(4.0)), r"length mismatch: X has 5 points but y has 4"),
     (dict(X=[], y=[]), r"X is empty"),
     (dict(X=np.arange(5.0), y=list("abcde")), r"y must be numeric"),
-    (dict(X=np.ones((5, 2)), y=np.arange(5.0)), r"X has 2 features"),
+    (
+        dict(X=np.random.default_rng(0).uniform(size=(5, 2)), y=np.arange(5.0)),
+        r"too few particles: a degree-6 fit in 2 dimensions",
+    ),
     (dict(X=np.arange(3.0), y=np.arange(3.0)), r"too few particles"),
     (dict(X=np.zeros((4, 1, 1)), y=np.arange(4.0)), r"X must have shape"),
 ]

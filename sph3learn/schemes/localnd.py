@@ -1,0 +1,206 @@
+"""The corrected scheme on scattered particles in d dimensions (KD-tree neighbours).
+
+For a query ``x`` the neighbourhood is its ``K`` nearest particles (one
+vectorised ``scipy.spatial.cKDTree.query`` for a whole chunk of queries, no
+Python lists), with ``r_K`` the distance to the farthest.  The local fit of
+:mod:`sph3learn.schemes.corrected` uses window weights ``W(|x_j - x| /
+(TAPER r_K))``, which keep the farthest neighbour's weight positive, and the
+tensor Legendre basis of total degree ``p`` in scaled coordinates that map
+the neighbours' bounding box onto ``[-1, 1]^d`` (measured at the hull of 2e4
+points in 3-D: centring on the query instead loses 5 more digits).  Near the
+hull the nearest neighbours lie on one side: the neighbourhood is one-sided by
+construction.  Any mixed partial ``d^alpha f`` comes from the same solve.
+
+A neighbourhood whose Gram matrix is singular (``rcond < RCOND_MIN``, e.g.
+all neighbours on a line in 2-D) is retried with ``K`` multiplied by
+:data:`WIDEN_FACTOR`; if even all particles do not suffice, a ``ValueError``
+names the query.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from ..kernels import window_weight
+from ..neighbours import DEFAULT_BLOCK, chunks
+from .corrected import RCOND_MIN, local_polynomial_weights, multi_indices
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+TAPER = 1.5
+WIDEN_FACTOR = 1.5
+
+
+def basis_size(dim: int, degree: int) -> int:
+    """Number of polynomials of total degree ``<= p`` in ``d`` variables: ``C(p+d, d)``."""
+    return comb(degree + dim, dim)
+
+
+def default_neighbours(dim: int, degree: int) -> int:
+    """Neighbours per query: twice the basis size plus ``2 d`` (a mildly overdetermined fit)."""
+    return 2 * basis_size(dim, degree) + 2 * dim
+
+
+def third_order_indices(dim: int) -> IntArray:
+    """All multi-indices with ``|alpha| = 3``, in the order of :func:`multi_indices`.
+
+    Examples
+    --------
+    >>> third_order_indices(2).tolist()
+    [[3, 0], [2, 1], [1, 2], [0, 3]]
+    """
+    rows = multi_indices(dim, 3)
+    return rows[rows.sum(axis=1) == 3]
+
+
+@dataclass(frozen=True)
+class LocalEstimateND:
+    """Estimates ``(Q, T, k)``, weight norms ``(Q, T)``, neighbour counts and ``rcond``."""
+
+    values: FloatArray
+    weight_norm: FloatArray
+    neighbours: IntArray
+    rcond: FloatArray
+
+
+def _fit_block(
+    tree: cKDTree,
+    x: FloatArray,
+    queries: FloatArray,
+    k: int,
+    degree: int,
+    orders: IntArray,
+    window: str,
+) -> tuple[IntArray, FloatArray, FloatArray]:
+    """Neighbour indices ``(Q, K)``, x-unit weights ``(Q, K, T)`` and ``rcond``."""
+    dist, index = tree.query(queries, k=k)
+    dist = dist.reshape(len(queries), k)
+    index = index.reshape(len(queries), k)
+    radius = dist[:, -1]
+    radius = np.where(radius > 0, radius, 1.0)
+    W = window_weight(dist / (TAPER * radius[:, None]), window)
+    # per-axis basis frame: the neighbours' bounding box mapped to [-1, 1]^d, so a
+    # one-sided neighbourhood at the hull fills the Legendre box (conditioning)
+    xn = x[index]
+    lo, hi = xn.min(axis=1), xn.max(axis=1)
+    mid = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo)
+    half = np.where(half > 0, half, radius[:, None])
+    xi = (xn - mid[:, None, :]) / half[:, None, :]
+    xi0 = (queries - mid) / half
+    lw = local_polynomial_weights(xi, W, xi0, degree, orders)
+    per_x = np.prod(half[:, None, :] ** -orders[None, :, :].astype(float), axis=2)  # (Q, T)
+    return index, lw.weights * per_x[:, None, :], lw.rcond
+
+
+def corrected_nd(
+    tree: cKDTree,
+    x: FloatArray,
+    f: FloatArray,
+    queries: FloatArray,
+    degree: int,
+    orders: IntArray,
+    neighbours: int | None = None,
+    window: str = "triweight",
+    block: int = DEFAULT_BLOCK,
+) -> LocalEstimateND:
+    """Moment-corrected partial derivatives at scattered d-dimensional queries.
+
+    Parameters
+    ----------
+    tree : cKDTree
+        Tree over ``x``.
+    x : ndarray (n, d)
+        Distinct particle positions.
+    f : ndarray (n, k)
+        Samples.
+    queries : ndarray (Q, d)
+        Query positions.
+    degree : int
+        Total degree ``p`` of the local polynomial.
+    orders : ndarray (T, d) of int
+        Multi-indices ``alpha`` of the partials ``d^alpha f`` to return.
+    neighbours : int, optional
+        ``K`` (default :func:`default_neighbours`).
+    window : str
+        Window weight.
+
+    Returns
+    -------
+    LocalEstimateND
+
+    Raises
+    ------
+    ValueError
+        With too few particles, or a neighbourhood singular even with all of them.
+    """
+    n, dim = x.shape
+    nb = basis_size(dim, degree)
+    if n < nb:
+        raise ValueError(
+            f"too few particles: a degree-{degree} fit in {dim} dimensions needs at least "
+            f"{nb} distinct points, got {n}"
+        )
+    K = min(n, neighbours or default_neighbours(dim, degree))
+    Q, T = len(queries), len(orders)
+    values = np.empty((Q, T, f.shape[1]))
+    norm = np.empty((Q, T))
+    rcond = np.zeros(Q)
+    used = np.full(Q, K)
+    todo = np.arange(Q)
+    while len(todo):
+        k_now = int(used[todo[0]])
+        for part in chunks(len(todo), k_now * (nb + T + f.shape[1]), block):
+            sel = todo[part]
+            index, w, rcond[sel] = _fit_block(tree, x, queries[sel], k_now, degree, orders, window)
+            values[sel] = np.einsum("qmt,qmk->qtk", w, f[index])
+            norm[sel] = np.sqrt(np.einsum("qmt,qmt->qt", w, w))
+        bad = todo[rcond[todo] < RCOND_MIN]
+        if len(bad) and k_now >= n:
+            q = int(bad[0])
+            raise ValueError(
+                f"the degree-{degree} local fit at query {q} ({queries[q].tolist()}) is singular "
+                f"even with all {n} particles (rcond={rcond[q]:.1e}); the points may be "
+                "degenerate (e.g. on a line); use a lower degree"
+            )
+        used[bad] = min(n, int(np.ceil(k_now * WIDEN_FACTOR)))
+        todo = bad
+    return LocalEstimateND(values, norm, used, rcond)
+
+
+def noise_std_nd(
+    tree: cKDTree, x: FloatArray, f: FloatArray, window: str = "triweight", max_rows: int = 2000
+) -> FloatArray:
+    """Noise level from residuals of local pilot fits at the particles (cf. :mod:`sph3learn.noise`).
+
+    ``sigma = 1.4826 median(|f_i - fhat_i| / sqrt(1 - 2 w_ii + sum_j w_ij^2))`` for
+    pilot degrees 2 and 4, the smaller kept; 0 below ``1e-12 rms(f)``.
+    """
+    n, dim = x.shape
+    rows = np.unique(np.linspace(0, n - 1, min(n, max_rows)).round().astype(np.intp))
+    best = np.full(f.shape[1], np.inf)
+    zero = np.zeros((1, dim), dtype=np.intp)
+    for degree in (2, 4):
+        K = min(n, default_neighbours(dim, degree))
+        if n < basis_size(dim, degree) + 2:
+            continue
+        index, w, rcond = _fit_block(tree, x, x[rows], K, degree, zero, window)
+        w = w[:, :, 0]
+        fitted = np.einsum("qm,qmk->qk", w, f[index])
+        self_w = np.where(index == rows[:, None], w, 0.0).sum(axis=1)
+        factor = 1.0 - 2.0 * self_w + np.einsum("qm,qm->q", w, w)
+        ok = (factor > 1e-3) & (rcond >= RCOND_MIN)
+        if ok.sum() < 8:
+            continue
+        scaled = np.abs(f[rows] - fitted)[ok] / np.sqrt(factor[ok])[:, None]
+        best = np.minimum(best, 1.482602218505602 * np.median(scaled, axis=0))
+    if not np.all(np.isfinite(best)):
+        return np.zeros(f.shape[1])
+    rms = np.sqrt(np.mean(f**2, axis=0))
+    return np.where(best <= 1e-12 * np.maximum(rms, np.finfo(float).tiny), 0.0, best)
