@@ -20,6 +20,12 @@ NAN_POLICIES = ("raise", "omit")
 
 
 def _to_float_array(values: Any, name: str) -> FloatArray:
+    if values is None:
+        raise ValueError(f"{name} is None: requires y to be passed, but the target y is None")
+    if hasattr(values, "tocsr") or hasattr(values, "toarray"):
+        raise TypeError(
+            f"Sparse data was passed for {name}, but dense data is required; use .toarray()"
+        )
     if hasattr(values, "to_numpy") and not isinstance(values, np.ndarray):
         values = values.to_numpy()
     arr = np.asarray(values)
@@ -31,7 +37,7 @@ def _to_float_array(values: Any, name: str) -> FloatArray:
         except (TypeError, ValueError):
             raise ValueError(f"{name} must be numeric; it holds non-numeric values") from None
     if arr.dtype.kind == "c":
-        raise ValueError(f"{name} must be real; complex values are not supported")
+        raise ValueError(f"Complex data not supported: {name} must be real")
     return np.asarray(arr, dtype=np.float64)
 
 
@@ -67,7 +73,9 @@ def check_points(X: Any, name: str = "X", n_features: int | None = None) -> Floa
     if arr.shape[0] == 0:
         raise ValueError(f"{name} is empty: at least one point is needed")
     if arr.shape[1] == 0:
-        raise ValueError(f"{name} has 0 features; at least one is needed")
+        raise ValueError(
+            f"{name} has 0 feature(s) (shape={arr.shape}) while a minimum of 1 is required."
+        )
     check_finite(arr, name)
     if n_features is not None and arr.shape[1] != n_features:
         raise ValueError(

@@ -151,6 +151,8 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         V.check_choice(self.boundary, "boundary", BOUNDARIES)
         V.check_choice(self.derivative_kernel, "derivative_kernel", DERIVATIVE_KERNELS)
         x = V.check_points(X, "X")
+        if len(x) == 1:
+            raise ValueError("too few particles: n_samples=1; a third derivative needs several")
         validate_data(self, X, reset=True, skip_check_array=True)
         self.n_features_in_ = x.shape[1]
         V.check_choice(self.nan_policy, "nan_policy", V.NAN_POLICIES)
