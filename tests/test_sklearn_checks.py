@@ -38,14 +38,8 @@ EXPECTED = {
         "check_methods_subset_invariance",
         "check_dict_unchanged",
         "check_fit2d_predict1d",
-        "check_fit_idempotent",
-        "check_fit_check_is_fitted",
-        "check_n_features_in",
-        "check_positive_only_tag_during_fit",
-        "check_estimators_unfitted",
         "check_regressors_score_interface",
         "check_sample_weight_equivalence_on_dense_data",
-        "check_estimator_sparse_tag",
     ]
 }
 EXPECTED["check_fit1d"] = "1-D X of shape (n,) is accepted on purpose: the design card's x(n)"
