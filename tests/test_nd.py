@@ -121,3 +121,15 @@ def test_nd_std_and_noise(rng):
     assert est.noise_std_ == pytest.approx(1e-4, rel=0.2)
     m, s = est.predict(X[:50], return_std=True)
     assert m.shape == s.shape == (50,) and np.all(s > 0)
+
+
+def test_vortex_example_quick():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "vortex_2d.py"
+    spec = importlib.util.spec_from_file_location("vortex_2d", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = module.main(quick=True)
+    assert out["err_f3"] < 1e-3 and out["err_gl"] < 1e-3
