@@ -29,10 +29,10 @@ from .schemes.local1d import corrected_weights_1d, min_particles
 
 FloatArray = NDArray[np.float64]
 
-MAX_RESIDUALS = 2000
+MAX_RESIDUALS = 1000
 RELATIVE_FLOOR = 1e-12
 PILOT_DEGREES = (2, 6, 10)
-PILOT_NEIGHBOURS = (12, 40, 160)
+PILOT_NEIGHBOURS = (16, 64)
 MAD_TO_SIGMA = 1.482602218505602
 
 
