@@ -56,6 +56,11 @@ class BandwidthChoice:
         percentile over the probes).
     ladders : dict
         Per scored degree: the ``h`` ladder and the estimated error on it.
+
+    Examples
+    --------
+    >>> BandwidthChoice(h=0.2, degree=8, expected_error=1e-9)
+    BandwidthChoice(h=0.2, degree=8, expected_error=1e-09)
     """
 
     h: float
@@ -186,6 +191,14 @@ def select_bandwidth(
     ------
     ValueError
         When no candidate has a window with enough particles.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.linspace(0.0, 1.0, 201)
+    >>> choice = select_bandwidth(x, np.exp(x)[:, None], rtol=1e-8)
+    >>> choice.degree in DEGREES, 0 < choice.h <= 0.5, choice.expected_error < 1e-6
+    (True, True, True)
     """
     probes = x[probe_indices(len(x), n_probes)]
     sigma = np.broadcast_to(np.asarray(noise_std, dtype=np.float64), (f.shape[1],))
