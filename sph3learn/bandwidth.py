@@ -230,11 +230,15 @@ def select_bandwidth(
         typical = float(np.nanmedian(np.abs(finite))) if np.isfinite(finite).any() else 0.0
         goal = max(2.0 * best.expected_error, rtol * typical)
         best = min((c for c in per_degree if c.expected_error <= goal), key=lambda c: c.degree)
+    if best is None and fixed_degree and len(x) >= min_particles(degrees[0]):
+        # too few particles to score against degree p + 2: use the widest window
+        return BandwidthChoice(float(hs[-1]), degrees[0], float("inf"), ladders)
     if best is None:
-        need = min_particles(needed[-1]) + 1
         raise ValueError(
-            f"too few particles for the corrected scheme's automatic h: need at least {need} "
-            f"distinct x values, got {len(x)}; pass a lower degree or more particles"
+            f"too few particles for the corrected scheme's automatic h: no window of the "
+            f"{len(x)} distinct x values holds the {min_particles(needed[-1]) + 1} particles "
+            f"that scoring degree {needed[-1]} needs (clustered or too few points); pass a "
+            "lower degree, a fixed h, or more particles"
         )
     return BandwidthChoice(best.h, best.degree, best.expected_error, ladders)
 
@@ -325,6 +329,13 @@ def select_bandwidth_lepskii(
             degree, err = p + degree_shift, float(np.median(s_lift)) * (1 + lift_bias)
         if best is None or err < best.expected_error:
             best = BandwidthChoice(float(hs[k]), degree, err)
-    if best is None:
-        return select_bandwidth(x, f, noise_std=sigma, window=window)
+    if best is None:  # too few particles for Lepskii: the exact-data rule, noise included
+        return select_bandwidth(
+            x,
+            f,
+            degrees if len(degrees) > 1 else degrees,
+            noise_std=sigma,
+            window=window,
+            fixed_degree=len(degrees) == 1,
+        )
     return BandwidthChoice(best.h, best.degree, best.expected_error, ladders)

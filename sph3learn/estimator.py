@@ -210,14 +210,24 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
                 choice = select_bandwidth_lepskii(p.x1, p.f, sigma, degrees, window=self.window)
             else:
                 degrees = DEGREES if degree == "auto" else (int(degree),)
-                choice = select_bandwidth(
-                    p.x1,
-                    p.f,
-                    degrees,
-                    window=self.window,
-                    fixed_degree=degree != "auto",
-                    rtol=self.rtol,
-                )
+                try:
+                    choice = select_bandwidth(
+                        p.x1,
+                        p.f,
+                        degrees,
+                        window=self.window,
+                        fixed_degree=degree != "auto",
+                        rtol=self.rtol,
+                    )
+                except ValueError:
+                    if degree != "auto" or p.n < 4:
+                        raise
+                    # too few (or too clustered) particles to compare degrees:
+                    # the lowest candidate degree that fits, on the widest window
+                    fallback = (max(3, min(DEGREES[0], p.n - 1)),)
+                    choice = select_bandwidth(
+                        p.x1, p.f, fallback, window=self.window, fixed_degree=True
+                    )
             self.bandwidth_ = choice
             self.h_, self.degree_ = choice.h, choice.degree
         else:

@@ -1,0 +1,256 @@
+"""Every invalid input of the public API, its exception type and its message.
+
+:data:`CASES` is the single source of truth: the test below evaluates each
+``call`` and checks the exception type and that the message matches ``pattern``
+(``re.search``); ``docs/bad_input.md`` is rendered from the same table by
+
+    python tests/test_bad_input_table.py        # rewrites docs/bad_input.md
+
+and :func:`test_docs_table_is_in_sync` fails when the two drift apart.
+
+CLI rows expect an exit status (``exit 1``: bad input, one stderr line
+``sph3learn: error: ...``; ``exit 2``: bad command-line syntax, argparse's usage
+lines then the error line) and match the pattern against stderr; bare file
+names refer to small CSV files written by :func:`make_namespace`
+(``good.csv`` holds columns ``t, f, s``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from sklearn.exceptions import NotFittedError
+
+from sph3learn import ThirdDerivativeEstimator, ThirdDerivativeTransformer, third_derivative
+from sph3learn.cli import main
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "bad_input.md"
+NF = "NotFittedError"
+
+# (face, what is wrong, call, exception, message pattern)
+# fmt: off
+CASES: list[tuple[str, str, str, str, str]] = [
+    ("estimator param", "unknown scheme", "E(scheme='euler').fit(x, y)", "ValueError", r"unknown scheme 'euler'; choose one of corrected, trapezoid, simpson, cspm"),  # noqa: E501
+    ("estimator param", "h not a number", "E(h='big').fit(x, y)", "ValueError", r"h must be a positive number or 'auto', got 'big'"),  # noqa: E501
+    ("estimator param", "h a bool", "E(h=True).fit(x, y)", "ValueError", r"h must be a positive number or 'auto', got True"),  # noqa: E501
+    ("estimator param", "h a list", "E(h=[0.1]).fit(x, y)", "ValueError", r"h must be a positive number or 'auto', got \[0.1\]"),  # noqa: E501
+    ("estimator param", "h <= 0", "E(h=-1.0).fit(x, y)", "ValueError", r"h must be a positive finite number, got -1.0"),  # noqa: E501
+    ("estimator param", "h = 0", "E(h=0.0).fit(x, y)", "ValueError", r"h must be a positive finite number, got 0.0"),  # noqa: E501
+    ("estimator param", "h NaN", "E(h=float('nan')).fit(x, y)", "ValueError", r"h must be a positive finite number, got nan"),  # noqa: E501
+    ("estimator param", "h inf", "E(h=float('inf')).fit(x, y)", "ValueError", r"h must be a positive finite number, got inf"),  # noqa: E501
+    ("estimator param", "degree < 3", "E(degree=2).fit(x, y)", "ValueError", r"degree must be between 3 and 15 for a third derivative, got 2"),  # noqa: E501
+    ("estimator param", "degree > 15", "E(degree=16).fit(x, y)", "ValueError", r"degree must be between 3 and 15 for a third derivative, got 16"),  # noqa: E501
+    ("estimator param", "degree a float", "E(degree=4.0).fit(x, y)", "ValueError", r"degree must be an integer or 'auto', got 4.0"),  # noqa: E501
+    ("estimator param", "degree a string", "E(degree='high').fit(x, y)", "ValueError", r"degree must be an integer or 'auto', got 'high'"),  # noqa: E501
+    ("estimator param", "degree a bool", "E(degree=True).fit(x, y)", "ValueError", r"degree must be an integer or 'auto', got True"),  # noqa: E501
+    ("estimator param", "unknown window", "E(window='box').fit(x, y)", "ValueError", r"unknown window 'box'; choose one of"),  # noqa: E501
+    ("estimator param", "unknown boundary", "E(boundary='wrap').fit(x, y)", "ValueError", r"unknown boundary 'wrap'; choose one of raise, corrected"),  # noqa: E501
+    ("estimator param", "unknown derivative_kernel", "E(derivative_kernel='fd').fit(x, y)", "ValueError", r"unknown derivative_kernel 'fd'; choose one of"),  # noqa: E501
+    ("estimator param", "unknown nan_policy", "E(nan_policy='drop').fit(x, y)", "ValueError", r"unknown nan_policy 'drop'; choose one of raise, omit"),  # noqa: E501
+    ("estimator fit", "X a scalar", "E().fit(1.0, y)", "ValueError", r"X must be an array of points, got a scalar"),  # noqa: E501
+    ("estimator fit", "X 3-D", "E().fit(np.zeros((20, 1, 1)), y)", "ValueError", r"X must have shape \(n,\) or \(n, d\), got shape \(20, 1, 1\)"),  # noqa: E501
+    ("estimator fit", "X empty", "E().fit([], [])", "ValueError", r"X is empty: at least one point is needed"),  # noqa: E501
+    ("estimator fit", "2-D X, all points equal", "E().fit(np.zeros((20, 2)), y)", "ValueError", r"too few particles: a degree-6 fit in 2 dimensions needs at least 28 distinct points, got 1"),  # noqa: E501
+    ("estimator fit", "X with 0 features", "E().fit(np.zeros((20, 0)), y)", "ValueError", r"X has 0 feature"),  # noqa: E501
+    ("estimator fit", "X holds NaN", "E().fit(np.where(x > 0.5, np.nan, x), y)", "ValueError", r"X contains NaN \(first at row 10\)"),  # noqa: E501
+    ("estimator fit", "X holds inf", "E().fit(np.where(x > 0.5, np.inf, x), y)", "ValueError", r"X contains inf \(first at row 10\)"),  # noqa: E501
+    ("estimator fit", "X non-numeric", "E().fit(['a'] * 20, y)", "ValueError", r"X must be numeric; it holds non-numeric values"),  # noqa: E501
+    ("estimator fit", "X complex", "E().fit(x + 1j, y)", "ValueError", r"X must be real"),  # noqa: E501
+    ("estimator fit", "y a scalar", "E().fit(x, 1.0)", "ValueError", r"y must be an array of length 20, got a scalar"),  # noqa: E501
+    ("estimator fit", "y of another length", "E().fit(x, y[:-1])", "ValueError", r"length mismatch: X has 20 points but y has 19 values"),  # noqa: E501
+    ("estimator fit", "y 3-D", "E().fit(x, np.zeros((20, 1, 1)))", "ValueError", r"y must have shape \(n,\) or \(n, k\), got shape \(20, 1, 1\)"),  # noqa: E501
+    ("estimator fit", "y with 0 columns", "E().fit(x, np.zeros((20, 0)))", "ValueError", r"y has 0 columns"),  # noqa: E501
+    ("estimator fit", "y holds NaN", "E().fit(x, np.where(x > 0.5, np.nan, y))", "ValueError", r"y contains NaN \(first at row 10\).*nan_policy='omit'"),  # noqa: E501
+    ("estimator fit", "y holds inf", "E().fit(x, np.where(x > 0.5, np.inf, y))", "ValueError", r"y contains inf \(first at row 10\)"),  # noqa: E501
+    ("estimator fit", "y non-numeric", "E().fit(x, ['a'] * 20)", "ValueError", r"y must be numeric; it holds non-numeric values"),  # noqa: E501
+    ("estimator fit", "y complex", "E().fit(x, y + 1j)", "ValueError", r"y must be real"),  # noqa: E501
+    ("estimator fit", "y all NaN, nan_policy='omit'", "E(nan_policy='omit').fit(x, np.full(20, np.nan))", "ValueError", r"y is NaN at every row: nothing left to fit"),  # noqa: E501
+    ("estimator fit", "df not shaped like y", "E(scheme='cspm').fit(x, y, df=np.zeros((20, 2)))", "ValueError", r"df must have the shape of y, \(20,\), got \(20, 2\)"),  # noqa: E501
+    ("estimator fit", "d2f of another length", "E(scheme='cspm').fit(x, y, d2f=np.zeros(19))", "ValueError", r"length mismatch: X has 20 points but d2f has 19 values"),  # noqa: E501
+    ("estimator fit", "fewer than degree+1 distinct x", "E(h=0.5, degree=6).fit(x[:5], y[:5])", "ValueError", r"too few particles: a degree-6 corrected fit needs at least 7 distinct x values, got 5"),  # noqa: E501
+    ("estimator fit", "duplicates leave too few distinct x", "E(h=0.5, degree=3).fit([0, 0, 1, 1, 1], [0, 0, 1, 1, 1])", "ValueError", r"needs at least 4 distinct x values, got 2"),  # noqa: E501
+    ("estimator fit", "too few particles for h='auto'", "E().fit(x[:3], y[:3])", "ValueError", r"too few particles for the corrected scheme's automatic h"),  # noqa: E501
+    ("estimator fit", "one particle, gridded scheme", "E(scheme='trapezoid', h=0.1).fit([0.0], [1.0])", "ValueError", r"too few particles: (scheme='trapezoid' needs at least 2, got 1|n_samples=1)"),  # noqa: E501
+    ("estimator fit", "h='auto' gridded off a grid", "E(scheme='simpson').fit(x**2, y)", "ValueError", r"h='auto' for scheme='simpson' needs particles on a uniform grid"),  # noqa: E501
+    ("estimator predict", "not fitted", "E().predict(x)", NF, r"not fitted yet"),
+    ("estimator predict", "query outside [min x, max x]", "fitted.predict([1.5])", "ValueError", r"1 query point\(s\) lie outside the fitted data range.*does not extrapolate"),  # noqa: E501
+    ("estimator predict", "query NaN", "fitted.predict([np.nan])", "ValueError", r"X contains NaN \(first at row 0\)"),  # noqa: E501
+    ("estimator predict", "query with 2 features", "fitted.predict(np.zeros((3, 2)))", "ValueError", r"X has 2 features, but the estimator was fitted with 1 features"),  # noqa: E501
+    ("estimator predict", "no queries", "fitted.predict([])", "ValueError", r"X is empty"),
+    ("estimator predict", "scalar query", "fitted.predict(0.5)", "ValueError", r"X must be an array of points, got a scalar"),  # noqa: E501
+    ("estimator predict", "non-numeric query", "fitted.predict(['a'])", "ValueError", r"X must be numeric"),  # noqa: E501
+    ("estimator predict", "singular neighbourhood", "E(degree=3, h=0.1).fit([0, 1e-9, 2e-9, 3e-9, 1], [0, 0, 0, 0, 1]).predict([0.0, 1.0])", "ValueError", r"the degree-3 local fit at query \d .* is singular even with all 5 particles"),  # noqa: E501
+    ("estimator predict", "return_std with CSPM", "E(scheme='cspm', h=0.2).fit(x, y).predict(x, return_std=True)", "ValueError", r"return_std is not available for scheme='cspm'"),  # noqa: E501
+    ("estimator predict", "stencil node not a particle", "E(scheme='trapezoid').fit(x, y).predict([0.5013])", "ValueError", r"scheme='trapezoid' needs f at the stencil nodes of query 0 .* not fitted particles"),  # noqa: E501
+    ("estimator predict", "stencil off the data, boundary='raise'", "E(scheme='simpson').fit(x, y).predict([0.0])", "ValueError", r"boundary='corrected' to fall back"),  # noqa: E501
+    ("estimator predict", "order above degree", "fitted.predict_derivatives(x, orders=(5,))", "ValueError", r"derivative order 5 exceeds degree 4"),  # noqa: E501
+    ("estimator predict", "predict_derivatives of CSPM", "E(scheme='cspm', h=0.2).fit(x, y, df=3 * x**2, d2f=6 * x).predict_derivatives(x)", "ValueError", r"predict_derivatives needs scheme='corrected'"),  # noqa: E501
+    ("estimator score", "no test point inside the range", "fitted.score([2.0], [1.0])", "ValueError", r"score: no point of X lies inside the fitted data range"),  # noqa: E501
+    ("third_derivative", "not a Series/DataFrame", "third_derivative(np.zeros(5))", "TypeError", r"obj must be a pandas Series or DataFrame, got ndarray"),  # noqa: E501
+    ("third_derivative", "string index", "third_derivative(pd.Series(y, index=[str(i) for i in range(20)]))", "ValueError", r"the index must be numeric, datetime or timedelta to serve as x; .*\(pass x=...\)"),  # noqa: E501
+    ("third_derivative", "bool index", "third_derivative(pd.Series([1.0, 2.0], index=[True, False]))", "ValueError", r"the index must be numeric, datetime or timedelta"),  # noqa: E501
+    ("third_derivative", "x of another length", "third_derivative(pd.Series(y), x=x[:5])", "ValueError", r"length mismatch: obj has 20 rows but x has 5"),  # noqa: E501
+    ("third_derivative", "x 2-D", "third_derivative(pd.Series(y), x=np.zeros((20, 2)))", "ValueError", r"x must be one-dimensional, got shape \(20, 2\)"),  # noqa: E501
+    ("third_derivative", "index holds NaN", "third_derivative(pd.Series(y, index=np.where(x > 0.5, np.nan, x)))", "ValueError", r"the index contains NaN, NaT or inf \(first at row 10\)"),  # noqa: E501
+    ("third_derivative", "unit with numeric x", "third_derivative(pd.Series(y, index=x), unit='s')", "ValueError", r"unit='s' applies to datetime or timedelta coordinates only"),  # noqa: E501
+    ("third_derivative", "unknown unit", "third_derivative(pd.Series(y, index=pd.date_range('2024', periods=20, freq='s')), unit='parsec')", "ValueError", r"unknown unit 'parsec'"),  # noqa: E501
+    ("third_derivative", "non-numeric column", "third_derivative(pd.DataFrame({'a': ['q'] * 20}, index=x))", "ValueError", r"column 'a' must be numeric"),  # noqa: E501
+    ("third_derivative", "NaN, nan_policy='raise'", "third_derivative(pd.Series(np.where(x > 0.5, np.nan, y), index=x))", "ValueError", r"column 0 contains NaN \(first at row 10\).*nan_policy='omit'"),  # noqa: E501
+    ("third_derivative", "all NaN, nan_policy='omit'", "third_derivative(pd.Series(np.full(20, np.nan), index=x), nan_policy='omit')", "ValueError", r"column 0 is NaN at every row: nothing left to fit"),  # noqa: E501
+    ("third_derivative", "inf sample", "third_derivative(pd.Series(np.where(x > 0.5, np.inf, y), index=x))", "ValueError", r"column 0 contains inf \(first at row 10\)"),  # noqa: E501
+    ("third_derivative", "unknown nan_policy", "third_derivative(pd.Series(y, index=x), nan_policy='x')", "ValueError", r"unknown nan_policy 'x'"),  # noqa: E501
+    ("third_derivative", "bad h", "third_derivative(pd.Series(y, index=x), h=-1)", "ValueError", r"h must be a positive finite number, got -1"),  # noqa: E501
+    ("third_derivative", "bad degree", "third_derivative(pd.Series(y, index=x), degree=2)", "ValueError", r"degree must be between 3 and 15"),  # noqa: E501
+    ("third_derivative", "bad window", "third_derivative(pd.Series(y, index=x), window='box')", "ValueError", r"unknown window 'box'"),  # noqa: E501
+    ("third_derivative", "bad scheme (fixed h, degree)", "third_derivative(pd.Series(y, index=x), scheme='box', h=0.3, degree=4)", "ValueError", r"unknown scheme 'box'"),  # noqa: E501
+    ("third_derivative", "too few rows", "third_derivative(pd.Series(y[:3], index=x[:3]), h=0.3, degree=4)", "ValueError", r"too few particles: a degree-4 fit needs at least 5 distinct x values, got 3"),  # noqa: E501
+    ("third_derivative", "unknown estimator keyword", "third_derivative(pd.Series(y, index=x), hh=1)", "TypeError", r"unexpected keyword argument 'hh'"),  # noqa: E501
+    ("transformer", "X 1-D", "T().fit(y)", "ValueError", r"Expected 2D array, got 1D array"),  # noqa: E501
+    ("transformer", "fewer than 4 columns", "T().fit(np.zeros((2, 3)))", "ValueError", r"too few features: a third derivative needs at least 4 .* got n_features = 3"),  # noqa: E501
+    ("transformer", "x of another length", "T(x=x[:5]).fit(np.zeros((2, 20)))", "ValueError", r"x has 5 coordinates but X has n_features = 20 columns"),  # noqa: E501
+    ("transformer", "x 2-D", "T(x=np.zeros((20, 2))).fit(np.zeros((2, 20)))", "ValueError", r"x must be one-dimensional, got shape \(20, 2\)"),  # noqa: E501
+    ("transformer", "x holds NaN", "T(x=np.where(x > 0.5, np.nan, x)).fit(np.zeros((2, 20)))", "ValueError", r"x contains NaN \(first at row 10\)"),  # noqa: E501
+    ("transformer", "x_out outside x", "T(x=x, x_out=[2.0]).fit(np.zeros((2, 20)))", "ValueError", r"1 query point\(s\) lie outside .* x_out\[0\]"),  # noqa: E501
+    ("transformer", "X holds inf", "T().fit(np.where(x > 0.5, np.inf, y)[None, :])", "ValueError", r"(Input X contains infinity|X contains inf)"),  # noqa: E501
+    ("transformer", "X holds NaN, nan_policy='raise'", "T().fit(np.where(x > 0.5, np.nan, y)[None, :])", "ValueError", r"X contains NaN \(first at row 0, column 10\).*nan_policy='omit'"),  # noqa: E501
+    ("transformer", "every row NaN, 'omit'", "T(nan_policy='omit').fit(np.where(x > 0.5, np.nan, y)[None, :])", "ValueError", r"every row of X contains NaN: no complete row to fit h from"),  # noqa: E501
+    ("transformer", "X non-numeric", "T().fit([['a'] * 20])", "ValueError", r"could not convert string to float"),  # noqa: E501
+    ("transformer", "unknown nan_policy", "T(nan_policy='x').fit(y[None, :])", "ValueError", r"unknown nan_policy 'x'"),  # noqa: E501
+    ("transformer", "bad h", "T(h=-1).fit(y[None, :])", "ValueError", r"h must be a positive finite number"),  # noqa: E501
+    ("transformer", "bad degree", "T(degree=1).fit(y[None, :])", "ValueError", r"degree must be between 3 and 15"),  # noqa: E501
+    ("transformer", "bad scheme", "T(scheme='q').fit(y[None, :])", "ValueError", r"unknown scheme 'q'"),  # noqa: E501
+    ("transformer", "transform before fit", "T().transform(y[None, :])", NF, r"not fitted yet"),
+    ("transformer", "transform with other n_features", "T(h=5.0, degree=4).fit(y[None, :]).transform(y[None, :5])", "ValueError", r"X has 5 features, but ThirdDerivativeTransformer is expecting 20"),  # noqa: E501
+    ("transformer", "wrong input_features length", "T(h=5.0, degree=4).fit(y[None, :]).get_feature_names_out(['a'])", "ValueError", r"input_features should have length equal to number of features \(20\), got 1"),  # noqa: E501
+    ("CLI", "missing input file", "cli('missing.csv', '--x', 't')", "exit 1", r"cannot read '.*missing.csv': no such file"),  # noqa: E501
+    ("CLI", "empty file", "cli('empty.csv', '--x', 't')", "exit 1", r"cannot read '.*empty.csv': No columns to parse"),  # noqa: E501
+    ("CLI", "not UTF-8 text", "cli('binary.csv', '--x', 't')", "exit 1", r"cannot read '.*binary.csv': 'utf-8' codec can't decode"),  # noqa: E501
+    ("CLI", "no --x", "cli('good.csv')", "exit 2", r"the following arguments are required: --x"),  # noqa: E501
+    ("CLI", "unknown option", "cli('good.csv', '--x', 't', '--bogus')", "exit 2", r"unrecognized arguments: --bogus"),  # noqa: E501
+    ("CLI", "x column missing", "cli('good.csv', '--x', 'zz')", "exit 1", r"no column 'zz' in '.*good.csv'; columns are t, f, s"),  # noqa: E501
+    ("CLI", "y column missing", "cli('good.csv', '--x', 't', '--y', 'zz')", "exit 1", r"no column 'zz' in"),  # noqa: E501
+    ("CLI", "non-numeric y column", "cli('good.csv', '--x', 't', '--y', 's')", "exit 1", r"column 's' has a non-numeric value 'a' at row 0"),  # noqa: E501
+    ("CLI", "non-numeric, non-date x column", "cli('good.csv', '--x', 's', '--y', 'f')", "exit 1", r"column 's' has a non-numeric value 'a' at row 0"),  # noqa: E501
+    ("CLI", "output column exists", "cli('good.csv', '--x', 't', '--y', 'f', '--suffix', '')", "exit 1", r"output column 'f' already exists; choose another --suffix"),  # noqa: E501
+    ("CLI", "NaN in y", "cli('nan.csv', '--x', 't')", "exit 1", r"column 'f' contains NaN \(first at row 10\)"),  # noqa: E501
+    ("CLI", "too few rows", "cli('few.csv', '--x', 't', '--h', '0.3', '--degree', '4')", "exit 1", r"too few particles: a degree-4 fit needs at least 5"),  # noqa: E501
+    ("CLI", "bad --h", "cli('good.csv', '--x', 't', '--h', '-1')", "exit 2", r"argument --h: h must be a positive finite number"),  # noqa: E501
+    ("CLI", "bad --degree", "cli('good.csv', '--x', 't', '--degree', '2')", "exit 2", r"argument --degree: must be an integer 3-15 or 'auto', got '2'"),  # noqa: E501
+    ("CLI", "bad --scheme", "cli('good.csv', '--x', 't', '--scheme', 'euler')", "exit 2", r"argument --scheme: invalid choice: 'euler'"),  # noqa: E501
+    ("CLI", "bad --nan-policy", "cli('good.csv', '--x', 't', '--nan-policy', 'drop')", "exit 2", r"argument --nan-policy: invalid choice: 'drop'"),  # noqa: E501
+    ("CLI", "bad --window", "cli('good.csv', '--x', 't', '--y', 'f', '--window', 'box')", "exit 1", r"unknown window 'box'"),  # noqa: E501
+    ("CLI", "--unit with numeric x", "cli('good.csv', '--x', 't', '--y', 'f', '--unit', 's')", "exit 1", r"unit='s' applies to datetime or timedelta coordinates only"),  # noqa: E501
+    ("CLI", "unwritable --output", "cli('good.csv', '--x', 't', '--y', 'f', '--output', '/nonexistent/o.csv')", "exit 1", r"cannot write '/nonexistent/o.csv'"),  # noqa: E501
+]
+# fmt: on
+
+
+class CLIExit(Exception):
+    """Raised by ``cli`` for a non-zero exit status; ``str()`` is the stderr text."""
+
+    def __init__(self, code: int, stderr: str) -> None:
+        super().__init__(stderr)
+        self.code = code
+
+
+def make_namespace(data_dir: Path) -> dict[str, object]:
+    """Names the ``call`` strings use, with the CLI's CSV files written to ``data_dir``."""
+    x = np.linspace(0.0, 1.0, 20)
+    frame = pd.DataFrame({"t": x, "f": x**3, "s": ["a"] * 20})
+    frame.to_csv(data_dir / "good.csv", index=False)
+    frame.assign(f=np.where(x > 0.5, np.nan, x))[["t", "f"]].to_csv(data_dir / "nan.csv")
+    frame[["t", "f"]].iloc[:3].to_csv(data_dir / "few.csv", index=False)
+    (data_dir / "empty.csv").write_bytes(b"")
+    (data_dir / "binary.csv").write_bytes(b"\xff\xfe\x00\x01garbage\x00\xff")
+
+    def cli(*argv: str) -> int:
+        args = [str(data_dir / a) if a.endswith(".csv") and "/" not in a else a for a in argv]
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = main(args)
+        if code:
+            raise CLIExit(code, err.getvalue())
+        return code
+
+    fitted = ThirdDerivativeEstimator(h=0.3, degree=4).fit(x, x**3)
+    E, T = ThirdDerivativeEstimator, ThirdDerivativeTransformer
+    return dict(np=np, pd=pd, E=E, T=T, third_derivative=third_derivative, x=x, y=x**3,
+                fitted=fitted, cli=cli)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def namespace(tmp_path_factory):
+    return make_namespace(tmp_path_factory.mktemp("bad_input"))
+
+
+@pytest.mark.parametrize(
+    ("face", "what", "call", "exc", "pattern"), CASES, ids=[c[1] for c in CASES]
+)
+def test_bad_input(namespace, face, what, call, exc, pattern):
+    """The call raises exactly ``exc`` (CLI: exits with that status) with a matching message."""
+    expected = {"ValueError": ValueError, "TypeError": TypeError, NF: NotFittedError}
+    with pytest.raises(Exception) as info:  # noqa: B017 - the type is checked exactly below
+        eval(call, dict(namespace))  # noqa: S307 - the table is ours
+    err = info.value
+    if exc.startswith("exit"):
+        assert isinstance(err, CLIExit) and f"exit {err.code}" == exc, (call, err)
+        lines = str(err).strip().splitlines()  # exit 2: argparse's usage lines come first
+        assert lines[-1].startswith("sph3learn: error: ") and (err.code == 2 or len(lines) == 1)
+    else:
+        assert type(err) is expected[exc], (call, type(err), err)
+    assert re.search(pattern, str(err)), (call, str(err))
+
+
+def test_table_has_no_duplicate_rows():
+    """Each (face, what) names one case, so the docs table has no ambiguous rows."""
+    keys = [(c[0], c[1]) for c in CASES]
+    assert len(keys) == len(set(keys))
+
+
+def render() -> str:
+    """The markdown of ``docs/bad_input.md``."""
+    cell = lambda s: s.replace("|", "\\|")  # noqa: E731
+    lines = [
+        "# Invalid input and what the public API raises",
+        "",
+        "Generated from `tests/test_bad_input_table.py` (`python tests/test_bad_input_table.py`);",
+        "the test suite evaluates every row and checks the exception type and that the message",
+        "matches the pattern (`re.search`). `E` is `ThirdDerivativeEstimator`, `T` is",
+        "`ThirdDerivativeTransformer`, `x = np.linspace(0, 1, 20)`, `y = x**3`, `fitted` is",
+        "`E(h=0.3, degree=4).fit(x, y)`; `cli(...)` is `sph3learn.cli.main([...])` (the same as",
+        "`python -m sph3learn ...`), whose errors print one line `sph3learn: error: ...` to",
+        "stderr with exit status 1 (bad input) or 2 (bad command-line syntax).",
+        "",
+        "| face | invalid input | call | raises | message pattern |",
+        "|---|---|---|---|---|",
+    ]
+    for face, what, call, exc, pattern in CASES:
+        lines.append(f"| {face} | {what} | `{cell(call)}` | {exc} | `{cell(pattern)}` |")
+    return "\n".join(lines) + "\n"
+
+
+def test_docs_table_is_in_sync():
+    """docs/bad_input.md is exactly the rendering of :data:`CASES`."""
+    assert DOC.read_text() == render(), "regenerate: python tests/test_bad_input_table.py"
+
+
+if __name__ == "__main__":
+    with tempfile.TemporaryDirectory() as tmp:  # check the table before writing it
+        ns = make_namespace(Path(tmp))
+        for case in CASES:
+            try:
+                eval(case[2], dict(ns))  # noqa: S307
+                sys.exit(f"no error: {case[2]}")
+            except Exception as exc:  # noqa: BLE001
+                assert re.search(case[4], str(exc)), (case, exc)
+    DOC.parent.mkdir(exist_ok=True)
+    DOC.write_text(render())
+    print(f"wrote {DOC} ({len(CASES)} cases)")
