@@ -384,6 +384,7 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
             window=self.window,
             max_neighbours=cap,
             need_norm=need_norm,
+            counts=p.counts,
         )
 
     def _corrected(self, q: FloatArray, orders: tuple[int, ...]) -> FloatArray:

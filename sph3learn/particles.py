@@ -38,14 +38,18 @@ class UniformGrid:
 
 def _merge_duplicates(
     x: FloatArray, values: list[FloatArray | None]
-) -> tuple[FloatArray, list[FloatArray | None], int]:
-    """Average the values of particles with identical sorted 1-D positions."""
+) -> tuple[FloatArray, list[FloatArray | None], FloatArray | None]:
+    """Average the values of particles with identical sorted 1-D positions.
+
+    Returns the distinct positions, the averaged values and the multiplicity of
+    each merged particle (``None`` when nothing was merged).
+    """
     new = np.empty(len(x), dtype=bool)
     new[0] = True
     np.not_equal(x[1:], x[:-1], out=new[1:])
     n_unique = int(new.sum())
     if n_unique == len(x):
-        return x, values, 0
+        return x, values, None
     group = np.cumsum(new) - 1
     counts = np.bincount(group, minlength=n_unique).astype(np.float64)
     merged: list[FloatArray | None] = []
@@ -57,7 +61,7 @@ def _merge_duplicates(
         sums = np.zeros((n_unique, flat.shape[1]))
         np.add.at(sums, group, flat)
         merged.append((sums / counts[:, None]).reshape((n_unique,) + v.shape[1:]))
-    return x[new], merged, len(x) - n_unique
+    return x[new], merged, counts
 
 
 class ParticleSet:
@@ -78,7 +82,9 @@ class ParticleSet:
     is) and exact duplicate positions are merged by averaging their samples,
     which is the least-squares value for replicated measurements.  In N-D exact
     duplicate points are merged the same way.  ``n_merged`` records how many
-    particles were folded into others.
+    particles were folded into others and ``counts`` the multiplicity of each
+    (``None`` without duplicates): the corrected scheme weights a merged
+    particle by its count, so merging changes nothing but the rounding.
     """
 
     def __init__(
@@ -96,11 +102,13 @@ class ParticleSet:
                 order = np.argsort(xs, kind="stable")
                 xs = xs[order]
                 extras = [None if v is None else v[order] for v in extras]
-            xs, extras, self.n_merged = _merge_duplicates(xs, extras)
+            xs, extras, self.counts = _merge_duplicates(xs, extras)
+            self.n_merged = 0 if self.counts is None else len(x) - len(xs)
             self.x = xs[:, None]
         else:
             uniq, inverse, counts = np.unique(x, axis=0, return_inverse=True, return_counts=True)
             self.n_merged = len(x) - len(uniq)
+            self.counts = counts.astype(np.float64) if self.n_merged else None
             if self.n_merged:
                 inverse = inverse.ravel()
                 merged: list[FloatArray | None] = []

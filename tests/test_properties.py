@@ -315,12 +315,6 @@ def test_ill_conditioned_windows_are_refused_or_exact():
     assert out is None or np.allclose(out, 6.0, rtol=1e-4), out
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="core bug: merging exact duplicates drops their multiplicity, so near duplicates "
-    "that a translation rounds together change the fit: 30 i.i.d. points plus copies shifted "
-    "by 1e-15..1e-9, h=0.5, degree=3, sin(3x): f'''(0) = 0.056, after x + 1e6: -0.230",
-)
 def test_translation_with_near_duplicates():
     """Translating x by 1e6 may cost ~1e-9 relative, not a different answer."""
     rng = np.random.default_rng(0)
