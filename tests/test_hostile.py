@@ -126,16 +126,9 @@ def test_two_distinct_values_raise(degree):
         ThirdDerivativeEstimator(h=0.5, degree=degree).fit([0, 0, 0, 1, 1, 1.0], [0, 0, 0, 1, 1, 1])
 
 
-ILL = pytest.mark.xfail(
-    strict=True,
-    reason="core bug: 40 particles on [0, 0.01] plus one at 1.0, f = x**3 - x, h=0.1, "
-    "degree=4: predict(1.0) = 6.42 instead of 6 (7%), returned without any error",
-)
-
-
 @pytest.mark.parametrize(
     ("width", "degree"),
-    [(1e-2, 3), (1e-4, 3), (1e-4, 4), pytest.param(1e-2, 4, marks=ILL)],
+    [(1e-2, 3), (1e-4, 3), (1e-4, 4), (1e-2, 4)],
 )
 def test_cluster_plus_far_particle_moderate(width, degree):
     """A moderate cluster plus one far particle: exact or named ValueError."""

@@ -220,7 +220,7 @@ def test_linear_in_f(case, a, b):
 def test_translation_costs_only_its_digits(case, offset):
     """``x -> x + c`` changes f''' by at most the floor plus ``|c| eps`` times ``sum |w f'|``.
 
-    Near duplicates are left out: see :func:`test_translation_with_near_duplicates` (xfail)."""
+    Near duplicates: see :func:`test_translation_with_near_duplicates`."""
     x, h, degree, k, rng = case
     f = np.sin(k * x)
     q = queries_for(x, rng)
@@ -303,12 +303,6 @@ def test_minimum_particles_degree_3(n):
 CLUSTERED = np.array([0.0, 1e-6, 2e-6, 4e-6, 8e-6, 1.6e-5, 0.03, 0.11, 0.29, 1.0])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="core bug: ill-conditioned local fits (clustered particles) pass the rcond >= 1e-13 "
-    "check and return f''' of an exact cubic wrong by far more than 1e-4 (degree 5, h=0.3: "
-    "5.987..6.006 instead of 6; 5.30..6.33 before commit 48039a9) instead of raising",
-)
 def test_ill_conditioned_windows_are_refused_or_exact():
     """A clustered set must give 6 for x**3 (to 1e-4) or raise a ValueError naming the problem."""
     out = fit_or_problem(dict(h=0.3, degree=5), CLUSTERED, CLUSTERED**3, CLUSTERED)

@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-RCOND_MIN = 1e-13
+RCOND_MIN = 1e-10
 """Smallest acceptable pivot ratio of the equilibrated Gram matrix."""
 
 
