@@ -27,7 +27,7 @@ from .bandwidth import (
 from .kernels import KERNELS, WINDOWS
 from .neighbours import nearest_index
 from .noise import noise_std
-from .particles import GRID_RTOL, ParticleSet
+from .particles import GRID_RTOL, ParticleSet, grid_deviation
 from .schemes import cspm as cspm_mod
 from .schemes import gridded
 from .schemes.local1d import TAPER, LocalEstimate, corrected_1d, exact_data_neighbours
@@ -397,7 +397,7 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         stencil_norm = float(
             np.sqrt(np.sum(np.array([c for _, c in gridded.STENCILS[self.scheme]]) ** 2))
         )
-        norm = np.full(len(q), stencil_norm / self.h_**3)
+        norm = np.broadcast_to(stencil_norm / self.h_**3, (len(q),))  # constant: a view
         if grid is not None and len(q) > 1:
             fast = self._gridded_consecutive(q)
             if fast is not None:
@@ -417,6 +417,7 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
                 )
             est = self._corrected_fit(q[~ok], (3,))
             out[~ok] = est.values[:, 0, :]
+            norm = norm.copy()
             norm[~ok] = est.weight_norm[:, 0]
         return out, norm
 
@@ -429,8 +430,8 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
             return None
         steps, coef = plan
         first = int(np.rint((q[0] - grid.start) / grid.step))
-        ideal = grid.start + (first + np.arange(len(q))) * grid.step
-        if not np.all(np.abs(q - ideal) <= grid.tolerance(q)):
+        tol = grid.tolerance(max(abs(q[0]), abs(q[-1]), abs(grid.start)))
+        if not grid_deviation(q, grid.start, grid.step, first) <= tol:
             return None
         if first + steps.min() < 0 or first + len(q) - 1 + steps.max() > grid.size - 1:
             return None

@@ -36,6 +36,30 @@ class UniformGrid:
         return GRID_RTOL * self.step + 4 * np.finfo(float).eps * np.abs(at)
 
 
+def grid_deviation(values: FloatArray, start: float, step: float, first: int) -> float:
+    """``max_i |values[i] - (start + (first + i) step)|``, in cache-sized blocks.
+
+    Examples
+    --------
+    >>> grid_deviation(np.array([0.0, 0.5, 1.0]), 0.0, 0.5, 0)
+    0.0
+    """
+    block = 1 << 16
+    worst = 0.0
+    buffer = np.empty(min(block, len(values)))
+    for lo in range(0, len(values), block):
+        chunk = values[lo : lo + block]
+        ideal = buffer[: len(chunk)]
+        ideal[:] = np.arange(first + lo, first + lo + len(chunk), dtype=np.float64)
+        ideal *= step
+        ideal += start
+        ideal -= chunk
+        worst = max(worst, float(np.abs(ideal, out=ideal).max()))
+        if not worst <= worst:  # NaN
+            return float("nan")
+    return worst
+
+
 def _merge_duplicates(
     x: FloatArray, values: list[FloatArray | None]
 ) -> tuple[FloatArray, list[FloatArray | None], FloatArray | None]:
@@ -98,11 +122,15 @@ class ParticleSet:
         extras: list[FloatArray | None] = [f, df, d2f]
         if self.dim == 1:
             xs = x[:, 0]
-            if len(xs) > 1 and not bool(np.all(xs[1:] >= xs[:-1])):
-                order = np.argsort(xs, kind="stable")
-                xs = xs[order]
-                extras = [None if v is None else v[order] for v in extras]
-            xs, extras, self.counts = _merge_duplicates(xs, extras)
+            increasing = len(xs) < 2 or bool(np.all(xs[1:] > xs[:-1]))  # sorted, distinct
+            if not increasing:
+                if not bool(np.all(xs[1:] >= xs[:-1])):
+                    order = np.argsort(xs, kind="stable")
+                    xs = xs[order]
+                    extras = [None if v is None else v[order] for v in extras]
+                xs, extras, self.counts = _merge_duplicates(xs, extras)
+            else:
+                self.counts = None
             self.n_merged = 0 if self.counts is None else len(x) - len(xs)
             self.x = xs[:, None]
         else:
@@ -126,8 +154,11 @@ class ParticleSet:
                 self.x = x
         self.f, self.df, self.d2f = extras
         self.n = len(self.x)
-        self.lower = self.x.min(axis=0)
-        self.upper = self.x.max(axis=0)
+        if self.dim == 1:  # sorted: the ends are the bounds
+            self.lower, self.upper = self.x[0].copy(), self.x[-1].copy()
+        else:
+            self.lower = self.x.min(axis=0)
+            self.upper = self.x.max(axis=0)
 
     @property
     def x1(self) -> FloatArray:
@@ -143,9 +174,9 @@ class ParticleSet:
         step = (xs[-1] - xs[0]) / (self.n - 1)
         if step <= 0:
             return None
-        ideal = xs[0] + step * np.arange(self.n)
-        tol = GRID_RTOL * step + 4 * np.finfo(float).eps * np.maximum(np.abs(xs), np.abs(ideal))
-        if bool(np.all(np.abs(xs - ideal) <= tol)):
+        # one scalar tolerance (the largest |x| bounds every ulp term)
+        tol = GRID_RTOL * step + 4 * np.finfo(float).eps * max(abs(xs[0]), abs(xs[-1]))
+        if grid_deviation(xs, float(xs[0]), float(step), 0) <= tol:
             return UniformGrid(float(xs[0]), float(step), self.n)
         return None
 

@@ -108,11 +108,33 @@ def apply_grid_stencil(
 ) -> FloatArray:
     """``sum_s coef_s f[i + steps_s]`` for the ``count`` consecutive grid indices from ``first``.
 
-    Pure slicing, no gather: the fast path for queries at consecutive nodes.
+    Pure slicing, no gather: the fast path for queries at consecutive nodes.  The
+    paper's stencils are odd (``coef(-s) = -coef(s)``), so they are applied as
+    ``sum_{s>0} coef_s (f[i+s] - f[i-s])`` with one reused buffer: half the
+    multiplications of the plain sum, as a hand-written NumPy stencil does.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.arange(8.0) ** 3
+    >>> apply_grid_stencil(f, 2, 4, np.array([-2, -1, 1, 2]), np.array([-0.5, 1.0, -1.0, 0.5]))
+    array([6., 6., 6., 6.])
     """
-    out = coef[0] * f[first + steps[0] : first + steps[0] + count]
+    view = lambda s: f[first + s : first + s + count]  # noqa: E731
+    pairs = dict(zip(steps.tolist(), coef.tolist()))
+    if all(s != 0 and pairs.get(-s) == -c for s, c in pairs.items()):
+        positive = sorted(s for s in pairs if s > 0)
+        out = np.subtract(view(positive[0]), view(-positive[0]))
+        out *= pairs[positive[0]]
+        buffer = np.empty_like(out)
+        for s in positive[1:]:
+            np.subtract(view(s), view(-s), out=buffer)
+            buffer *= pairs[s]
+            out += buffer
+        return out
+    out = coef[0] * view(int(steps[0]))
     for s, c in zip(steps[1:], coef[1:]):
-        out = out + c * f[first + s : first + s + count]
+        out += c * view(int(s))
     return out
 
 
