@@ -83,21 +83,25 @@ def legendre_table(u: FloatArray, degree: int, max_deriv: int = 0) -> FloatArray
     ``T[r, ..., k] = P_k^{(r)}(u)``, from the three-term recurrence
     ``(k+1) P_{k+1} = (2k+1) u P_k - k P_{k-1}`` differentiated ``r`` times:
     ``(k+1) P_{k+1}^{(r)} = (2k+1)(u P_k^{(r)} + r P_k^{(r-1)}) - k P_{k-1}^{(r)}``.
+    The table is filled degree-major (each ``P_k^{(r)}`` contiguous) and returned
+    as a view with the degree last: strided writes cost 3x on the hot path.
     """
     u = np.asarray(u, dtype=np.float64)
-    out = np.zeros((max_deriv + 1,) + u.shape + (degree + 1,))
-    out[0, ..., 0] = 1.0
+    out = np.zeros((max_deriv + 1, degree + 1) + u.shape)
+    out[0, 0] = 1.0
     if degree >= 1:
-        out[0, ..., 1] = u
+        out[0, 1] = u
         if max_deriv >= 1:
-            out[1, ..., 1] = 1.0
+            out[1, 1] = 1.0
     for k in range(1, degree):
         for r in range(max_deriv + 1):
-            term = u * out[r, ..., k]
+            term = out[r, k + 1]
+            np.multiply(u, out[r, k], out=term)
             if r:
-                term = term + r * out[r - 1, ..., k]
-            out[r, ..., k + 1] = ((2 * k + 1) * term - k * out[r, ..., k - 1]) / (k + 1)
-    return out
+                term += r * out[r - 1, k]
+            term *= (2 * k + 1) / (k + 1)
+            term -= (k / (k + 1)) * out[r, k - 1]
+    return np.moveaxis(out, 1, -1)
 
 
 def basis_matrix(U: FloatArray, degree: int) -> FloatArray:
