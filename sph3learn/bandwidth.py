@@ -266,8 +266,15 @@ def select_bandwidth_lepskii(
 
     so the bias stays below ``kappa`` times the noise (Lepskii 1991;
     Goldenshluger & Nemirovski 1997).  The global level is the median (``quantile``)
-    of the probes' levels.  Among degrees the one with the smallest
-    ``(1 + kappa) * median(s)`` at its level wins.  Measured on the noisy-data
+    of the probes' levels.  The estimate is then undersmoothed *by degree*: at
+    the chosen ``h`` the degree is raised by ``degree_shift`` (2), which removes
+    most of the bias Lepskii tolerates (up to ``kappa * s``) for a modest rise in
+    variance, so that ``return_std`` bands cover better.  The lift is skipped
+    where the median probe never rejected a level: the widest window shows no
+    bias (on the study this took the worst auto/best ratio from 32 to ~2.4, on
+    exp, whose best setting is degree 4 at the widest window).  Among base
+    degrees the one with the smallest ``(1 + lift_bias or kappa) * median(s)``
+    of its final estimate wins.  Measured on the noisy-data
     study (``examples/noisy_study.py``) this lands closer to the best fixed
     ``(h, degree)`` than the asymptotic plug-in of :mod:`sph3learn.plugin`.
 
@@ -320,7 +327,7 @@ def select_bandwidth_lepskii(
         k = int(np.quantile(levels, quantile, method="lower"))
         ladders[p] = {"h": hs, "error": np.median(stoch.max(axis=2), axis=1)}
         degree, err = p, float(np.median(stoch[k].max(axis=1))) * (1 + kappa)
-        if degree_shift and len(x) >= 2 * min_particles(p + degree_shift):
+        if degree_shift and k < len(hs) - 1 and len(x) >= 2 * min_particles(p + degree_shift):
             # undersmooth by degree: keep h, raise the degree, so the bias that
             # Lepskii allows (up to kappa * s) drops below the noise
             lifted = corrected_1d(x, f, probes, hs[k], p + degree_shift, window=window)
