@@ -53,12 +53,16 @@ def corrected_sweep(name: str, degree: int | str, h_grid: np.ndarray, n: int = 2
     return np.array(errors)
 
 
-def auto_vs_sweep(name: str = "exp", n: int = 201, count: int = 25):
+def auto_vs_sweep(name: str = "exp", n: int = 201, count: int = 25, rtol: float = 1e-8):
     """``(h_grid, errors, h_auto, err_auto)``: the fixed-h error curve of the corrected scheme
-    at the degree ``h="auto"`` chose (``degree_``), and where ``h="auto"`` lands on it."""
+    at the degree ``h="auto"`` chose (``degree_``), and where ``h="auto"`` lands on it.
+
+    ``rtol`` is the estimator's accuracy goal: with the default ``1e-8`` auto-h
+    stops at the cheapest setting within that goal; ``rtol=0`` asks for the
+    most accurate one, which is what "lands near the error minimum" measures."""
     f, _, _, d3 = FUNCTIONS[name]
     x = particles(n)
-    auto = ThirdDerivativeEstimator().fit(x, f(x))
+    auto = ThirdDerivativeEstimator(rtol=rtol).fit(x, f(x))
     h_grid = np.geomspace(6.0 / n, 0.5, count)
     errors = corrected_sweep(name, int(auto.degree_), h_grid, n)
     return h_grid, errors, float(auto.h_), max_error(auto, x, d3(x))
