@@ -14,12 +14,12 @@ from numpy.typing import NDArray
 from sklearn.utils.validation import check_is_fitted
 
 from . import _validation as V
+from .noise import noise_std_nd
 from .particles import ParticleSet
 from .schemes.localnd import (
     basis_size,
     corrected_nd,
     default_neighbours,
-    noise_std_nd,
     third_order_indices,
 )
 

@@ -179,9 +179,13 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         self.degree_ = None
         self.bandwidth_ = None
         self._noise = None
+        for stale in ("_corrected_h", "_corrected_degree", "_corrected_choice"):
+            self.__dict__.pop(stale, None)
         if scheme == "corrected" or (scheme in gridded.STENCILS and self.boundary == "corrected"):
             self._fit_corrected(h if scheme == "corrected" else "auto", degree)
             if scheme == "corrected":
+                self.h_, self.degree_ = self._corrected_h, self._corrected_degree
+                self.bandwidth_ = self._corrected_choice
                 return self
         if p.n < 2:
             raise ValueError(f"too few particles: scheme={scheme!r} needs at least 2, got {p.n}")
@@ -202,6 +206,7 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         return self
 
     def _fit_corrected(self, h: float | str, degree: int | str) -> None:
+        """Resolve the corrected scheme's (h, degree) into private state."""
         p = self.particles_
         if h == "auto":
             sigma = self._noise_array()
@@ -228,17 +233,18 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
                     choice = select_bandwidth(
                         p.x1, p.f, fallback, window=self.window, fixed_degree=True
                     )
-            self.bandwidth_ = choice
-            self.h_, self.degree_ = choice.h, choice.degree
+            h_used, degree_used = choice.h, choice.degree
         else:
-            self.h_ = float(h)
-            self.degree_ = 6 if degree == "auto" else int(degree)
-        if p.n < self.degree_ + 1:
+            choice = None
+            h_used, degree_used = float(h), 6 if degree == "auto" else int(degree)
+        if p.n < degree_used + 1:
             raise ValueError(
-                f"too few particles: a degree-{self.degree_} corrected fit needs at least "
-                f"{self.degree_ + 1} distinct x values, got {p.n}"
+                f"too few particles: a degree-{degree_used} corrected fit needs at least "
+                f"{degree_used + 1} distinct x values, got {p.n}"
             )
-        self._corrected_h, self._corrected_degree = self.h_, self.degree_
+        # the corrected fit's own setting; h_/degree_ report it only for scheme="corrected"
+        self._corrected_h, self._corrected_degree = h_used, degree_used
+        self._corrected_choice = choice
 
     def _noise_array(self) -> FloatArray:
         if self.particles_.dim > 1:
@@ -331,9 +337,8 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         if not inside.any():
             raise ValueError("score: no point of X lies inside the fitted data range")
         q, target = q[inside], target[inside]
-        if not hasattr(self, "_corrected_h"):
-            self._corrected_h, self._corrected_degree = self.h_, 6
-        fitted = self._corrected_fit(q, (0,)).values[:, 0, :]
+        setting = None if hasattr(self, "_corrected_h") else (self.h_, 6)
+        fitted = self._corrected_fit(q, (0,), setting=setting).values[:, 0, :]
         resid = float(np.sum((target - fitted) ** 2))
         total = float(np.sum((target - target.mean(axis=0)) ** 2))
         return 1.0 - resid / total if total > 0 else -resid
@@ -363,23 +368,26 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         return out[:, :, 0] if self._single_output else out
 
     def _corrected_fit(
-        self, q: FloatArray, orders: tuple[int, ...], need_norm: bool = True
+        self,
+        q: FloatArray,
+        orders: tuple[int, ...],
+        need_norm: bool = True,
+        setting: tuple[float, int] | None = None,
     ) -> LocalEstimate:
         p = self.particles_
-        if max(orders) > self._corrected_degree:
-            raise ValueError(
-                f"derivative order {max(orders)} exceeds degree {self._corrected_degree}"
-            )
-        cap = exact_data_neighbours(self._corrected_degree, p.n)
-        typical = 2 * TAPER * self._corrected_h / p.mean_spacing
+        h, degree = setting or (self._corrected_h, self._corrected_degree)
+        if max(orders) > degree:
+            raise ValueError(f"derivative order {max(orders)} exceeds degree {degree}")
+        cap = exact_data_neighbours(degree, p.n)
+        typical = 2 * TAPER * h / p.mean_spacing
         if cap is not None and typical > cap and np.any(self._noise_array() > 0):
             cap = None  # noisy data are never thinned: every sample lowers the variance
         return corrected_1d(
             p.x1,
             p.f,
             q,
-            self._corrected_h,
-            self._corrected_degree,
+            h,
+            degree,
             orders,
             window=self.window,
             max_neighbours=cap,

@@ -24,8 +24,11 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
+from .schemes.corrected import RCOND_MIN
 from .schemes.local1d import corrected_weights_1d, min_particles
+from .schemes.localnd import basis_size, default_neighbours, knn_weights
 
 FloatArray = NDArray[np.float64]
 
@@ -76,16 +79,56 @@ def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatA
                 w = corrected_weights_1d(x, x[rows], h, degree, orders=(0,), window=window)
             except ValueError:
                 continue
-            weights = w.weights[:, :, 0]
-            fitted = np.einsum("qm,qmk->qk", weights, f[w.index])
-            self_weight = np.where(w.index == rows[:, None], weights, 0.0).sum(axis=1)
-            factor = 1.0 - 2.0 * self_weight + np.einsum("qm,qm->q", weights, weights)
-            ok = factor > 1e-3
-            if ok.sum() < 8:
-                continue
-            scaled = np.abs(f[rows] - fitted)[ok] / np.sqrt(factor[ok])[:, None]
-            best = np.minimum(best, MAD_TO_SIGMA * np.median(scaled, axis=0))
+            sigma = pilot_sigma(f, rows, w.index, w.weights[:, :, 0])
+            if sigma is not None:
+                best = np.minimum(best, sigma)
+    return exact_to_zero(best, f)
+
+
+def pilot_sigma(
+    f: FloatArray,
+    rows: NDArray[np.intp],
+    index: NDArray[np.intp],
+    weights: FloatArray,
+    usable: NDArray[np.bool_] | None = None,
+) -> FloatArray | None:
+    """Robust ``sigma`` from the residuals of one pilot fit evaluated at ``rows``.
+
+    ``1.4826 median(|f_i - sum_j w_ij f_j| / sqrt(1 - 2 w_ii + sum_j w_ij^2))``;
+    ``None`` when fewer than 8 rows are usable.
+    """
+    fitted = np.einsum("qm,qmk->qk", weights, f[index])
+    self_weight = np.where(index == rows[:, None], weights, 0.0).sum(axis=1)
+    factor = 1.0 - 2.0 * self_weight + np.einsum("qm,qm->q", weights, weights)
+    ok = factor > 1e-3 if usable is None else (factor > 1e-3) & usable
+    if ok.sum() < 8:
+        return None
+    scaled = np.abs(f[rows] - fitted)[ok] / np.sqrt(factor[ok])[:, None]
+    return MAD_TO_SIGMA * np.median(scaled, axis=0)
+
+
+def exact_to_zero(best: FloatArray, f: FloatArray) -> FloatArray:
+    """0 where no pilot ran or ``sigma <= RELATIVE_FLOOR * rms(f)`` (exact data)."""
     if not np.all(np.isfinite(best)):
         return np.zeros(f.shape[1])
     rms = np.sqrt(np.mean(f**2, axis=0))
     return np.where(best <= RELATIVE_FLOOR * np.maximum(rms, np.finfo(float).tiny), 0.0, best)
+
+
+def noise_std_nd(
+    tree: cKDTree, x: FloatArray, f: FloatArray, window: str = "triweight"
+) -> FloatArray:
+    """:func:`noise_std` for d-dimensional particles: kNN pilot fits of degrees 2 and 4."""
+    n, dim = x.shape
+    rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
+    best = np.full(f.shape[1], np.inf)
+    zero = np.zeros((1, dim), dtype=np.intp)
+    for degree in (2, 4):
+        if n < basis_size(dim, degree) + 2:
+            continue
+        k = min(n, default_neighbours(dim, degree))
+        index, w, rcond = knn_weights(tree, x, x[rows], k, degree, zero, window)
+        sigma = pilot_sigma(f, rows, index, w[:, :, 0], rcond >= RCOND_MIN)
+        if sigma is not None:
+            best = np.minimum(best, sigma)
+    return exact_to_zero(best, f)

@@ -87,3 +87,14 @@ def test_paper_scale_of_scheme3_error():
         )
         maes.append(np.abs(est.predict(x) - np.exp(x)).mean())
     assert 5e-3 < np.median(maes) < 1e-1
+
+
+def test_off_particle_queries_do_not_change_the_fitted_h(rng):
+    # f, f', f'' at an off-particle query come from the corrected fit, which is
+    # resolved lazily; it must not overwrite the CSPM h_ of psi
+    x = np.sort(rng.uniform(0, 1, 80))
+    f, df, d2f = cubic(x)
+    est = ThirdDerivativeEstimator(scheme="cspm", h=0.1).fit(x, f, df=df, d2f=d2f)
+    np.testing.assert_allclose(est.predict([0.5 * (x[40] + x[41])]), 24.0, rtol=1e-8)
+    assert est.h_ == 0.1 and est.degree_ is None
+    np.testing.assert_allclose(est.predict(x[10:20]), 24.0, rtol=1e-9)

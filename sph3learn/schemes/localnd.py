@@ -69,7 +69,7 @@ class LocalEstimateND:
     rcond: FloatArray
 
 
-def _fit_block(
+def knn_weights(
     tree: cKDTree,
     x: FloatArray,
     queries: FloatArray,
@@ -158,7 +158,7 @@ def corrected_nd(
         k_now = int(used[todo[0]])
         for part in chunks(len(todo), k_now * (nb + T + f.shape[1]), block):
             sel = todo[part]
-            index, w, rcond[sel] = _fit_block(tree, x, queries[sel], k_now, degree, orders, window)
+            index, w, rcond[sel] = knn_weights(tree, x, queries[sel], k_now, degree, orders, window)
             values[sel] = np.einsum("qmt,qmk->qtk", w, f[index])
             norm[sel] = np.sqrt(np.einsum("qmt,qmt->qt", w, w))
         bad = todo[rcond[todo] < RCOND_MIN]
@@ -172,35 +172,3 @@ def corrected_nd(
         used[bad] = min(n, int(np.ceil(k_now * WIDEN_FACTOR)))
         todo = bad
     return LocalEstimateND(values, norm, used, rcond)
-
-
-def noise_std_nd(
-    tree: cKDTree, x: FloatArray, f: FloatArray, window: str = "triweight", max_rows: int = 2000
-) -> FloatArray:
-    """Noise level from residuals of local pilot fits at the particles (cf. :mod:`sph3learn.noise`).
-
-    ``sigma = 1.4826 median(|f_i - fhat_i| / sqrt(1 - 2 w_ii + sum_j w_ij^2))`` for
-    pilot degrees 2 and 4, the smaller kept; 0 below ``1e-12 rms(f)``.
-    """
-    n, dim = x.shape
-    rows = np.unique(np.linspace(0, n - 1, min(n, max_rows)).round().astype(np.intp))
-    best = np.full(f.shape[1], np.inf)
-    zero = np.zeros((1, dim), dtype=np.intp)
-    for degree in (2, 4):
-        K = min(n, default_neighbours(dim, degree))
-        if n < basis_size(dim, degree) + 2:
-            continue
-        index, w, rcond = _fit_block(tree, x, x[rows], K, degree, zero, window)
-        w = w[:, :, 0]
-        fitted = np.einsum("qm,qmk->qk", w, f[index])
-        self_w = np.where(index == rows[:, None], w, 0.0).sum(axis=1)
-        factor = 1.0 - 2.0 * self_w + np.einsum("qm,qm->q", w, w)
-        ok = (factor > 1e-3) & (rcond >= RCOND_MIN)
-        if ok.sum() < 8:
-            continue
-        scaled = np.abs(f[rows] - fitted)[ok] / np.sqrt(factor[ok])[:, None]
-        best = np.minimum(best, 1.482602218505602 * np.median(scaled, axis=0))
-    if not np.all(np.isfinite(best)):
-        return np.zeros(f.shape[1])
-    rms = np.sqrt(np.mean(f**2, axis=0))
-    return np.where(best <= 1e-12 * np.maximum(rms, np.finfo(float).tiny), 0.0, best)
