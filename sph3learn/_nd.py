@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from sklearn.utils.validation import check_is_fitted
 
 from . import _validation as V
+from .bandwidth_nd import NOISY_DEGREES_ND, select_neighbours_lepskii
 from .noise import noise_std_nd
 from .particles import ParticleSet
 from .schemes.localnd import (
@@ -61,29 +62,42 @@ class NDMixin:
                 f"scheme={self.scheme!r} is 1-D only; {x.shape[1]}-D particles need "  # type: ignore[attr-defined]
                 "scheme='corrected'"
             )
-        if h != "auto":
-            raise ValueError(
-                "in N-D the neighbourhood is the k nearest particles; pass h='auto' "
-                "(a fixed h is 1-D only)"
-            )
         dim = x.shape[1]
         self._alpha = check_multi_index(self.derivative, dim)  # type: ignore[attr-defined]
         self._single_output = values.ndim == 1
         self.particles_ = ParticleSet(x, values.reshape(len(x), -1))
         p = self.particles_
-        self.degree_ = int(degree) if degree != "auto" else DEFAULT_DEGREE_ND.get(dim, 4)
-        need = basis_size(dim, self.degree_)
-        if p.n < need:
-            raise ValueError(
-                f"too few particles: a degree-{self.degree_} fit in {dim} dimensions needs at "
-                f"least {need} distinct points, got {p.n}"
-            )
-        self.neighbours_ = min(p.n, default_neighbours(dim, self.degree_))
+        self._noise = None
+        self._radius = None
+        self.bandwidth_ = None
+        window = self.window  # type: ignore[attr-defined]
+        sigma = self._noise_nd() if h == "auto" else np.zeros(p.f.shape[1])
+        if np.any(sigma > 0):
+            degrees = NOISY_DEGREES_ND if degree == "auto" else (int(degree),)
+            self._check_enough(p.n, dim, min(degrees))
+            choice = select_neighbours_lepskii(p.tree, p.x, p.f, sigma, degrees, window)
+            self.degree_, self.neighbours_ = choice.degree, choice.neighbours
+            self.bandwidth_ = choice
+        else:
+            self.degree_ = int(degree) if degree != "auto" else DEFAULT_DEGREE_ND.get(dim, 4)
+            self._check_enough(p.n, dim, self.degree_)
+            self.neighbours_ = min(p.n, default_neighbours(dim, self.degree_))
+        if h != "auto":
+            self._radius = self.h_ = float(h)
+            self.neighbours_ = None
+            return
         sample = p.x[np.linspace(0, p.n - 1, min(p.n, 256)).astype(np.intp)]
         radius, _ = p.tree.query(sample, k=[self.neighbours_])
         self.h_ = float(np.median(radius))
-        self.bandwidth_ = None
-        self._noise = None
+
+    @staticmethod
+    def _check_enough(n: int, dim: int, degree: int) -> None:
+        need = basis_size(dim, degree)
+        if n < need:
+            raise ValueError(
+                f"too few particles: a degree-{degree} fit in {dim} dimensions needs at "
+                f"least {need} distinct points, got {n}"
+            )
 
     def _noise_nd(self) -> FloatArray:
         if self._noise is None:
@@ -108,6 +122,7 @@ class NDMixin:
             orders,
             self.neighbours_,
             window=self.window,  # type: ignore[attr-defined]
+            radius=self._radius,
         )
 
     def _out(self, values: FloatArray) -> FloatArray:

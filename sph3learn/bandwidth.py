@@ -243,6 +243,39 @@ def select_bandwidth(
     return BandwidthChoice(best.h, best.degree, best.expected_error, ladders)
 
 
+def lepskii_levels(est: FloatArray, stoch: FloatArray, kappa: float) -> NDArray[np.intp]:
+    """Per probe, the last ladder level that agrees with every narrower one.
+
+    Parameters
+    ----------
+    est, stoch : ndarray (L, P, k)
+        Estimates and their stochastic errors on a ladder of ``L`` widening
+        windows (narrowest first) at ``P`` probes, ``k`` values each.
+    kappa : float
+        Agreement threshold: level ``k`` is accepted while
+        ``|est_k - est_j| <= kappa * stoch_j`` for all ``j < k`` and every value.
+
+    Returns
+    -------
+    ndarray (P,) of int
+        The accepted level per probe (0 if level 1 already disagrees).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> est = np.array([0.0, 0.1, 0.2, 5.0])[:, None, None]
+    >>> lepskii_levels(est, np.ones_like(est), kappa=1.0).tolist()
+    [2]
+    """
+    levels = np.zeros(est.shape[1], dtype=np.intp)
+    alive = np.ones(est.shape[1], dtype=bool)
+    for k in range(1, len(est)):
+        diff = np.abs(est[k][None] - est[:k])
+        alive &= np.all(diff <= kappa * stoch[:k], axis=(0, 2))
+        levels[alive] = k
+    return levels
+
+
 def select_bandwidth_lepskii(
     x: FloatArray,
     f: FloatArray,
@@ -317,14 +350,7 @@ def select_bandwidth_lepskii(
             continue
         first = int(np.argmax(valid))
         est, stoch, hs = est[first:], stoch[first:], hs[first:]
-        levels = np.zeros(est.shape[1], dtype=np.intp)
-        alive = np.ones(est.shape[1], dtype=bool)
-        for k in range(1, len(hs)):
-            diff = np.abs(est[k][None] - est[:k])
-            ok = np.all(diff <= kappa * stoch[:k], axis=(0, 2))
-            alive &= ok
-            levels[alive] = k
-        k = int(np.quantile(levels, quantile, method="lower"))
+        k = int(np.quantile(lepskii_levels(est, stoch, kappa), quantile, method="lower"))
         ladders[p] = {"h": hs, "error": np.median(stoch.max(axis=2), axis=1)}
         degree, err = p, float(np.median(stoch[k].max(axis=1))) * (1 + kappa)
         if degree_shift and k < len(hs) - 1 and len(x) >= 2 * min_particles(p + degree_shift):

@@ -57,7 +57,14 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         (trapezoid), ``4 dx`` (Simpson) on a uniform grid and five mean
         spacings for CSPM.  For ``"corrected"`` it is the window half-width,
         and ``"auto"`` balances truncation and rounding, see
-        :func:`sph3learn.bandwidth.select_bandwidth`.
+        :func:`sph3learn.bandwidth.select_bandwidth`, or on noisy data truncation
+        and noise, see :func:`sph3learn.bandwidth.select_bandwidth_lepskii`.
+        In N-D (``X`` with ``d > 1`` columns) a float ``h`` is a ball radius:
+        every particle within ``h`` of the query, weighted ``W(r / 1.5h)``;
+        ``"auto"`` takes the ``K`` nearest particles instead (``neighbours_``),
+        with ``K`` from the degree on exact data and from Lepskii's method on
+        noisy data (:func:`sph3learn.bandwidth_nd.select_neighbours_lepskii`),
+        and ``h_`` reports the median distance to the ``K``-th neighbour.
     degree : int or "auto", default="auto"
         Local polynomial degree of the corrected scheme (3 to 15).
     window : str, default="triweight"
@@ -81,6 +88,10 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         ``|f'''|``: the lowest (cheapest) degree whose estimated error is within
         ``max(2 x best, rtol x typical)`` is used.  ``0`` always takes the most
         accurate setting, however costly.
+    derivative : tuple of int or None, default=None
+        In N-D, the third partial returned by ``predict``: a multi-index such as
+        ``(2, 1)`` for ``d3f / dx0^2 dx1``; ``None`` is ``(3, 0, ...)``.  In 1-D
+        only ``None`` or ``(3,)``.  All partials at once: ``predict_partials``.
 
     Attributes
     ----------
@@ -92,8 +103,10 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         Degree used by the corrected scheme (``None`` for the others).
     bandwidth_ : BandwidthChoice or None
         Diagnostics of the automatic choice.
+    neighbours_ : int or None
+        N-D with ``h="auto"``: the number ``K`` of nearest particles per fit.
     n_features_in_ : int
-        Number of input features (1).
+        Number of input features ``d``.
 
     Examples
     --------

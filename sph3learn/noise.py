@@ -28,7 +28,7 @@ from scipy.spatial import cKDTree
 
 from .schemes.corrected import RCOND_MIN
 from .schemes.local1d import corrected_weights_1d, min_particles
-from .schemes.localnd import basis_size, default_neighbours, knn_weights
+from .schemes.localnd import basis_size, knn_weights
 
 FloatArray = NDArray[np.float64]
 
@@ -37,6 +37,8 @@ RELATIVE_FLOOR = 1e-12
 PILOT_DEGREES = (2, 4, 6, 10)
 PILOT_NEIGHBOURS = (16, 64)
 MAD_TO_SIGMA = 1.482602218505602
+ND_PILOT_DEGREES = {2: (2, 4, 6, 8), 3: (2, 4, 6)}
+PLATEAU_RATIO = 4.0
 
 
 def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatArray:
@@ -118,17 +120,33 @@ def exact_to_zero(best: FloatArray, f: FloatArray) -> FloatArray:
 def noise_std_nd(
     tree: cKDTree, x: FloatArray, f: FloatArray, window: str = "triweight"
 ) -> FloatArray:
-    """:func:`noise_std` for d-dimensional particles: kNN pilot fits of degrees 2 and 4."""
+    """:func:`noise_std` for d-dimensional particles, from kNN pilot fits.
+
+    The pilots have degrees :data:`ND_PILOT_DEGREES` (up to 8 in 2-D, 6
+    beyond: a degree-8 pilot in 3-D costs seconds) on ``1.3 C(p+d, d) + 2d``
+    nearest neighbours.  In d dimensions even the best pilot's bias on exact
+    data can stay far above rounding (measured, sin(2x) cos(3y) exp(z), 4000
+    points in 3-D: 3.4e-4, 3.4e-6, 3.5e-8 for degrees 2, 4, 6), so the floor
+    test of :func:`noise_std` is not enough.  Noise shows as a plateau: the
+    estimate stops falling with the degree.  Where the two highest-degree
+    pilots still differ by more than :data:`PLATEAU_RATIO`, the residuals are
+    bias, the noise is below what the pilots resolve, and 0 is returned
+    (the exact-data setting is then the right one); so it is with fewer than
+    two pilots (too few particles).
+    """
     n, dim = x.shape
     rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
-    best = np.full(f.shape[1], np.inf)
     zero = np.zeros((1, dim), dtype=np.intp)
-    for degree in (2, 4):
-        if n < basis_size(dim, degree) + 2:
-            continue
-        k = min(n, default_neighbours(dim, degree))
+    estimates = []
+    for degree in ND_PILOT_DEGREES[min(dim, 3)]:
+        k = min(n, int(np.ceil(1.3 * basis_size(dim, degree))) + 2 * dim)
+        if n < k + 2:
+            break
         index, w, rcond = knn_weights(tree, x, x[rows], k, degree, zero, window)
         sigma = pilot_sigma(f, rows, index, w[:, :, 0], rcond >= RCOND_MIN)
         if sigma is not None:
-            best = np.minimum(best, sigma)
-    return exact_to_zero(best, f)
+            estimates.append(sigma)
+    if len(estimates) < 2:  # no plateau can be seen: not resolved
+        return np.zeros(f.shape[1])
+    falling = estimates[-1] * PLATEAU_RATIO < estimates[-2]
+    return exact_to_zero(np.where(falling, 0.0, np.min(estimates, axis=0)), f)

@@ -100,8 +100,6 @@ def test_nd_bad_input():
         ThirdDerivativeEstimator(derivative=(2, 2)).fit(X, f)
     with pytest.raises(ValueError, match="1-D only"):
         ThirdDerivativeEstimator(scheme="trapezoid").fit(X, f)
-    with pytest.raises(ValueError, match="pass h='auto'"):
-        ThirdDerivativeEstimator(h=0.1).fit(X, f)
     with pytest.raises(ValueError, match="too few particles: a degree-6 fit in 2 dimensions"):
         ThirdDerivativeEstimator().fit(X[:20], f[:20])
     est = ThirdDerivativeEstimator().fit(X, f)

@@ -77,21 +77,36 @@ def knn_weights(
     degree: int,
     orders: IntArray,
     window: str,
+    radius: FloatArray | None = None,
 ) -> tuple[IntArray, FloatArray, FloatArray]:
-    """Neighbour indices ``(Q, K)``, x-unit weights ``(Q, K, T)`` and ``rcond``."""
+    """Neighbour indices ``(Q, K)``, x-unit weights ``(Q, K, T)`` and ``rcond``.
+
+    Without ``radius`` the neighbourhood is the ``k`` nearest particles and
+    ``r`` is the distance to the farthest; with ``radius`` (shape ``(Q,)``) it
+    is those of the ``k`` nearest within ``radius`` (the caller makes ``k``
+    large enough), ``r = radius``, and the others get weight 0.  Weights are
+    ``W(|x_j - x| / (TAPER r))``.
+    """
     dist, index = tree.query(queries, k=k)
     dist = dist.reshape(len(queries), k)
     index = index.reshape(len(queries), k)
-    radius = dist[:, -1]
-    radius = np.where(radius > 0, radius, 1.0)
-    W = window_weight(dist / (TAPER * radius[:, None]), window)
+    if radius is None:
+        reach = dist[:, -1]
+        inside = np.ones(dist.shape, dtype=bool)
+    else:
+        reach = np.asarray(radius, dtype=np.float64)
+        inside = dist <= reach[:, None]
+    reach = np.where(reach > 0, reach, 1.0)
+    W = np.where(inside, window_weight(dist / (TAPER * reach[:, None]), window), 0.0)
     # per-axis basis frame: the neighbours' bounding box mapped to [-1, 1]^d, so a
     # one-sided neighbourhood at the hull fills the Legendre box (conditioning)
     xn = x[index]
-    lo, hi = xn.min(axis=1), xn.max(axis=1)
+    lo = np.where(inside[:, :, None], xn, np.inf).min(axis=1)
+    hi = np.where(inside[:, :, None], xn, -np.inf).max(axis=1)
+    lo, hi = np.where(np.isfinite(lo), lo, queries), np.where(np.isfinite(hi), hi, queries)
     mid = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo)
-    half = np.where(half > 0, half, radius[:, None])
+    half = np.where(half > 0, half, reach[:, None])
     xi = (xn - mid[:, None, :]) / half[:, None, :]
     xi0 = (queries - mid) / half
     lw = local_polynomial_weights(xi, W, xi0, degree, orders)
@@ -109,6 +124,7 @@ def corrected_nd(
     neighbours: int | None = None,
     window: str = "triweight",
     block: int = DEFAULT_BLOCK,
+    radius: float | None = None,
 ) -> LocalEstimateND:
     """Moment-corrected partial derivatives at scattered d-dimensional queries.
 
@@ -130,10 +146,18 @@ def corrected_nd(
         ``K`` (default :func:`default_neighbours`).
     window : str
         Window weight.
+    block : int
+        Bound on (query, neighbour) pairs per chunk.
+    radius : float, optional
+        A fixed neighbourhood radius ``h`` instead of ``K`` nearest: every
+        particle within ``h`` of the query, weighted ``W(|x_j - x| / (TAPER h))``.
+        A query with too few particles in its ball, or a singular fit, is
+        retried with ``h`` multiplied by :data:`WIDEN_FACTOR`.
 
     Returns
     -------
     LocalEstimateND
+        ``neighbours`` holds the number of particles each fit used.
 
     Raises
     ------
@@ -147,6 +171,8 @@ def corrected_nd(
             f"too few particles: a degree-{degree} fit in {dim} dimensions needs at least "
             f"{nb} distinct points, got {n}"
         )
+    if radius is not None:
+        return _corrected_radius(tree, x, f, queries, degree, orders, radius, window, block)
     K = min(n, neighbours or default_neighbours(dim, degree))
     Q, T = len(queries), len(orders)
     values = np.empty((Q, T, f.shape[1]))
@@ -172,3 +198,59 @@ def corrected_nd(
         used[bad] = min(n, int(np.ceil(k_now * WIDEN_FACTOR)))
         todo = bad
     return LocalEstimateND(values, norm, used, rcond)
+
+
+def _corrected_radius(
+    tree: cKDTree,
+    x: FloatArray,
+    f: FloatArray,
+    queries: FloatArray,
+    degree: int,
+    orders: IntArray,
+    radius: float,
+    window: str,
+    block: int,
+) -> LocalEstimateND:
+    """:func:`corrected_nd` with a fixed radius: vectorised ball counts, then kNN.
+
+    The ball counts come from ``cKDTree.query_ball_point(..., return_length=True)``
+    (no neighbour lists); queries are bucketed by count so each chunk asks
+    the tree for about as many neighbours as its balls hold.
+    """
+    n, dim = x.shape
+    nb = basis_size(dim, degree)
+    Q, T = len(queries), len(orders)
+    values = np.empty((Q, T, f.shape[1]))
+    norm = np.empty((Q, T))
+    rcond = np.zeros(Q)
+    counts = np.zeros(Q, dtype=np.intp)
+    reach = np.full(Q, float(radius))
+    diameter = float(np.linalg.norm(x.max(axis=0) - x.min(axis=0)))
+    todo = np.arange(Q)
+    while len(todo):
+        counts[todo] = tree.query_ball_point(queries[todo], reach[todo], return_length=True)
+        ok = counts[todo] >= nb
+        bucket = np.ceil(np.log(np.maximum(counts[todo], 1)) / np.log(WIDEN_FACTOR))
+        for b in np.unique(bucket[ok]):
+            group = todo[ok & (bucket == b)]
+            k = int(min(n, counts[group].max()))
+            for part in chunks(len(group), k * (nb + T + f.shape[1]), block):
+                sel = group[part]
+                index, w, rcond[sel] = knn_weights(
+                    tree, x, queries[sel], k, degree, orders, window, reach[sel]
+                )
+                values[sel] = np.einsum("qmt,qmk->qtk", w, f[index])
+                norm[sel] = np.sqrt(np.einsum("qmt,qmt->qt", w, w))
+        rcond[todo[~ok]] = 0.0
+        bad = todo[rcond[todo] < RCOND_MIN]
+        too_wide = bad[reach[bad] > diameter]
+        if len(too_wide):
+            q = int(too_wide[0])
+            raise ValueError(
+                f"the degree-{degree} local fit at query {q} ({queries[q].tolist()}) is singular "
+                f"even with a radius ({reach[q]:.3g}) wider than the data (rcond={rcond[q]:.1e}); "
+                "the points may be degenerate (e.g. on a line); use a lower degree"
+            )
+        reach[bad] *= WIDEN_FACTOR
+        todo = bad
+    return LocalEstimateND(values, norm, counts, rcond)
