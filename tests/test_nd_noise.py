@@ -27,7 +27,12 @@ def test_fixed_radius_is_exact_on_polynomials_and_uses_the_ball():
     assert est.h_ == 0.1 and est.neighbours_ is None
     parts = est.predict_partials(q)  # f_xxx, f_xxy, f_xyy, f_yyy
     truth = np.column_stack(
-        [6 * q[:, 1] ** 2 - 48 * q[:, 0], 12 * q[:, 0] * q[:, 1], 6 * q[:, 0] ** 2, 60 * q[:, 1] ** 2]
+        [
+            6 * q[:, 1] ** 2 - 48 * q[:, 0],
+            12 * q[:, 0] * q[:, 1],
+            6 * q[:, 0] ** 2,
+            60 * q[:, 1] ** 2,
+        ]
     )
     assert np.abs(parts - truth).max() < 1e-7 * np.abs(truth).max()
     r = corrected_nd(est.particles_.tree, X, f[:, None], q, 6, np.array([[3, 0]]), radius=0.1)
