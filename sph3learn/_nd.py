@@ -33,6 +33,23 @@ third partials 8.9e-5 (degree 5, 60 neighbours), 4.9e-6 (degree 6, 60),
 8.4e-8 (degree 7, 80) relative to the largest partial; 0.2-0.3 s each."""
 
 
+def auto_degree_nd(dim: int, n: int) -> int:
+    """``degree="auto"`` on exact N-D data: the default, lowered while it needs more than ``n``.
+
+    Never below 3 (a third derivative); a degree-``p`` fit needs
+    ``C(p + d, d)`` distinct points.
+
+    Examples
+    --------
+    >>> auto_degree_nd(2, 4000), auto_degree_nd(2, 20), auto_degree_nd(3, 30)
+    (6, 4, 3)
+    """
+    degree = DEFAULT_DEGREE_ND.get(dim, 4)
+    while degree > 3 and basis_size(dim, degree) > n:
+        degree -= 1
+    return degree
+
+
 def check_multi_index(derivative: Any, dim: int) -> NDArray[np.intp]:
     """Validate a third-order multi-index such as ``(2, 1)``; ``None`` is ``(3, 0, ...)``."""
     if derivative is None:
@@ -79,7 +96,7 @@ class NDMixin:
             self.degree_, self.neighbours_ = choice.degree, choice.neighbours
             self.bandwidth_ = choice
         else:
-            self.degree_ = int(degree) if degree != "auto" else DEFAULT_DEGREE_ND.get(dim, 4)
+            self.degree_ = int(degree) if degree != "auto" else auto_degree_nd(dim, p.n)
             self._check_enough(p.n, dim, self.degree_)
             self.neighbours_ = min(p.n, default_neighbours(dim, self.degree_))
         if h != "auto":

@@ -66,6 +66,12 @@ def check_points(X: Any, name: str = "X", n_features: int | None = None) -> Floa
     arr = _to_float_array(X, name)
     if arr.ndim == 0:
         raise ValueError(f"{name} must be an array of points, got a scalar")
+    if arr.ndim == 1 and n_features is not None and n_features > 1:
+        raise ValueError(
+            f"{name} is 1-D (shape {arr.shape}) but the estimator was fitted with "
+            f"{n_features} features. Reshape your data: array.reshape(1, -1) for a single "
+            "point"
+        )
     if arr.ndim == 1:
         arr = arr[:, None]
     elif arr.ndim != 2:

@@ -342,16 +342,22 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         it as a lower bound for ``h``; ``h="auto"`` is tuned for f''' itself.
         Points of ``X`` outside the fitted range (the ends of a shuffled
         cross-validation fold) are left out of the score, never extrapolated.
+        In N-D the fit is that of ``predict`` (``K`` nearest or radius ``h``) and
+        "outside" means outside the fitted bounding box.
         """
         check_is_fitted(self, "particles_")
-        q = V.check_points(X, "X", n_features=1)[:, 0]
+        p = self.particles_
+        q = V.check_points(X, "X", n_features=p.dim)
         target = V.check_values(y, len(q), "y").reshape(len(q), -1)
-        inside = (q >= self.particles_.lower[0]) & (q <= self.particles_.upper[0])
+        inside = np.all((q >= p.lower) & (q <= p.upper), axis=1)
         if not inside.any():
             raise ValueError("score: no point of X lies inside the fitted data range")
         q, target = q[inside], target[inside]
-        setting = None if hasattr(self, "_corrected_h") else (self.h_, 6)
-        fitted = self._corrected_fit(q, (0,), setting=setting).values[:, 0, :]
+        if p.dim > 1:  # the same K-nearest (or radius) fit, order 0
+            fitted = self._partials(q, np.zeros((1, p.dim), dtype=np.intp)).values[:, 0, :]
+        else:
+            setting = None if hasattr(self, "_corrected_h") else (self.h_, 6)
+            fitted = self._corrected_fit(q[:, 0], (0,), setting=setting).values[:, 0, :]
         resid = float(np.sum((target - fitted) ** 2))
         total = float(np.sum((target - target.mean(axis=0)) ** 2))
         return 1.0 - resid / total if total > 0 else -resid

@@ -58,7 +58,7 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator fit", "X a scalar", "E().fit(1.0, y)", "ValueError", r"X must be an array of points, got a scalar"),  # noqa: E501
     ("estimator fit", "X 3-D", "E().fit(np.zeros((20, 1, 1)), y)", "ValueError", r"X must have shape \(n,\) or \(n, d\), got shape \(20, 1, 1\)"),  # noqa: E501
     ("estimator fit", "X empty", "E().fit([], [])", "ValueError", r"X is empty: at least one point is needed"),  # noqa: E501
-    ("estimator fit", "2-D X, all points equal", "E().fit(np.zeros((20, 2)), y)", "ValueError", r"too few particles: a degree-6 fit in 2 dimensions needs at least 28 distinct points, got 1"),  # noqa: E501
+    ("estimator fit", "2-D X, all points equal", "E().fit(np.zeros((20, 2)), y)", "ValueError", r"too few particles: a degree-3 fit in 2 dimensions needs at least 10 distinct points, got 1"),  # noqa: E501
     ("estimator fit", "X with 0 features", "E().fit(np.zeros((20, 0)), y)", "ValueError", r"X has 0 feature"),  # noqa: E501
     ("estimator fit", "X holds NaN", "E().fit(np.where(x > 0.5, np.nan, x), y)", "ValueError", r"X contains NaN \(first at row 10\)"),  # noqa: E501
     ("estimator fit", "X holds inf", "E().fit(np.where(x > 0.5, np.inf, x), y)", "ValueError", r"X contains inf \(first at row 10\)"),  # noqa: E501
@@ -82,6 +82,9 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator fit", "h='auto' gridded off a grid", "E(scheme='simpson').fit(x**2, y)", "ValueError", r"h='auto' for scheme='simpson' needs particles on a uniform grid"),  # noqa: E501
     ("estimator predict", "not fitted", "E().predict(x)", NF, r"not fitted yet"),
     ("estimator predict", "query outside [min x, max x]", "fitted.predict([1.5])", "ValueError", r"1 query point\(s\) lie outside the fitted data range.*does not extrapolate"),  # noqa: E501
+    ("estimator predict", "1-D X after a 2-D fit", "fitted2.predict([0.5, 0.5])", "ValueError", r"X is 1-D \(shape \(2,\)\) but the estimator was fitted with 2 features. Reshape your data"),  # noqa: E501
+    ("estimator predict", "2-D query outside the bounding box", "fitted2.predict([[0.5, 1.5]])", "ValueError", r"outside the fitted data range"),  # noqa: E501
+    ("estimator fit", "2-D X, derivative not a third partial", "E(derivative=(2, 2)).fit(np.random.default_rng(0).uniform(size=(50, 2)), np.zeros(50))", "ValueError", r"derivative must be 2 non-negative integers summing to 3"),  # noqa: E501
     ("estimator predict", "query NaN", "fitted.predict([np.nan])", "ValueError", r"X contains NaN \(first at row 0\)"),  # noqa: E501
     ("estimator predict", "query with 2 features", "fitted.predict(np.zeros((3, 2)))", "ValueError", r"X has 2 features, but the estimator was fitted with 1 features"),  # noqa: E501
     ("estimator predict", "no queries", "fitted.predict([])", "ValueError", r"X is empty"),
@@ -181,9 +184,11 @@ def make_namespace(data_dir: Path) -> dict[str, object]:
         return code
 
     fitted = ThirdDerivativeEstimator(h=0.3, degree=4).fit(x, x**3)
+    grid = np.stack(np.meshgrid(np.linspace(0, 1, 8), np.linspace(0, 1, 8)), -1).reshape(-1, 2)
+    fitted2 = ThirdDerivativeEstimator().fit(grid, grid[:, 0] ** 3)
     E, T = ThirdDerivativeEstimator, ThirdDerivativeTransformer
     return dict(np=np, pd=pd, E=E, T=T, third_derivative=third_derivative, x=x, y=x**3,
-                fitted=fitted, cli=cli)  # fmt: skip
+                fitted=fitted, fitted2=fitted2, cli=cli)  # fmt: skip
 
 
 @pytest.fixture(scope="module")

@@ -101,7 +101,12 @@ def test_nd_bad_input():
     with pytest.raises(ValueError, match="1-D only"):
         ThirdDerivativeEstimator(scheme="trapezoid").fit(X, f)
     with pytest.raises(ValueError, match="too few particles: a degree-6 fit in 2 dimensions"):
-        ThirdDerivativeEstimator().fit(X[:20], f[:20])
+        ThirdDerivativeEstimator(degree=6).fit(X[:20], f[:20])
+    assert ThirdDerivativeEstimator().fit(X[:20], f[:20]).degree_ == 4  # lowered to fit 20
+    with pytest.raises(ValueError, match="a degree-3 fit in 2 dimensions needs at least 10"):
+        ThirdDerivativeEstimator().fit(X[:9], f[:9])
+    with pytest.raises(ValueError, match="X is 1-D .* fitted with 2 features. Reshape your data"):
+        ThirdDerivativeEstimator().fit(X, f).predict(X[0])
     est = ThirdDerivativeEstimator().fit(X, f)
     with pytest.raises(ValueError, match="outside the fitted data range"):
         est.predict([[0.5, 1.5]])
