@@ -16,7 +16,7 @@ n^{(2p+2)/(2p+d+2)}``.  The constants ``B`` (a pilot ``f^{(p+1)}``) and
 ``V`` are not estimated here: :func:`select_neighbours_lepskii` measures the
 variance of every candidate exactly from its weights and the noise level, and
 finds the bias by Lepskii's comparison of nested neighbourhoods, as the 1-D
-selector :func:`sph3learn.bandwidth.select_bandwidth_lepskii` does; this
+selector :func:`sph3learn.bandwidth_noisy.select_bandwidth_lepskii` does; this
 attains the rate above without its constants (Lepskii 1991; Goldenshluger &
 Nemirovski 1997).  Measured on 2-D i.i.d. points: see ``tests/test_nd_noise.py``.
 """
@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from .bandwidth import lepskii_levels
+from .bandwidth_noisy import lepskii_levels
 from .schemes.localnd import basis_size, corrected_nd, default_neighbours, third_order_indices
 
 FloatArray = NDArray[np.float64]
@@ -98,7 +98,7 @@ def select_neighbours_lepskii(
     For each candidate degree ``p`` the ladder ``K_0 < K_1 < ...``
     (:func:`k_ladder`) is climbed at every probe while all third partials of
     the new estimate agree with every narrower one within ``kappa`` times their
-    stochastic error ``s = sigma ||w||_2`` (:func:`sph3learn.bandwidth.lepskii_levels`).
+    stochastic error ``s = sigma ||w||_2`` (:func:`sph3learn.bandwidth_noisy.lepskii_levels`).
     The global level is the ``quantile`` of the probes' levels; the climb stops
     as soon as that quantile can no longer change, so a small optimal ``K``
     costs only small neighbourhoods.  The degree with the smallest

@@ -17,13 +17,8 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
 from ._nd import NDMixin
-from .bandwidth import (
-    DEGREES,
-    NOISY_DEGREES,
-    BandwidthChoice,
-    select_bandwidth,
-    select_bandwidth_lepskii,
-)
+from .bandwidth import DEGREES, BandwidthChoice, select_bandwidth
+from .bandwidth_noisy import NOISY_DEGREES, select_bandwidth_lepskii
 from .kernels import KERNELS, WINDOWS
 from .neighbours import nearest_index
 from .noise import noise_std
@@ -58,7 +53,7 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         spacings for CSPM.  For ``"corrected"`` it is the window half-width,
         and ``"auto"`` balances truncation and rounding, see
         :func:`sph3learn.bandwidth.select_bandwidth`, or on noisy data truncation
-        and noise, see :func:`sph3learn.bandwidth.select_bandwidth_lepskii`.
+        and noise, see :func:`sph3learn.bandwidth_noisy.select_bandwidth_lepskii`.
         In N-D (``X`` with ``d > 1`` columns) a float ``h`` is a ball radius:
         every particle within ``h`` of the query, weighted ``W(r / 1.5h)``;
         ``"auto"`` takes the ``K`` nearest particles instead (``neighbours_``),

@@ -23,12 +23,12 @@ from numpy.typing import NDArray
 
 from .bandwidth import (
     N_PROBES,
-    NOISY_DEGREES,
     BandwidthChoice,
     h_ladder,
     probe_indices,
     select_bandwidth,
 )
+from .bandwidth_noisy import NOISY_DEGREES
 from .schemes.local1d import corrected_1d, min_particles
 
 FloatArray = NDArray[np.float64]

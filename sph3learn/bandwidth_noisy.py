@@ -1,0 +1,158 @@
+"""Automatic ``(h, degree)`` for noisy 1-D data: Lepskii's rule, undersmoothed by degree.
+
+With a known noise level (``noise_std_``) the stochastic error of every
+candidate estimate is known exactly from its weights; the bias is found by
+comparing nested windows (Lepskii 1991; Goldenshluger & Nemirovski 1997).
+The exact-data selector and the shared ladder live in :mod:`sph3learn.bandwidth`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .bandwidth import (
+    N_PROBES,
+    BandwidthChoice,
+    h_ladder,
+    ladder_estimates,
+    probe_indices,
+    select_bandwidth,
+)
+from .schemes.local1d import corrected_1d, min_particles
+
+FloatArray = NDArray[np.float64]
+
+NOISY_DEGREES = (4, 6, 8)
+"""Candidate degrees when the data are noisy."""
+
+
+def lepskii_levels(est: FloatArray, stoch: FloatArray, kappa: float) -> NDArray[np.intp]:
+    """Per probe, the last ladder level that agrees with every narrower one.
+
+    Parameters
+    ----------
+    est, stoch : ndarray (L, P, k)
+        Estimates and their stochastic errors on a ladder of ``L`` widening
+        windows (narrowest first) at ``P`` probes, ``k`` values each.
+    kappa : float
+        Agreement threshold: level ``k`` is accepted while
+        ``|est_k - est_j| <= kappa * stoch_j`` for all ``j < k`` and every value.
+
+    Returns
+    -------
+    ndarray (P,) of int
+        The accepted level per probe (0 if level 1 already disagrees).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> est = np.array([0.0, 0.1, 0.2, 5.0])[:, None, None]
+    >>> lepskii_levels(est, np.ones_like(est), kappa=1.0).tolist()
+    [2]
+    """
+    levels = np.zeros(est.shape[1], dtype=np.intp)
+    alive = np.ones(est.shape[1], dtype=bool)
+    for k in range(1, len(est)):
+        diff = np.abs(est[k][None] - est[:k])
+        alive &= np.all(diff <= kappa * stoch[:k], axis=(0, 2))
+        levels[alive] = k
+    return levels
+
+
+def select_bandwidth_lepskii(
+    x: FloatArray,
+    f: FloatArray,
+    sigma: FloatArray,
+    degrees: tuple[int, ...] = NOISY_DEGREES,
+    window: str = "triweight",
+    n_probes: int = N_PROBES,
+    kappa: float = 2.5,
+    quantile: float = 0.5,
+    degree_shift: int = 2,
+    lift_bias: float = 1.0,
+) -> BandwidthChoice:
+    """Choose ``(h, degree)`` for noisy data by Lepskii's method.
+
+    With the noise level ``sigma`` (``noise_std_``) the stochastic error of
+    every estimate is known from its weights, ``s = sqrt(sigma^2 ||w||^2 + r^2)``.
+    For each candidate degree the ladder ``h_0 < h_1 < ...`` is climbed at every
+    probe while the new estimate agrees with all narrower ones,
+
+    .. math:: |\\hat f^{(3)}_k - \\hat f^{(3)}_j| \\le \\kappa\\, s_j \\quad \\forall j < k,
+
+    so the bias stays below ``kappa`` times the noise (Lepskii 1991;
+    Goldenshluger & Nemirovski 1997).  The global level is the median (``quantile``)
+    of the probes' levels.  The estimate is then undersmoothed *by degree*: at
+    the chosen ``h`` the degree is raised by ``degree_shift`` (2), which removes
+    most of the bias Lepskii tolerates (up to ``kappa * s``) for a modest rise in
+    variance, so that ``return_std`` bands cover better.  The lift is skipped
+    where the median probe never rejected a level: the widest window shows no
+    bias (on the study this took the worst auto/best ratio from 32 to ~2.4, on
+    exp, whose best setting is degree 4 at the widest window).  Among base
+    degrees the one with the smallest ``(1 + lift_bias or kappa) * median(s)``
+    of its final estimate wins.  Measured on the noisy-data
+    study (``examples/noisy_study.py``) this lands closer to the best fixed
+    ``(h, degree)`` than the asymptotic plug-in of :mod:`sph3learn.plugin`.
+
+    Parameters
+    ----------
+    x, f : ndarray (n,), (n, k)
+        Sorted distinct positions and samples.
+    sigma : ndarray (k,)
+        Noise standard deviation per column.
+    degrees : tuple of int
+        Candidate degrees.
+    window : str
+        Window weight.
+    n_probes : int
+        Number of probe particles.
+    kappa : float
+        Agreement threshold in units of the stochastic error.
+    quantile : float
+        Quantile of the per-probe levels taken as the global level.
+    degree_shift : int
+        Degrees added after the choice of ``h`` (0 for plain Lepskii).
+    lift_bias : float
+        Bias allowance of the lifted estimate, in units of its noise.
+
+    Returns
+    -------
+    BandwidthChoice
+    """
+    probes = x[probe_indices(len(x), n_probes)]
+    sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (f.shape[1],))
+    best: BandwidthChoice | None = None
+    ladders: dict[int, dict[str, FloatArray]] = {}
+    for p in degrees:
+        if len(x) < 2 * min_particles(p):
+            continue
+        hs = h_ladder(x, p, ratio=1.2)
+        est, stoch = ladder_estimates(x, f, probes, hs, p, sig, window, None)
+        valid = np.all(np.isfinite(est), axis=(1, 2))
+        if not valid.any():
+            continue
+        first = int(np.argmax(valid))
+        est, stoch, hs = est[first:], stoch[first:], hs[first:]
+        k = int(np.quantile(lepskii_levels(est, stoch, kappa), quantile, method="lower"))
+        ladders[p] = {"h": hs, "error": np.median(stoch.max(axis=2), axis=1)}
+        degree, err = p, float(np.median(stoch[k].max(axis=1))) * (1 + kappa)
+        if degree_shift and k < len(hs) - 1 and len(x) >= 2 * min_particles(p + degree_shift):
+            # undersmooth by degree: keep h, raise the degree, so the bias that
+            # Lepskii allows (up to kappa * s) drops below the noise
+            lifted = corrected_1d(x, f, probes, hs[k], p + degree_shift, window=window)
+            noise = sig[None, :] * lifted.weight_norm[:, 0, None]
+            s_lift = np.sqrt(noise**2 + lifted.rounding[:, 0, :] ** 2).max(axis=1)
+            degree, err = p + degree_shift, float(np.median(s_lift)) * (1 + lift_bias)
+        if best is None or err < best.expected_error:
+            best = BandwidthChoice(float(hs[k]), degree, err)
+    if best is None:  # too few particles for Lepskii: the exact-data rule, noise included
+        return select_bandwidth(
+            x,
+            f,
+            degrees if len(degrees) > 1 else degrees,
+            noise_std=sigma,
+            window=window,
+            fixed_degree=len(degrees) == 1,
+        )
+    return BandwidthChoice(best.h, best.degree, best.expected_error, ladders)
