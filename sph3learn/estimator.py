@@ -25,7 +25,8 @@ from .noise import noise_std
 from .particles import GRID_RTOL, ParticleSet, grid_deviation
 from .schemes import cspm as cspm_mod
 from .schemes import gridded
-from .schemes.local1d import TAPER, LocalEstimate, corrected_1d, exact_data_neighbours
+from .schemes.anchored1d import AnchoredEstimate, anchored_1d
+from .schemes.local1d import TAPER, exact_data_neighbours
 
 FloatArray = NDArray[np.float64]
 
@@ -316,11 +317,13 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
             return self._shape(self._cspm(q))
         if self.scheme == "corrected":
             est = self._corrected_fit(q, (3,), need_norm=return_std)
-            values, norm = est.values[:, 0, :], est.weight_norm[:, 0]
+            values = est.values[:, 0, :]
+            norm = None if est.weight_norm is None else est.weight_norm[:, 0]
         else:
             values, norm = self._gridded(q)
         if not return_std:
             return self._shape(values)
+        assert norm is not None
         std = norm[:, None] * self._noise_array()[None, :]
         return self._shape(values), self._shape(std)
 
@@ -387,7 +390,8 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         orders: tuple[int, ...],
         need_norm: bool = True,
         setting: tuple[float, int] | None = None,
-    ) -> LocalEstimate:
+    ) -> AnchoredEstimate:
+        """The corrected scheme at ``q``: anchored fits (:mod:`sph3learn.schemes.anchored1d`)."""
         p = self.particles_
         h, degree = setting or (self._corrected_h, self._corrected_degree)
         if max(orders) > degree:
@@ -396,7 +400,7 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         typical = 2 * TAPER * h / p.mean_spacing
         if cap is not None and typical > cap and np.any(self._noise_array() > 0):
             cap = None  # noisy data are never thinned: every sample lowers the variance
-        return corrected_1d(
+        return anchored_1d(
             p.x1,
             p.f,
             q,
@@ -405,8 +409,8 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
             orders,
             window=self.window,
             max_neighbours=cap,
-            need_norm=need_norm,
             counts=p.counts,
+            need_norm=need_norm,
         )
 
     def _corrected(self, q: FloatArray, orders: tuple[int, ...]) -> FloatArray:

@@ -24,7 +24,7 @@ from scipy import sparse
 from . import _validation as V
 from .estimator import ThirdDerivativeEstimator
 from .kernels import WINDOWS
-from .schemes.local1d import corrected_weights_1d
+from .schemes.anchored1d import anchored_weight_matrix
 
 FloatArray = NDArray[np.float64]
 
@@ -52,10 +52,7 @@ def weight_matrix(
     ((2, 11), array([6., 6.]))
     """
     xu, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
-    ww = corrected_weights_1d(xu, queries, h, degree, orders=(3,), window=window)
-    Q, m = ww.index.shape
-    rows = np.repeat(np.arange(Q), m)
-    W = sparse.csr_array((ww.weights[:, :, 0].ravel(), (rows, ww.index.ravel())), (Q, len(xu)))
+    W = anchored_weight_matrix(xu, queries, h, degree, 3, window)
     # average of duplicates: f_unique = A @ f, A[u, i] = 1/count[u] where inverse[i] == u
     A = sparse.csr_array((1.0 / counts[inverse], (inverse, np.arange(len(x)))), (len(xu), len(x)))
     out = sparse.csr_array(W @ A)

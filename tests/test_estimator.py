@@ -68,7 +68,7 @@ BAD_FIT = [
     (dict(X=np.arange(5.0), y=list("abcde")), r"y must be numeric"),
     (
         dict(X=np.random.default_rng(0).uniform(size=(5, 2)), y=np.arange(5.0)),
-        r"too few particles: a degree-6 fit in 2 dimensions",
+        r"too few particles: a degree-3 fit in 2 dimensions needs at least 10 distinct points",
     ),
     (dict(X=np.arange(3.0), y=np.arange(3.0)), r"too few particles"),
     (dict(X=np.zeros((4, 1, 1)), y=np.arange(4.0)), r"X must have shape"),

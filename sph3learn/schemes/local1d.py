@@ -246,13 +246,15 @@ def corrected_weights_1d(
     orders: tuple[int, ...] = (3,),
     window: str = "triweight",
     max_neighbours: int | None = None,
+    counts: FloatArray | None = None,
 ) -> WindowWeights:
     """The corrected scheme's weights themselves, for reuse across many signals.
 
     Same neighbourhoods, widening and errors as :func:`corrected_1d`, but the
     weights are returned (unchunked: ``Q * width * len(orders)`` floats) so
     that they can be applied to many ``f`` sampled at the same ``x``, e.g. as a
-    sparse matrix.
+    sparse matrix.  ``counts`` (multiplicities of merged particles) weight the
+    fit as in :func:`corrected_1d`.
     """
     hq, cap = _prepare(x, queries, h, degree)
     Q = len(queries)
@@ -261,7 +263,7 @@ def corrected_weights_1d(
     todo = np.arange(Q)
     while len(todo):
         index, w, rcond[todo] = _block_weights(
-            x, queries[todo], hq[todo], degree, orders, window, max_neighbours
+            x, queries[todo], hq[todo], degree, orders, window, max_neighbours, counts
         )
         passes.append((todo, index, w))
         todo = _widen(queries, hq, rcond, todo, cap, degree, len(x))
