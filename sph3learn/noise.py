@@ -72,7 +72,9 @@ def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatA
     rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
     spacing = float(x[-1] - x[0]) / max(n - 1, 1)
     best = np.full(f.shape[1], np.inf)
-    for degree in PILOT_DEGREES:
+    # the least biased pilots first: on exact data the first one already reaches
+    # the floor, and the minimum over the rest could only stay at 0
+    for degree in PILOT_DEGREES[::-1]:
         for neighbours in PILOT_NEIGHBOURS:
             if n < max(min_particles(degree) + 2, neighbours // 2):
                 continue
@@ -84,6 +86,8 @@ def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatA
             sigma = pilot_sigma(f, rows, w.index, w.weights[:, :, 0])
             if sigma is not None:
                 best = np.minimum(best, sigma)
+                if not np.any(exact_to_zero(best, f)):
+                    return np.zeros(f.shape[1])
     return exact_to_zero(best, f)
 
 
