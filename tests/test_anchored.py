@@ -80,8 +80,8 @@ def test_reflection_and_grid_symmetry():
     np.testing.assert_allclose(back, -fwd, rtol=1e-7)
     grid = AnchorGrid.for_data(x, 0.1)
     assert grid.step <= 0.01 + 1e-15 and grid.position(np.array([grid.count]))[0] == x[-1]
-    needed, slot = needed_anchors(grid, x[:1])  # the first particle: one anchor
-    assert needed.tolist() == [0] and slot[0] == 0
+    assert needed_anchors(grid, x[:1]).tolist() == [0]  # the first particle: one anchor
+    assert needed_anchors(grid, x[-1:]).tolist() == [grid.count]
 
 
 def test_estimator_predicts_few_points_like_many():

@@ -113,19 +113,17 @@ class AnchorGrid:
         return np.where(index == self.count, self.hi, self.lo + index * self.step)
 
 
-def needed_anchors(grid: AnchorGrid, queries: FloatArray) -> tuple[IntArray, IntArray]:
-    """Grid indices some query weights positively, and a lookup ``slot[i]`` into them.
+def needed_anchors(grid: AnchorGrid, queries: FloatArray) -> IntArray:
+    """Sorted grid indices that some query weights positively.
 
-    Computed block by block, so memory stays ``O(QUERY_BLOCK + count)``.
+    Built block by block from the queries alone (never ``O(count)``), so that
+    a few queries cost a few anchors however fine the grid.
     """
-    used = np.zeros(grid.count + 1, dtype=bool)
+    needed = np.zeros(0, dtype=np.intp)
     for start in range(0, len(queries), QUERY_BLOCK):
         left, lam = grid.locate(queries[start : start + QUERY_BLOCK])
-        used[left[lam < 1]] = True
-        used[left[lam > 0] + 1] = True
-    needed = np.flatnonzero(used)
-    slot = np.cumsum(used) - 1
-    return needed, slot
+        needed = np.union1d(needed, np.concatenate([left[lam < 1], left[lam > 0] + 1]))
+    return needed
 
 
 def anchored_1d(
@@ -175,7 +173,7 @@ def anchored_1d(
     """
     grid = AnchorGrid.for_data(x, h)
     h = grid.h
-    needed, slot = needed_anchors(grid, queries)
+    needed = needed_anchors(grid, queries)
     anchors = grid.position(needed)
     taylor = tuple(range(min(orders), degree + 1))
     fit = (degree, taylor, window, max_neighbours, counts, need_norm, block)
@@ -188,7 +186,7 @@ def anchored_1d(
         left, lam = grid.locate(queries[sl])
         for side, weight in ((left, 1.0 - lam), (left + 1, lam)):
             keep = weight > 0
-            a = slot[side[keep]]
+            a = np.searchsorted(needed, side[keep])
             u = (queries[sl][keep] - anchors[a]) / h
             c = taylor_factors(u, taylor, orders)  # (q, T, R)
             rows = np.flatnonzero(keep) + start
@@ -272,7 +270,7 @@ def anchored_weight_matrix(
     """
     grid = AnchorGrid.for_data(x, h)
     h = grid.h
-    needed, slot = needed_anchors(grid, queries)
+    needed = needed_anchors(grid, queries)
     anchors = grid.position(needed)
     taylor = tuple(range(order, degree + 1))
     R = len(taylor)
@@ -287,7 +285,7 @@ def anchored_weight_matrix(
     data, rows_c, cols_c = [], [], []
     for side, weight in ((left, 1.0 - lam), (left + 1, lam)):
         keep = np.flatnonzero(weight > 0)
-        a = slot[side[keep]]
+        a = np.searchsorted(needed, side[keep])
         c = taylor_factors((queries[keep] - anchors[a]) / h, taylor, (order,))[:, 0, :]
         data.append((c * weight[keep, None]).ravel() / h**order)
         rows_c.append(np.repeat(keep, R))
