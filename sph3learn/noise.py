@@ -15,7 +15,11 @@ scheme, whose bias on smooth data is at the rounding level:
 and ``sigma`` is estimated robustly by ``1.4826 * median(|e_i| / sqrt(1 - 2 w_ii +
 sum_j w_ij^2))``.  Several pilot fits (degrees and widths) are tried and the
 smallest estimate is kept: every pilot over-estimates ``sigma`` by its own bias,
-so the least biased pilot gives the smallest value.  Residuals are evaluated at
+so the least biased pilot gives the smallest value.  Noise shows as a plateau
+over the pilot degree; where the two highest-degree pilots still differ by more
+than :data:`PLATEAU_RATIO` the residuals are bias (few particles on exact data:
+51 i.i.d. samples of sin 4x left 1.7e-11 after the degree-10 pilot) and 0 is
+returned, as the N-D estimator does.  Residuals are evaluated at
 no more than :data:`MAX_RESIDUALS` particles spread evenly by rank.  An
 estimate below ``RELATIVE_FLOOR * rms(f)`` is reported as 0 (exact data).
 """
@@ -71,10 +75,11 @@ def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatA
     n = len(x)
     rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
     spacing = float(x[-1] - x[0]) / max(n - 1, 1)
-    best = np.full(f.shape[1], np.inf)
+    by_degree = []  # best estimate of each pilot degree, highest degree first
     # the least biased pilots first: on exact data the first one already reaches
     # the floor, and the minimum over the rest could only stay at 0
     for degree in PILOT_DEGREES[::-1]:
+        best = np.full(f.shape[1], np.inf)
         for neighbours in PILOT_NEIGHBOURS:
             if n < max(min_particles(degree) + 2, neighbours // 2):
                 continue
@@ -88,6 +93,13 @@ def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatA
                 best = np.minimum(best, sigma)
                 if not np.any(exact_to_zero(best, f)):
                     return np.zeros(f.shape[1])
+        if np.all(np.isfinite(best)):
+            by_degree.append(best)
+    if not by_degree:
+        return np.zeros(f.shape[1])
+    best = np.min(by_degree, axis=0)
+    if len(by_degree) >= 2:  # still falling with the degree: bias, not noise
+        best = np.where(by_degree[0] * PLATEAU_RATIO < by_degree[1], 0.0, best)
     return exact_to_zero(best, f)
 
 
