@@ -84,12 +84,6 @@ def test_no_non_finite_output(run):
     assert run["nonfinite"] == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="core bug: ill-conditioned local fits on clustered/geometric/duplicate layouts pass "
-    "the rcond >= 1e-13 check and return cubic f''' wrong by far more than 1e-4: 94.3% exact, "
-    "the rest clustered layouts, errors up to 40x the scale, not explained by rounding",
-)
 def test_cubics_exact_in_95_percent_of_returns(run):
     """>= 95% of returned cubic estimates are within 1e-4 of the scale; the rest are explained
     by the rounding floor ``eps |x| / spacing`` (huge offsets relative to the spacing)."""
@@ -141,6 +135,36 @@ def test_huge_cluster_plus_far_particle():
     x = np.concatenate([1e-6 * np.random.default_rng(0).random(69), [1.0]])
     finite_exact_or_named(x, 0.5, 10, [1.0])
     finite_exact_or_named(x, "auto", "auto", [1.0])
+
+
+def test_tight_cluster_in_a_wide_window_is_widened():
+    """3000 particles within ~1e-4 of one point of [-1000, -990] and the two ends, degree 3,
+    h = 2% of the span: the neighbours fill ~1e-3 of the window, whose f''' then sits at its
+    rounding floor (measured 4e-4 of the scale before widening); widened, it is exact."""
+    rng = np.random.default_rng(3)
+    u = np.concatenate([[0.0, 1.0], 0.34 + 1e-4 * rng.standard_normal(3000)])
+    f = 2.0 - u + 0.5 * u**2 + 3.0 * u**3
+    est = ThirdDerivativeEstimator(h=0.2, degree=3).fit(-1000.0 + 10.0 * u, f)
+    out = est.predict(-1000.0 + 10.0 * u[2:40])
+    np.testing.assert_allclose(out, 18.0 / 1000.0, rtol=1e-6)
+
+
+def test_clustered_wide_windows_are_exact_on_cubics():
+    """40 clustered particles, degrees 4 and 6, h = half the span (the moment path's wide
+    windows, rcond down to ~1e-9): cubic f''' to 1e-4.  Before the direct-path fallback of
+    low-rcond moment fits, 15 of these 80 fits were off by more than 1e-6, up to 0.22."""
+    worst = 0.0
+    for seed in range(40):
+        u = np.sort(layout("clusters", 40, np.random.default_rng(seed)))
+        f = 2.0 - u + 0.5 * u**2 + 3.0 * u**3
+        for degree in (4, 6):
+            try:
+                out = ThirdDerivativeEstimator(h=0.5, degree=degree).fit(u, f).predict(u)
+            except ValueError as exc:
+                assert re.search(r"singular|too few", str(exc)), str(exc)
+                continue
+            worst = max(worst, float(np.max(np.abs(out / 18.0 - 1.0))))
+    assert worst <= 1e-4, worst
 
 
 if __name__ == "__main__":

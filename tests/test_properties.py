@@ -50,8 +50,9 @@ PROBLEMS = re.compile(
 KINDS = ("uniform", "iid", "clusters", "duplicates", "near_duplicates", "geometric", "cluster_far")
 WELL = ("uniform", "iid", "near_duplicates")
 """Layouts whose local fits are well enough conditioned for digit-level checks.  On the
-others (clusters, sparse duplicates, geometric spacing) the core returns silently wrong
-values: see :func:`test_ill_conditioned_windows_are_refused_or_exact` (xfail)."""
+others (clusters, sparse duplicates, geometric spacing) cubics stay exact to 1e-4 (see
+:func:`test_ill_conditioned_windows_are_refused_or_exact` and ``test_hostile.py``), but
+their rounding floor can exceed this module's digit-level ``RTOL``."""
 RTOL = 1e-6
 """Conditioning allowance, relative to the size of the terms ``sum_j |w_j f_j|``."""
 

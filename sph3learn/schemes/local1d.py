@@ -40,8 +40,29 @@ degree 11): a window that vanishes at the data's end loses about 10x there;
 with ``|x_0 - c| <= h = s / TAPER`` the end particle keeps ``W(2/3)``."""
 
 WIDEN_FACTOR = 1.5
-"""A degenerate neighbourhood (too few particles, or ``rcond < RCOND_MIN``) is
-retried with its ``h`` multiplied by this factor, up to half the data span."""
+"""A degenerate neighbourhood (too few particles, ``rcond < RCOND_MIN``, or
+neighbours filling less than :data:`FILL_MIN` of the support) is retried with
+its ``h`` multiplied by this factor, up to half the data span."""
+
+FILL_MIN = 0.1
+"""Smallest acceptable ratio ``rad / s`` of the neighbours' half-span to the
+support radius.  The basis frame is the neighbours' span, so ``rcond`` cannot
+see a tight cluster inside a wide window; but the f''' of a fit over a span
+``2 rad`` amplifies the rounding of ``f`` by ``(s / rad)^3`` over that of a
+filled window.  Measured (hostile run, case 254: 3317 clustered particles of
+``x ~ -1e3``, degree 3, ``rad/s = 1.8e-3``, ``rcond = 0.13``): a cubic's f'''
+off by 8e-2 of its scale, at its rounding floor (``eps ||w|| ||f||`` = 1.7e-2).
+Filled windows have ``rad/s >= 0.8`` (``2/3`` at the cap, where every
+particle is inside), so this never widens a window of regular data."""
+
+MOMENT_RCOND_MIN = 1e-3
+"""Queries of the moment path (:mod:`sph3learn.schemes.moments1d`) whose
+``rcond`` falls below this are recomputed by the direct path.  The moment
+path forms ``G`` from monomial moments, without iterative refinement: its
+error is about ``5e-11 / rcond`` relative (measured on clustered and geometric
+layouts, degrees 4-6, ``rcond`` 5e-7..2e-9: errors 1.5e-4..7e-3, the direct
+path 1e-10..4e-7 on the same windows).  Regular data have ``rcond >= 2e-2``
+(uniform and i.i.d., n = 201 and 2001, degrees 3-6), so they keep the fast path."""
 
 
 @dataclass(frozen=True)
@@ -146,7 +167,8 @@ def _block_weights(
     lw = local_polynomial_weights(xi[:, :, None], W, xi0, degree, order_idx)
     per_x = rad[:, None] ** -order_idx[:, 0][None, :].astype(float)  # (Q, T)
     support = np.count_nonzero(W > 0, axis=1)
-    rcond = np.where(support >= min_particles(degree), lw.rcond, 0.0)
+    ok = (support >= min_particles(degree)) & (rad >= FILL_MIN * scale)
+    rcond = np.where(ok, lw.rcond, 0.0)
     return index, lw.weights * per_x[:, None, :], rcond
 
 
@@ -162,25 +184,55 @@ def _fit_block(
     counts: FloatArray | None,
     need_norm: bool,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Values ``(Q, T, k)``, weight norms ``(Q, T)``, rounding ``(Q, T, k)`` and ``rcond``.
+
+    Wide windows take the moment path; its queries with ``rcond <``
+    :data:`MOMENT_RCOND_MIN` are redone by the direct path (iterative
+    refinement).  A window whose neighbours fill less than :data:`FILL_MIN` of
+    the support gets ``rcond = 0`` (degenerate: the driver widens it).
+    """
     index, valid, centre, scale, mid, rad = _windows(x, queries, h, max_neighbours)
     wide = index.shape[1] > moments1d.MIN_WIDTH_FACTOR * (degree + 1)
-    if wide and degree <= moments1d.MAX_DEGREE:
-        values, norm, rounding, rcond = moments1d.moment_fit(
-            x,
-            f,
-            index,
-            valid,
-            (centre, scale),
-            (mid, rad),
-            queries,
-            degree,
-            orders,
-            window,
-            counts,
-            need_norm,
-        )
-        support = np.count_nonzero(valid, axis=1)
-        return values, norm, rounding, np.where(support >= min_particles(degree), rcond, 0.0)
+    args = (degree, orders, window, max_neighbours, counts, need_norm)
+    if not (wide and degree <= moments1d.MAX_DEGREE):
+        return _direct_fit(x, f, queries, h, *args)
+    values, norm, rounding, rcond = moments1d.moment_fit(
+        x,
+        f,
+        index,
+        valid,
+        (centre, scale),
+        (mid, rad),
+        queries,
+        degree,
+        orders,
+        window,
+        counts,
+        need_norm,
+    )
+    support = np.count_nonzero(valid, axis=1)
+    ok = (support >= min_particles(degree)) & (rad >= FILL_MIN * scale)
+    rcond = np.where(ok, rcond, 0.0)
+    redo = np.flatnonzero(ok & (rcond < MOMENT_RCOND_MIN))
+    if len(redo):
+        out = _direct_fit(x, f, queries[redo], h[redo], *args)
+        values[redo], norm[redo], rounding[redo], rcond[redo] = out
+    return values, norm, rounding, rcond
+
+
+def _direct_fit(
+    x: FloatArray,
+    f: FloatArray,
+    queries: FloatArray,
+    h: FloatArray,
+    degree: int,
+    orders: tuple[int, ...],
+    window: str,
+    max_neighbours: int | None,
+    counts: FloatArray | None,
+    need_norm: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`_fit_block` from explicit per-neighbour weights (:func:`_block_weights`)."""
     index, w, rcond = _block_weights(x, queries, h, degree, orders, window, max_neighbours, counts)
     fn = f[index]  # (Q, m, k)
     values = np.einsum("qmt,qmk->qtk", w, fn)
