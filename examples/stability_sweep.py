@@ -26,6 +26,14 @@ FUNCTIONS = {
     "exp": (np.exp, np.exp, np.exp, np.exp),
     "sin": (lambda x: np.sin(4 * x), lambda x: 4 * np.cos(4 * x),
             lambda x: -16 * np.sin(4 * x), lambda x: -64 * np.cos(4 * x)),
+    "sin2pi": (lambda x: np.sin(2 * np.pi * x), lambda x: 2 * np.pi * np.cos(2 * np.pi * x),
+               lambda x: -(2 * np.pi) ** 2 * np.sin(2 * np.pi * x),
+               lambda x: -(2 * np.pi) ** 3 * np.cos(2 * np.pi * x)),
+    "gauss": (lambda x: np.exp(-((x - 0.5) / 0.2) ** 2),
+              lambda x: -2 * ((x - 0.5) / 0.2) / 0.2 * np.exp(-((x - 0.5) / 0.2) ** 2),
+              lambda x: (4 * ((x - 0.5) / 0.2) ** 2 - 2) / 0.04 * np.exp(-((x - 0.5) / 0.2) ** 2),
+              lambda x: -(8 * ((x - 0.5) / 0.2) ** 3 - 12 * ((x - 0.5) / 0.2)) / 0.008
+              * np.exp(-((x - 0.5) / 0.2) ** 2)),
 }  # fmt: skip
 """f, f', f'', f''' of each test function."""
 
