@@ -82,16 +82,28 @@ def probe_indices(n: int, n_probes: int = N_PROBES) -> NDArray[np.intp]:
     return np.unique(np.linspace(0, n - 1, min(n, n_probes)).round().astype(np.intp))
 
 
-def h_ladder(x: FloatArray, degree: int, ratio: float = LADDER_RATIO) -> FloatArray:
-    """Half-widths from about ``p + 2`` mean spacings up to half the data span."""
+def h_ladder(
+    x: FloatArray, degree: int, ratio: float = LADDER_RATIO, support: float = 1.0
+) -> FloatArray:
+    """Half-widths from about ``(p + 2) / (2 support)`` mean spacings up to half the span.
+
+    With ``support=TAPER`` the first window's support ``2 TAPER h`` spans just
+    ``p + 2`` mean spacings, the smallest that holds a degree-``p`` fit on a
+    grid: an under-resolved signal is most accurate there (KdV soliton, 301
+    points on [-20, 20]: degree 12 there errs 3.4e-7 of the largest f''',
+    at the former start, 1.5x wider, 3e-4).  The noisy selectors keep
+    ``support=1``.
+    """
     span = float(x[-1] - x[0])
     spacing = span / max(len(x) - 1, 1)
     h0 = 0.5 * (min_particles(degree) + 1) * spacing
     top = 0.5 * span
     if h0 >= top:
         return np.array([top])
+    # rungs below h0 continue the same geometric grid (the rungs above are unchanged)
+    below = int(np.floor(np.log(support * (1 + 1e-9)) / np.log(ratio)))
     count = int(np.ceil(np.log(top / h0) / np.log(ratio))) + 1
-    return np.minimum(h0 * ratio ** np.arange(count), top)
+    return np.minimum(h0 * ratio ** np.arange(-below, count), top)
 
 
 def ladder_estimates(
@@ -119,7 +131,8 @@ def ladder_estimates(
     est = np.full((len(hs), len(probes), f.shape[1]), np.inf)
     stoch = np.full_like(est, np.inf)
     spacing = float(x[-1] - x[0]) / max(len(x) - 1, 1)
-    levels = np.flatnonzero(2 * hs >= (min_particles(degree) + 1) * spacing)
+    needs = (min_particles(degree) + 1) * spacing * (1 - 1e-9)
+    levels = np.flatnonzero(2 * TAPER * hs >= needs)
     if len(levels) == 0:
         return est, stoch
     cap = exact_data_neighbours(degree, len(x)) if max_neighbours == "auto" else max_neighbours
@@ -215,7 +228,8 @@ def _degree_errors(
     """
     diffs = []
     for lo, hi in zip(degrees[:-1], degrees[1:]):
-        d = np.abs(cache[lo][0] - cache[hi][0]).max(axis=2)
+        with np.errstate(invalid="ignore"):  # inf - inf where both windows widened
+            d = np.abs(cache[lo][0] - cache[hi][0]).max(axis=2)
         diffs.append(np.where(np.isnan(d), np.inf, d).max(axis=1))  # (L,)
     out = []
     for k, hi in enumerate(degrees[1:]):
@@ -339,7 +353,7 @@ def select_bandwidth(
     probes = x[probe_indices(len(x), n_probes)]
     sigma = np.broadcast_to(np.asarray(noise_std, dtype=np.float64), (f.shape[1],))
     needed = [degrees[0], degrees[0] + 2] if fixed_degree else list(degrees)
-    hs = h_ladder(x, needed[0])
+    hs = h_ladder(x, needed[0], support=TAPER)
     args = (sigma, window, max_neighbours, not fixed_degree)
     cache = {d: ladder_estimates(x, f, probes, hs, d, *args) for d in needed}
     ladders: dict[int, dict[str, FloatArray]] = {}
