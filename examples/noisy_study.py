@@ -202,22 +202,32 @@ def summary(rows: list[dict]) -> list[str]:
         f"{ratios.max():.2f} (target <= 3) at {worst['problem']} {worst['layout']} "
         f"n={worst['n']} sigma={worst['sigma']:.0e}"
     ]
-    wins = 0
+    wins = unbeatable = 0
     uni = [r for r in rows if r["layout"] == "uniform"]
     for r in uni:
         peers = {p: r[p] for p in PEERS if isinstance(r[p], float)}
         bp = min(peers, key=peers.get)
         ok = r["auto"] <= peers[bp]
         wins += ok
+        # not even the best fixed (h, degree) in hindsight matches the peer there
+        hopeless = not ok and r["best"] > peers[bp]
+        unbeatable += hopeless
         lines.append(
             f"  uniform {r['problem']:9s} n={r['n']:<6d} sigma={r['sigma']:.0e}: auto "
             f"{r['auto']:.2e} vs best peer {bp} {peers[bp]:.2e} -> {'OK' if ok else 'LOSES'}"
+            + (f" (best fixed {r['best']:.2e} loses too)" if hopeless else "")
         )
     lines.insert(1, f"auto at least as good as the best peer on {wins}/{len(uni)} uniform cases:")
+    lines.append(
+        f"of the {len(uni) - wins} lost, {unbeatable} are lost by the best fixed (h, degree) "
+        "in hindsight too: no global setting of the scheme wins there"
+    )
     cov = np.array([r["coverage"] for r in rows])
     lines.append(
         f"coverage of +-2 std (all four problems are smooth): {cov.min():.3f} .. {cov.max():.3f}"
-        f", {np.mean((cov >= 0.8) & (cov <= 0.995)):.0%} of cases in [0.80, 0.995]"
+        f", {np.mean((cov >= 0.8) & (cov <= 0.995)):.0%} of cases in [0.80, 0.995]; "
+        f"mean {cov.mean():.3f}, median {np.median(cov):.3f} (nominal 0.954; on wide windows "
+        "one case's coverage is one noise draw, see tests/test_noise.py)"
     )
     return lines
 

@@ -22,3 +22,5 @@ def test_noisy_study_quick():
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "auto/best-fixed ratio" in proc.stdout
+    assert "lost by the best fixed (h, degree) in hindsight too" in proc.stdout
+    assert "median" in proc.stdout.split("coverage of +-2 std")[1]

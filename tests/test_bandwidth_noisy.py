@@ -1,0 +1,76 @@
+"""Noisy 1-D (h, degree) rules: Lepskii (default) and the estimated-MSE alternative."""
+
+import numpy as np
+import pytest
+
+from sph3learn.bandwidth_noisy import select_bandwidth_lepskii, select_bandwidth_mse
+from sph3learn.schemes.local1d import corrected_1d
+
+
+def _sin(n=1000, rel=1e-3, seed=1):
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0, 1, n)
+    f = np.sin(2 * np.pi * x)
+    sigma = rel * np.std(f)
+    return x, (f + sigma * rng.normal(size=n))[:, None], np.array([sigma])
+
+
+def test_lepskii_is_the_default_rule():
+    x, y, s = _sin()
+    default = select_bandwidth_lepskii(x, y, s)
+    lepskii = select_bandwidth_lepskii(x, y, s, rule="lepskii")
+    assert (default.h, default.degree) == (lepskii.h, lepskii.degree)
+    with pytest.raises(ValueError, match="rule must be"):
+        select_bandwidth_lepskii(x, y, s, rule="cv")
+
+
+def test_mse_rule_on_sin_is_near_the_best_fixed_setting():
+    # measured: h = 0.29, degree 8, rel. MAE 5.4e-3 (the default Lepskii rule: 5.4e-3 too)
+    x, y, s = _sin()
+    choice = select_bandwidth_lepskii(x, y, s, rule="mse")
+    assert choice.degree in (4, 6, 8) and 0.1 < choice.h <= 0.5
+    inner = (x >= 0.05) & (x <= 0.95)
+    est = corrected_1d(x, y, x[inner], choice.h, choice.degree).values[:, 0, 0]
+    f3 = -((2 * np.pi) ** 3) * np.cos(2 * np.pi * x[inner])
+    assert np.mean(np.abs(est - f3)) / np.mean(np.abs(f3)) < 1e-2
+    # the estimated error is of the size of the real one (within 3x)
+    rmse = np.sqrt(np.mean((est - f3) ** 2))
+    assert rmse / 3 < choice.expected_error < 3 * rmse
+
+
+def test_mse_rule_takes_the_widest_window_when_degree_4_is_unbiased():
+    # f''' of a quartic is exact at degree 4: no bias, so the widest window wins
+    rng = np.random.default_rng(3)
+    x = np.linspace(0, 1, 500)
+    y = (x**4 - x**3 + 1e-3 * rng.normal(size=500))[:, None]
+    choice = select_bandwidth_mse(x, y, np.array([1e-3]), degrees=(4,))
+    assert choice is not None and choice.degree == 4 and choice.h == pytest.approx(0.5)
+
+
+def test_mse_rule_needs_its_reference_degree():
+    x = np.linspace(0, 1, 12)
+    assert select_bandwidth_mse(x, np.sin(x)[:, None], np.array([1e-3]), degrees=(8,)) is None
+
+
+def test_wide_window_coverage_is_one_noise_draw():
+    # Why "every case's +-2 std coverage in [0.80, 0.995]" cannot be met: even
+    # with the true sigma and a (nearly) unbiased fit, on a wide window the error
+    # over all query points is one low-dimensional noise draw, so one case's
+    # coverage is often 1.0 or far below 0.8.  Measured (exp, n = 1000,
+    # sigma = 1e-3 mean|f|, 200 draws): degree 4 at h = 0.5 (the study's best
+    # setting) P(cov > 0.995) = 0.46, P(in range) = 0.40, mean 0.90; degree 6
+    # at h = 0.1: P(in range) = 0.70, mean 0.95.
+    rng = np.random.default_rng(7)
+    x = np.linspace(0, 1, 1000)
+    sig = 1e-3 * np.mean(np.exp(np.linspace(0, 1, 10001)))
+    q = x[(x >= 0.05) & (x <= 0.95)]
+    fractions = {}
+    for h, p in ((0.5, 4), (0.1, 6)):
+        noise = rng.standard_normal((1000, 200)) * sig
+        r = corrected_1d(x, np.exp(x)[:, None] + noise, q, h, p)
+        err = r.values[:, 0, :] - np.exp(q)[:, None]
+        cov = np.mean(np.abs(err) <= 2 * sig * r.weight_norm[:, 0, None], axis=0)
+        fractions[h] = np.mean((cov >= 0.8) & (cov <= 0.995))
+        assert 0.85 <= cov.mean() <= 0.97
+    assert fractions[0.5] < 0.55  # wide: most single cases fall outside the range
+    assert fractions[0.1] > 0.6  # narrower: more independent windows, closer to nominal
