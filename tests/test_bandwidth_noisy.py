@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from sph3learn import ThirdDerivativeEstimator
 from sph3learn.bandwidth_noisy import select_bandwidth_lepskii, select_bandwidth_mse
 from sph3learn.schemes.local1d import corrected_1d
 
@@ -74,3 +75,28 @@ def test_wide_window_coverage_is_one_noise_draw():
         assert 0.85 <= cov.mean() <= 0.97
     assert fractions[0.5] < 0.55  # wide: most single cases fall outside the range
     assert fractions[0.1] > 0.6  # narrower: more independent windows, closer to nominal
+
+
+def test_study_worst_case_is_one_unlucky_draw():
+    # The study's worst auto/best ratio (14.8: exp, uniform x, n = 1000,
+    # sigma = 1e-3 mean|f|, its one fixed seed) is not typical of that case: on
+    # other noise draws the default rule takes (h, degree) = (0.5, 4), the best
+    # fixed setting.  Measured over 12 draws against the study's full scan:
+    # ratio median 1.00, max 1.85.  Here 8 draws, a coarser scan.
+    n = 1000
+    x = np.linspace(0, 1, n)
+    sig = 1e-3 * np.mean(np.exp(np.linspace(0, 1, 10001)))
+    q = x[(x >= 0.05) & (x <= 0.95)]
+    ratios = []
+    for seed in range(8):
+        y = np.exp(x) + sig * np.random.default_rng(100 + seed).standard_normal(n)
+        est = ThirdDerivativeEstimator().fit(x, y)
+        auto = np.mean(np.abs(est.predict(q) - np.exp(q)))
+        scan = [
+            np.mean(np.abs(corrected_1d(x, y[:, None], q, h, p).values[:, 0, 0] - np.exp(q)))
+            for h in np.geomspace(0.1, 0.5, 6)
+            for p in (4, 6)
+        ]
+        ratios.append(auto / min(scan))
+    assert np.median(ratios) <= 1.2
+    assert max(ratios) <= 2.5
