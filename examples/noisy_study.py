@@ -227,7 +227,7 @@ def summary(rows: list[dict]) -> list[str]:
         f"coverage of +-2 std (all four problems are smooth): {cov.min():.3f} .. {cov.max():.3f}"
         f", {np.mean((cov >= 0.8) & (cov <= 0.995)):.0%} of cases in [0.80, 0.995]; "
         f"mean {cov.mean():.3f}, median {np.median(cov):.3f} (nominal 0.954; on wide windows "
-        "one case's coverage is one noise draw, see tests/test_noise.py)"
+        "one case's coverage is one noise draw, see tests/test_bandwidth_noisy.py)"
     )
     return lines
 

@@ -94,3 +94,21 @@ def test_estimator_predicts_few_points_like_many():
         est.predict(x[[5, 1500, 2990]]), all_points[[5, 1500, 2990]], rtol=1e-12
     )
     assert np.all(std > 0)
+
+
+def test_narrow_h_fits_at_the_queries(scattered):
+    # h of ~3 mean spacings: anchors would outnumber the 800 particles, so each query
+    # is fitted where it is, by the centred scheme, and the weight map agrees with it
+    x, rng = scattered
+    h = 3 * (x[-1] - x[0]) / len(x)
+    assert AnchorGrid.for_data(x, h).finer_than_data(len(x))
+    f = np.cos(3 * x) + 1e-3 * rng.normal(size=len(x))
+    q = x[::7]
+    est = anchored_1d(x, f[:, None], q, h, 4, (3,), need_norm=True)
+    centred = corrected_1d(x, f[:, None], q, h, 4)
+    np.testing.assert_array_equal(est.values, centred.values)
+    np.testing.assert_array_equal(est.weight_norm, centred.weight_norm)
+    W = anchored_weight_matrix(x, q, h, 4, 3)
+    np.testing.assert_allclose(
+        W @ f, est.values[:, 0, 0], rtol=1e-9, atol=1e-9 * np.abs(est.values).max()
+    )

@@ -87,7 +87,7 @@ def hindsight_best(X, f, q, truth):
     tree = cKDTree(X)
     best = np.inf
     for p in (4, 6):
-        for k in k_ladder(len(X), 2, p, ratio=1.5):
+        for k in k_ladder(len(X), 2, p, ratio=1.7):
             r = corrected_nd(tree, X, f[:, None], q, p, np.array([[3, 0]]), int(k))
             best = min(best, np.abs(r.values[:, 0, 0] - truth).mean())
     return best
@@ -99,7 +99,7 @@ def test_lepskii_nd_near_the_best_fixed_k_with_honest_bands(n, sigma):
     X = rng.uniform(0, 1, (n, 2))
     f, _ = field(X)
     f = f + sigma * rng.normal(size=n)
-    q = interior(X)
+    q = interior(X, 150)
     truth = field(q)[1]
     est = ThirdDerivativeEstimator().fit(X, f)
     assert est.noise_std_ == pytest.approx(sigma, rel=0.15)

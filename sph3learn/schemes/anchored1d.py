@@ -33,6 +33,10 @@ particles cost a few dozen wide fits, not one per query.  Every query is
 evaluated this way whatever the batch, so predictions do not depend on which
 other points are predicted with them.
 
+Where ``h`` is under about ten mean spacings the anchors would outnumber the
+particles, and each query is fitted where it is instead (the choice depends on
+``h`` and the data, not on the queries).
+
 Standard errors: with ``M_i`` the Gram matrix of anchor ``i``'s weight vectors
 (one per Taylor order), ``||w_i(x)|| = sqrt(c^T M_i c)`` exactly, with ``c``
 the Taylor factors above, and the blend is bounded by the triangle inequality,
@@ -50,7 +54,7 @@ from numpy.typing import NDArray
 from scipy import sparse
 
 from ..neighbours import DEFAULT_BLOCK
-from .local1d import TAPER, corrected_weights_1d
+from .local1d import TAPER, corrected_1d, corrected_weights_1d
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -107,6 +111,15 @@ class AnchorGrid:
         pos = np.clip((queries - self.lo) / self.step, 0.0, self.count)
         left = np.minimum(pos.astype(np.intp), self.count - 1)
         return left, pos - left
+
+    def finer_than_data(self, n: int) -> bool:
+        """Whether anchors would outnumber the particles (``h`` under ~10 spacings).
+
+        Then anchoring saves nothing: each query is fitted where it is, as by
+        :func:`sph3learn.schemes.local1d.corrected_1d` (the choice depends on
+        ``h`` and the data only, never on the queries).
+        """
+        return self.count + 1 > n
 
     def position(self, index: IntArray) -> FloatArray:
         """Positions of grid indices (the last one exactly at ``hi``)."""
@@ -172,6 +185,12 @@ def anchored_1d(
         If an anchor's window stays singular when widened to the whole data.
     """
     grid = AnchorGrid.for_data(x, h)
+    if grid.finer_than_data(len(x)):  # an anchor per particle or more: fit at the queries
+        est = corrected_1d(
+            x, f, queries, h, degree, orders, window, max_neighbours,
+            counts=counts, need_norm=need_norm,
+        )  # fmt: skip
+        return AnchoredEstimate(est.values, est.weight_norm if need_norm else None)
     h = grid.h
     needed = needed_anchors(grid, queries)
     anchors = grid.position(needed)
@@ -269,6 +288,13 @@ def anchored_weight_matrix(
     ``2 (p - order + 1)`` non-zeros per row.
     """
     grid = AnchorGrid.for_data(x, h)
+    if grid.finer_than_data(len(x)):
+        ww = corrected_weights_1d(x, queries, h, degree, (order,), window)
+        rows = np.repeat(np.arange(len(queries)), ww.index.shape[1])
+        shape = (len(queries), len(x))
+        out = sparse.csr_array((ww.weights[:, :, 0].ravel(), (rows, ww.index.ravel())), shape)
+        out.eliminate_zeros()
+        return out
     h = grid.h
     needed = needed_anchors(grid, queries)
     anchors = grid.position(needed)
