@@ -57,12 +57,16 @@ def gridded(n: int = 10_000_000) -> dict[str, Any]:
     res: dict[str, Any] = {"status": "ok", "n": n}
     for scheme, k in (("trapezoid", 2), ("simpson", 4)):
         xq = d.x[k:-k]
-        t_sph, _, est = median_time(
-            lambda s=scheme, q=xq: ThirdDerivativeEstimator(scheme=s).fit(d.x, d.f).predict(q),
-            3,
-            20,
-        )
-        t_bare, _, bare = median_time(lambda s=scheme: bare_stencil(d.f, d.dx, s), 5, 5)
+
+        def sph(s: str = scheme, q: np.ndarray = xq) -> np.ndarray:
+            return ThirdDerivativeEstimator(scheme=s).fit(d.x, d.f).predict(q)
+
+        def bare_fn(s: str = scheme) -> np.ndarray:
+            return bare_stencil(d.f, d.dx, s)
+
+        sph(), bare_fn()  # one untimed warm-up each: first-touch page faults hit both alike
+        t_sph, _, est = median_time(sph, 7, 20)
+        t_bare, _, bare = median_time(bare_fn, 7, 5)
         res[scheme] = {
             "sph_s": t_sph,
             "bare_s": t_bare,
@@ -130,9 +134,9 @@ def few_queries(n: int = 10_000_000, limit: float = LIMIT) -> dict[str, Any]:
     t_end = time.perf_counter() + limit
     d = make_data(Problem("sin", 0.0, "random", n))
     q10 = np.sort(np.random.default_rng(2).uniform(0.1, 0.9, 10))
-    res: dict[str, Any] = {"status": "partial", "n": n, "setting": "corrected h=10dx degree=6"}
+    res: dict[str, Any] = {"status": "partial", "n": n, "setting": "defaults (corrected, auto h)"}
     t0 = time.perf_counter()
-    model = ThirdDerivativeEstimator(h=10 * d.dx, degree=6).fit(d.x, d.f)
+    model = ThirdDerivativeEstimator().fit(d.x, d.f)
     res["fit_s"] = time.perf_counter() - t0
     res["predict10_s"], _, _ = median_time(lambda: model.predict(q10), 5, 5)
     emit(res)

@@ -42,7 +42,14 @@ def _to_float_array(values: Any, name: str) -> FloatArray:
 
 
 def check_finite(arr: FloatArray, name: str) -> None:
-    """Raise ``ValueError`` naming the first non-finite entry of ``arr``."""
+    """Raise ``ValueError`` naming the first non-finite entry of ``arr``.
+
+    One allocation-free pass first: a finite sum implies every entry is finite
+    (NaN and inf propagate).  Only when the sum is not finite (a bad entry, or an
+    overflow of huge finite values) is the elementwise test run.
+    """
+    if np.isfinite(np.add.reduce(arr, axis=None)):
+        return
     bad = ~np.isfinite(arr)
     if bad.any():
         idx = np.argwhere(bad)[0]
@@ -154,7 +161,12 @@ def check_in_range(
     slack = 1e-12 * np.where(span > 0, span, 1.0) + 4 * np.finfo(float).eps * np.maximum(
         np.abs(lower), np.abs(upper)
     )
-    outside = (queries < lower - slack) | (queries > upper + slack)
+    low, high = lower - slack, upper + slack
+    if queries.size == 0:
+        return
+    if np.all(queries.min(axis=0) >= low) and np.all(queries.max(axis=0) <= high):
+        return  # two reductions, no (n, d) temporaries
+    outside = (queries < low) | (queries > high)
     if outside.any():
         row, col = np.argwhere(outside)[0]
         count = int(outside.any(axis=1).sum())

@@ -44,6 +44,8 @@ SIMPSON: tuple[tuple[float, float], ...] = tuple(
 )
 STENCILS = {"trapezoid": TRAPEZOID, "simpson": SIMPSON}
 DEFAULT_H_IN_STEPS = {"trapezoid": 2, "simpson": 4}
+STENCIL_BLOCK = 1 << 15
+"""Grid nodes per block of :func:`apply_grid_stencil` (two 256 KiB buffers)."""
 """The paper's choice: ``h = 2 dx`` for scheme 1 and ``h = 4 dx`` for scheme 2."""
 
 
@@ -108,7 +110,8 @@ def apply_grid_stencil(
 ) -> FloatArray:
     """``sum_s coef_s f[i + steps_s]`` for the ``count`` consecutive grid indices from ``first``.
 
-    Pure slicing, no gather: the fast path for queries at consecutive nodes.  The
+    Pure slicing, no gather: the fast path for queries at consecutive nodes, in
+    blocks of ``STENCIL_BLOCK`` so the temporaries stay in cache.  The
     paper's stencils are odd (``coef(-s) = -coef(s)``), so they are applied as
     ``sum_{s>0} coef_s (f[i+s] - f[i-s])`` with one reused buffer: half the
     multiplications of the plain sum, as a hand-written NumPy stencil does.
@@ -120,21 +123,27 @@ def apply_grid_stencil(
     >>> apply_grid_stencil(f, 2, 4, np.array([-2, -1, 1, 2]), np.array([-0.5, 1.0, -1.0, 0.5]))
     array([6., 6., 6., 6.])
     """
-    view = lambda s: f[first + s : first + s + count]  # noqa: E731
     pairs = dict(zip(steps.tolist(), coef.tolist()))
-    if all(s != 0 and pairs.get(-s) == -c for s, c in pairs.items()):
-        positive = sorted(s for s in pairs if s > 0)
-        out = np.subtract(view(positive[0]), view(-positive[0]))
-        out *= pairs[positive[0]]
-        buffer = np.empty_like(out)
-        for s in positive[1:]:
-            np.subtract(view(s), view(-s), out=buffer)
-            buffer *= pairs[s]
-            out += buffer
-        return out
-    out = coef[0] * view(int(steps[0]))
-    for s, c in zip(steps[1:], coef[1:]):
-        out += c * view(int(s))
+    out = np.empty((count, *f.shape[1:]))
+    buffer = np.empty((min(count, STENCIL_BLOCK), *f.shape[1:]))
+    odd = all(s != 0 and pairs.get(-s) == -c for s, c in pairs.items())
+    positive = sorted(s for s in pairs if s > 0)
+    for lo in range(0, count, STENCIL_BLOCK):  # cache-sized blocks: one pass over memory
+        size = min(STENCIL_BLOCK, count - lo)
+        view = lambda s: f[first + lo + s : first + lo + s + size]  # noqa: E731, B023
+        acc, tmp = out[lo : lo + size], buffer[:size]
+        if odd:
+            np.subtract(view(positive[0]), view(-positive[0]), out=acc)
+            acc *= pairs[positive[0]]
+            for s in positive[1:]:
+                np.subtract(view(s), view(-s), out=tmp)
+                tmp *= pairs[s]
+                acc += tmp
+        else:
+            np.multiply(view(int(steps[0])), coef[0], out=acc)
+            for s, c in zip(steps[1:], coef[1:]):
+                np.multiply(view(int(s)), c, out=tmp)
+                acc += tmp
     return out
 
 
