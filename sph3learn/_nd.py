@@ -16,6 +16,7 @@ from sklearn.utils.validation import check_is_fitted
 from . import _validation as V
 from .bandwidth_nd import NOISY_DEGREES_ND, select_neighbours_lepskii
 from .noise import noise_std_nd
+from .parallel import QueryEstimate, map_queries, resolve_n_jobs
 from .particles import ParticleSet
 from .schemes.localnd import (
     basis_size,
@@ -128,19 +129,24 @@ class NDMixin:
         V.check_in_range(q, self.particles_.lower, self.particles_.upper)
         return q
 
-    def _partials(self, q: FloatArray, orders: NDArray[np.intp]):  # type: ignore[no-untyped-def]
+    def _partials(self, q: FloatArray, orders: NDArray[np.intp]) -> QueryEstimate:
         p = self.particles_
-        return corrected_nd(
-            p.tree,
-            p.x,
-            p.f,
-            q,
-            self.degree_,
-            orders,
-            self.neighbours_,
-            window=self.window,  # type: ignore[attr-defined]
-            radius=self._radius,
-        )
+
+        def evaluate(chunk: FloatArray) -> QueryEstimate:
+            est = corrected_nd(
+                p.tree,
+                p.x,
+                p.f,
+                chunk,
+                self.degree_,
+                orders,
+                self.neighbours_,
+                window=self.window,  # type: ignore[attr-defined]
+                radius=self._radius,
+            )
+            return QueryEstimate(est.values, est.weight_norm)
+
+        return map_queries(evaluate, q, resolve_n_jobs(self.n_jobs))  # type: ignore[attr-defined]
 
     def _out(self, values: FloatArray) -> FloatArray:
         return values[..., 0] if self._single_output else values

@@ -55,6 +55,8 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator param", "unknown boundary", "E(boundary='wrap').fit(x, y)", "ValueError", r"unknown boundary 'wrap'; choose one of raise, corrected"),  # noqa: E501
     ("estimator param", "unknown derivative_kernel", "E(derivative_kernel='fd').fit(x, y)", "ValueError", r"unknown derivative_kernel 'fd'; choose one of"),  # noqa: E501
     ("estimator param", "unknown nan_policy", "E(nan_policy='drop').fit(x, y)", "ValueError", r"unknown nan_policy 'drop'; choose one of raise, omit"),  # noqa: E501
+    ("estimator param", "n_jobs = 0", "E(n_jobs=0).fit(x, y)", "ValueError", r"n_jobs must be None or a non-zero integer, got 0"),  # noqa: E501
+    ("estimator param", "n_jobs a float", "E(n_jobs=2.5).fit(x, y)", "ValueError", r"n_jobs must be None or a non-zero integer, got 2.5"),  # noqa: E501
     ("estimator fit", "X a scalar", "E().fit(1.0, y)", "ValueError", r"X must be an array of points, got a scalar"),  # noqa: E501
     ("estimator fit", "X 3-D", "E().fit(np.zeros((20, 1, 1)), y)", "ValueError", r"X must have shape \(n,\) or \(n, d\), got shape \(20, 1, 1\)"),  # noqa: E501
     ("estimator fit", "X empty", "E().fit([], [])", "ValueError", r"X is empty: at least one point is needed"),  # noqa: E501

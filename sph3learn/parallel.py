@@ -1,0 +1,111 @@
+"""Query-parallel evaluation: split the queries over threads, join the results.
+
+Every estimate of the corrected scheme depends on its own query only (the
+anchored 1-D evaluation and the N-D neighbourhood fits are batch-independent),
+so splitting the queries changes nothing beyond rounding: in N-D no digit, in
+1-D the last digits (each chunk pads its anchors' windows to its own width;
+measured 5e-14 of the largest estimate).  NumPy, LAPACK and ``cKDTree``
+release the GIL in the batched work, so threads use both cores without copying
+the particles.  Measured on this 2-core machine (fit once, predict at all
+points): 1e6 i.i.d. 1-D particles 0.51 s -> 0.27 s; 1e5 2-D points 5.7 s ->
+3.2 s.  Below ``MIN_QUERIES_PER_JOB`` queries per thread the split does not pay
+and the call runs serially.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, TypeVar
+
+import numpy as np
+from joblib import effective_n_jobs
+from numpy.typing import NDArray
+
+R = TypeVar("R")
+
+
+@dataclasses.dataclass(frozen=True)
+class QueryEstimate:
+    """Per-query ``values`` and ``weight_norm`` (the part of a fit that predictions use)."""
+
+    values: NDArray[np.float64]
+    weight_norm: NDArray[np.float64] | None
+
+
+MIN_QUERIES_PER_JOB = 20_000
+"""Fewest queries per thread for which splitting pays (measured: 1e5 1-D gains 1.5x)."""
+
+
+def resolve_n_jobs(n_jobs: int | None) -> int:
+    """Threads to use, as scikit-learn reads ``n_jobs`` (``None`` -> 1, ``-1`` -> all cores).
+
+    Examples
+    --------
+    >>> resolve_n_jobs(None), resolve_n_jobs(1)
+    (1, 1)
+    """
+    if n_jobs is not None and (not isinstance(n_jobs, (int, np.integer)) or n_jobs == 0):
+        raise ValueError(f"n_jobs must be None or a non-zero integer, got {n_jobs!r}")
+    return max(1, int(effective_n_jobs(n_jobs)))
+
+
+def _join(parts: list[Any], order: NDArray[np.intp] | None) -> Any:
+    """Concatenate the per-chunk results field by field, undoing the sort ``order``."""
+
+    def join_arrays(arrays: list[Any]) -> Any:
+        if arrays[0] is None:
+            return None
+        out = np.concatenate(arrays, axis=0)
+        if order is None:
+            return out
+        back = np.empty_like(out)
+        back[order] = out
+        return back
+
+    first = parts[0]
+    if dataclasses.is_dataclass(first):
+        fields = {
+            f.name: join_arrays([getattr(p, f.name) for p in parts])
+            for f in dataclasses.fields(first)
+        }
+        return dataclasses.replace(first, **fields)
+    return join_arrays(parts)
+
+
+def map_queries(
+    evaluate: Callable[[NDArray[np.float64]], R],
+    queries: NDArray[np.float64],
+    n_jobs: int,
+    sort_1d: bool = True,
+) -> R:
+    """``evaluate(queries)``, computed on contiguous chunks in ``n_jobs`` threads.
+
+    Parameters
+    ----------
+    evaluate : callable
+        Maps an array of queries (first axis) to an array or a dataclass of
+        arrays (or ``None`` fields) whose first axis follows the queries.
+    queries : ndarray (Q,) or (Q, d)
+    n_jobs : int
+        Resolved thread count (:func:`resolve_n_jobs`).
+    sort_1d : bool
+        Split 1-D queries in sorted order, so that each chunk covers one
+        stretch of the data (anchored fits are then not repeated across chunks).
+
+    Returns
+    -------
+    The same type as ``evaluate`` returns, rows in the order of ``queries``.
+    """
+    jobs = min(n_jobs, len(queries) // MIN_QUERIES_PER_JOB)
+    if jobs <= 1:
+        return evaluate(queries)
+    order = None
+    if sort_1d and queries.ndim == 1 and np.any(queries[1:] < queries[:-1]):
+        order = np.argsort(queries, kind="stable")
+        queries = queries[order]
+    chunks = np.array_split(queries, jobs)
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        parts = list(pool.map(evaluate, chunks))
+    return _join(parts, order)

@@ -1,0 +1,52 @@
+"""n_jobs: query-parallel predictions equal serial ones (to rounding in 1-D, exactly in N-D)."""
+
+import numpy as np
+import pytest
+
+from sph3learn import ThirdDerivativeEstimator
+from sph3learn.parallel import MIN_QUERIES_PER_JOB, QueryEstimate, map_queries, resolve_n_jobs
+
+
+def test_resolve_n_jobs():
+    assert resolve_n_jobs(None) == 1 and resolve_n_jobs(1) == 1 and resolve_n_jobs(-1) >= 1
+    for bad in (0, 1.5, "2"):
+        with pytest.raises(ValueError, match="n_jobs must be None or a non-zero integer"):
+            resolve_n_jobs(bad)
+
+
+def test_map_queries_restores_the_order_and_joins_fields():
+    q = np.random.default_rng(0).uniform(0, 1, 2 * MIN_QUERIES_PER_JOB + 7)
+    seen = []
+
+    def evaluate(chunk):
+        seen.append(len(chunk))
+        assert np.all(np.diff(chunk) >= 0)  # 1-D chunks are sorted stretches
+        return QueryEstimate(chunk * 2.0, None)
+
+    out = map_queries(evaluate, q, 2)
+    assert sorted(seen) == [MIN_QUERIES_PER_JOB + 3, MIN_QUERIES_PER_JOB + 4]
+    np.testing.assert_array_equal(out.values, 2.0 * q)
+    assert out.weight_norm is None
+    assert map_queries(lambda c: c + 1.0, q[:100], 2).shape == (100,)  # too few: serial
+
+
+def test_1d_predict_and_std_equal_to_rounding_with_two_threads():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, 1, 60_000)
+    y = np.sin(2 * np.pi * x) + 1e-4 * rng.normal(size=x.size)
+    q = rng.uniform(0, 1, 3 * MIN_QUERIES_PER_JOB)  # unsorted
+    serial = ThirdDerivativeEstimator().fit(x, y).predict(q, return_std=True)
+    threads = ThirdDerivativeEstimator(n_jobs=2).fit(x, y).predict(q, return_std=True)
+    # each chunk pads its anchors' windows to its own width, so the batched products
+    # round differently: measured 1.4e-11 absolute, 5e-14 of max |f'''|
+    for a, b in zip(serial, threads):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(a).max())
+
+
+def test_nd_partials_identical_with_two_threads():
+    rng = np.random.default_rng(2)
+    X = rng.uniform(0, 1, (2 * MIN_QUERIES_PER_JOB + 10, 2))
+    f = np.sin(2 * X[:, 0]) * np.cos(3 * X[:, 1])
+    a = ThirdDerivativeEstimator().fit(X, f).predict_partials(X)
+    b = ThirdDerivativeEstimator(n_jobs=2).fit(X, f).predict_partials(X)
+    np.testing.assert_array_equal(a, b)
