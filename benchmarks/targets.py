@@ -122,6 +122,10 @@ def scattered(n: int, limit: float = LIMIT) -> dict[str, Any]:
             predict_all_estimated=False,
             mae_all=_mae(est, d.true3),
         )
+        model.set_params(n_jobs=-1)  # the same fit, predictions over all cores
+        t0 = time.perf_counter()
+        model.predict(d.x)
+        sph["predict_all_n_jobs_-1_s"] = time.perf_counter() - t0
     sph["total_s"] = sph["fit_s"] + sph["predict_all_s"]
     res["status"] = "ok"
     return res
@@ -218,6 +222,10 @@ def targets_markdown(res: dict[str, Any]) -> str:
                 lines.append(
                     f"  - time ratio sph/spline {_fmt(sph['total_s'] / spl['s'])}, "
                     f"sph/findiff(acc=2) {_fmt(sph['total_s'] / b['findiff_nonuniform_acc2']['s'])}"
+                )
+            if "predict_all_n_jobs_-1_s" in sph:
+                lines.append(
+                    f"  - with n_jobs=-1: predict all {_fmt(sph['predict_all_n_jobs_-1_s'])} s"
                 )
         else:
             lines.append("  - sph3learn defaults: fit did not finish within the limit")

@@ -45,6 +45,21 @@ i.i.d. particles (exp, sin 4x, sin 2 pi x, Gaussian bump; seeds 0-3): with
 1/sqrt(12) (the standard deviation) ``h="auto"`` lands up to 2.5x the error
 minimum (exp), with 1.2 up to 13x (sin 2 pi x); 0.6 stays within 1.7x except
 for sin 2 pi x (4.3x)."""
+FIRST_STAGE_WINDOW = 2048
+"""The ladder is first climbed to windows of about this many particles, then in
+stages of 4x wider windows while some degree's error has not clearly risen
+(:func:`_risen`); exact-data optima sit at a few hundred particles, so wide
+windows of large data are usually never fitted.  Measured on 60 exact-data cases
+(six functions, n = 51 to 2e4, grid and i.i.d.): the same (h, degree) in 59, the
+same error in all 60; n = 1e4 fits 1.4 s -> 0.22 s (bump, Runge), 0.6-0.7 s
+(sin); exp and cubics, whose optimum is the wide window, are unchanged."""
+
+RISE_LEVELS = 3
+"""Levels past a degree's error minimum before the climb may stop."""
+
+RISE_FACTOR = 10.0
+"""How far above its minimum a degree's error must be at the widest computed level."""
+
 WIDENED_SHARE = 0.125
 """Largest share of probes whose window ``predict`` widens, for a level still to be scored."""
 
@@ -282,6 +297,40 @@ def _refine(
     return BandwidthChoice(float(trial[i - 1]), best.degree, float(err[i]))
 
 
+def _scores(
+    cache: dict[int, tuple[FloatArray, FloatArray]],
+    needed: list[int],
+    degrees: tuple[int, ...],
+    fixed_degree: bool,
+) -> list[tuple[int, FloatArray]]:
+    """Estimated error per ladder level of each scored degree (see :func:`select_bandwidth`)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if fixed_degree:  # degree p scored by its disagreement with p + 2
+            p = degrees[0]
+            score = np.abs(cache[p][0] - cache[p + 2][0]) + KAPPA * cache[p][1]
+            score = np.where(np.isnan(score), np.inf, score).max(axis=2)  # (L, P)
+            return [(p, np.quantile(score, ERROR_QUANTILE, axis=1, method="higher"))]
+        return _degree_errors(cache, needed)
+
+
+def _risen(scored: list[tuple[int, FloatArray]]) -> bool:
+    """Whether wider windows can no longer win: each degree's error is past its minimum.
+
+    True when, for every scored degree, the minimum lies at least
+    ``RISE_LEVELS`` levels below the widest computed one and the error there
+    exceeds ``RISE_FACTOR`` times the minimum (truncation then grows like
+    ``h^(p - 2)`` on smooth data).
+    """
+    for _, err in scored:
+        finite = np.isfinite(err)
+        if not finite.any():
+            return False
+        k = int(np.nanargmin(np.where(finite, err, np.nan)))
+        if k > len(err) - 1 - RISE_LEVELS or not err[-1] >= RISE_FACTOR * err[k]:
+            return False
+    return True
+
+
 def select_bandwidth(
     x: FloatArray,
     f: FloatArray,
@@ -353,19 +402,29 @@ def select_bandwidth(
     probes = x[probe_indices(len(x), n_probes)]
     sigma = np.broadcast_to(np.asarray(noise_std, dtype=np.float64), (f.shape[1],))
     needed = [degrees[0], degrees[0] + 2] if fixed_degree else list(degrees)
-    hs = h_ladder(x, needed[0], support=TAPER)
+    ladder = h_ladder(x, needed[0], support=TAPER)
     args = (sigma, window, max_neighbours, not fixed_degree)
-    cache = {d: ladder_estimates(x, f, probes, hs, d, *args) for d in needed}
+    spacing = float(x[-1] - x[0]) / max(len(x) - 1, 1)
+    # typical window size per level (all levels at once if the data have no span)
+    particles = 2 * TAPER * ladder / spacing if spacing > 0 else np.zeros_like(ladder)
+    count = max(1, int(np.searchsorted(particles, FIRST_STAGE_WINDOW, "right")))
+    cache: dict[int, tuple[FloatArray, FloatArray]] = {}
+    while True:  # climb the ladder in stages until every degree's error has clearly risen
+        hs, done = ladder[:count], len(next(iter(cache.values()))[0]) if cache else 0
+        for d in needed:
+            est, stoch = ladder_estimates(x, f, probes, hs[done:], d, *args)
+            old = cache.get(d, (est[:0], stoch[:0]))
+            cache[d] = (np.concatenate([old[0], est]), np.concatenate([old[1], stoch]))
+        scored = _scores(cache, needed, degrees, fixed_degree)
+        if count == len(ladder) or _risen(scored):
+            break
+        count = min(
+            len(ladder),
+            max(count + 1, int(np.searchsorted(particles, 4 * particles[count - 1], "right"))),
+        )
     ladders: dict[int, dict[str, FloatArray]] = {}
     per_degree: list[BandwidthChoice] = []
     with np.errstate(invalid="ignore", divide="ignore"):
-        if fixed_degree:  # degree p scored by its disagreement with p + 2
-            p = degrees[0]
-            score = np.abs(cache[p][0] - cache[p + 2][0]) + KAPPA * cache[p][1]
-            score = np.where(np.isnan(score), np.inf, score).max(axis=2)  # (L, P)
-            scored = [(p, np.quantile(score, ERROR_QUANTILE, axis=1, method="higher"))]
-        else:
-            scored = _degree_errors(cache, needed)
         for used, err in scored:
             ladders[used] = {"h": hs, "error": err}
             k = int(np.argmin(err))
