@@ -18,6 +18,7 @@ from .bandwidth_nd import NOISY_DEGREES_ND, select_neighbours_lepskii
 from .noise import noise_std_nd
 from .parallel import QueryEstimate, map_queries, resolve_n_jobs
 from .particles import ParticleSet
+from .schemes.anchorednd import anchored_nd, lattice_pays
 from .schemes.localnd import (
     basis_size,
     corrected_nd,
@@ -100,6 +101,7 @@ class NDMixin:
             self.degree_ = int(degree) if degree != "auto" else auto_degree_nd(dim, p.n)
             self._check_enough(p.n, dim, self.degree_)
             self.neighbours_ = min(p.n, default_neighbours(dim, self.degree_))
+        self._anchored = False
         if h != "auto":
             self._radius = self.h_ = float(h)
             self.neighbours_ = None
@@ -107,6 +109,8 @@ class NDMixin:
         sample = p.x[np.linspace(0, p.n - 1, min(p.n, 256)).astype(np.intp)]
         radius, _ = p.tree.query(sample, k=[self.neighbours_])
         self.h_ = float(np.median(radius))
+        # wide neighbourhoods (noisy data): fit on a lattice of anchors, not per query
+        self._anchored = lattice_pays(p.x, self.h_)
 
     @staticmethod
     def _check_enough(n: int, dim: int, degree: int) -> None:
@@ -133,6 +137,12 @@ class NDMixin:
         p = self.particles_
 
         def evaluate(chunk: FloatArray) -> QueryEstimate:
+            if self._anchored:
+                a = anchored_nd(
+                    p.tree, p.x, p.f, chunk, self.degree_, orders, self.neighbours_, self.h_,
+                    window=self.window, need_norm=True,  # type: ignore[attr-defined]
+                )  # fmt: skip
+                return QueryEstimate(a.values, a.weight_norm)
             est = corrected_nd(
                 p.tree,
                 p.x,

@@ -91,8 +91,9 @@ def map_queries(
     n_jobs : int
         Resolved thread count (:func:`resolve_n_jobs`).
     sort_1d : bool
-        Split 1-D queries in sorted order, so that each chunk covers one
-        stretch of the data (anchored fits are then not repeated across chunks).
+        Split the queries in the order of their first coordinate, so that each
+        chunk covers one stretch (or slab) of the data and anchored fits are
+        not repeated across chunks.
 
     Returns
     -------
@@ -102,8 +103,9 @@ def map_queries(
     if jobs <= 1:
         return evaluate(queries)
     order = None
-    if sort_1d and queries.ndim == 1 and np.any(queries[1:] < queries[:-1]):
-        order = np.argsort(queries, kind="stable")
+    key = queries if queries.ndim == 1 else queries[:, 0]
+    if sort_1d and np.any(key[1:] < key[:-1]):
+        order = np.argsort(key, kind="stable")
         queries = queries[order]
     chunks = np.array_split(queries, jobs)
     with ThreadPoolExecutor(max_workers=jobs) as pool:

@@ -19,6 +19,7 @@ names the query.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from math import comb
 
@@ -177,27 +178,57 @@ def corrected_nd(
     Q, T = len(queries), len(orders)
     values = np.empty((Q, T, f.shape[1]))
     norm = np.empty((Q, T))
-    rcond = np.zeros(Q)
-    used = np.full(Q, K)
-    todo = np.arange(Q)
+
+    def store(sel: IntArray, index: IntArray, w: FloatArray) -> None:
+        values[sel] = np.einsum("qmt,qmk->qtk", w, f[index])
+        norm[sel] = np.sqrt(np.einsum("qmt,qmt->qt", w, w))
+
+    used, rcond = knn_fits(tree, x, queries, K, degree, orders, window, block, f.shape[1], store)
+    return LocalEstimateND(values, norm, used, rcond)
+
+
+def knn_fits(
+    tree: cKDTree,
+    x: FloatArray,
+    points: FloatArray,
+    k: int,
+    degree: int,
+    orders: IntArray,
+    window: str,
+    block: int,
+    columns: int,
+    store: Callable[[IntArray, IntArray, FloatArray], None],
+    label: str = "query",
+) -> tuple[IntArray, FloatArray]:
+    """:func:`knn_weights` over ``points`` in chunks, widening ``K`` where a fit is singular.
+
+    ``store(sel, index, weights)`` receives each chunk; a point whose fit has
+    ``rcond < RCOND_MIN`` is refitted with ``K`` times :data:`WIDEN_FACTOR`
+    until it is solvable or uses all particles, then a ``ValueError`` names it.
+    Returns the ``K`` used and the ``rcond`` of each point.
+    """
+    n, dim = x.shape
+    nb = basis_size(dim, degree)
+    rcond = np.zeros(len(points))
+    used = np.full(len(points), min(n, k))
+    todo = np.arange(len(points))
     while len(todo):
         k_now = int(used[todo[0]])
-        for part in chunks(len(todo), k_now * (nb + T + f.shape[1]), block):
+        for part in chunks(len(todo), k_now * (nb + len(orders) + columns), block):
             sel = todo[part]
-            index, w, rcond[sel] = knn_weights(tree, x, queries[sel], k_now, degree, orders, window)
-            values[sel] = np.einsum("qmt,qmk->qtk", w, f[index])
-            norm[sel] = np.sqrt(np.einsum("qmt,qmt->qt", w, w))
+            index, w, rcond[sel] = knn_weights(tree, x, points[sel], k_now, degree, orders, window)
+            store(sel, index, w)
         bad = todo[rcond[todo] < RCOND_MIN]
         if len(bad) and k_now >= n:
             q = int(bad[0])
             raise ValueError(
-                f"the degree-{degree} local fit at query {q} ({queries[q].tolist()}) is singular "
+                f"the degree-{degree} local fit at {label} {q} ({points[q].tolist()}) is singular "
                 f"even with all {n} particles (rcond={rcond[q]:.1e}); the points may be "
                 "degenerate (e.g. on a line); use a lower degree"
             )
         used[bad] = min(n, int(np.ceil(k_now * WIDEN_FACTOR)))
         todo = bad
-    return LocalEstimateND(values, norm, used, rcond)
+    return used, rcond
 
 
 def _corrected_radius(
