@@ -18,7 +18,11 @@ of total degree ``<= p`` (each corner's Taylor polynomial is).  The lattice
 depends on ``r`` and the data only, so predictions do not depend on which
 other points are predicted (up to rounding).  Standard errors use each
 anchor's weight Gram matrix and the triangle inequality over the corners, an
-upper bound, as in 1-D.
+upper bound, as in 1-D (measured: median 1.00-1.03, at most 1.17 times the
+per-query fit's).  Measured on 2-D sin(2x) cos(3y), n = 1.6e4, sigma = 1e-3,
+K = 5190, degree 6, predicting at every particle: 88 s -> 4.9 s, relative MAE
+0.0611 -> 0.0617, the estimates 0.07 (median) and 0.97 (max) standard errors
+from the per-query fits.
 
 It pays only where anchors are fewer than particles:
 :func:`lattice_pays` asks for at most ``n / 4`` lattice nodes (so exact data,
