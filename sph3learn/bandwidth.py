@@ -45,6 +45,7 @@ i.i.d. particles (exp, sin 4x, sin 2 pi x, Gaussian bump; seeds 0-3): with
 1/sqrt(12) (the standard deviation) ``h="auto"`` lands up to 2.5x the error
 minimum (exp), with 1.2 up to 13x (sin 2 pi x); 0.6 stays within 1.7x except
 for sin 2 pi x (4.3x)."""
+
 FIRST_STAGE_WINDOW = 2048
 """The ladder is first climbed to windows of about this many particles, then in
 stages of 4x wider windows while some degree's error has not clearly risen
@@ -356,7 +357,10 @@ def select_bandwidth(
     the probes (noise and typical rounding, see :func:`ladder_estimates`;
     details in :func:`_degree_errors`).  The ``(h, p_k)`` with the smallest
     ``E`` wins, and its ``h`` is refined by half ladder steps
-    (:func:`_refine`).  With ``fixed_degree`` the one degree ``p`` is scored
+    (:func:`_refine`).  The ladder is climbed in stages (windows of up to
+    :data:`FIRST_STAGE_WINDOW` particles, then 4x wider) and the climb stops
+    once every degree's error is clearly past its minimum (:func:`_risen`).
+    With ``fixed_degree`` the one degree ``p`` is scored
     against ``p + 2`` by the 90th percentile over the probes of
     ``|f'''_p - f'''_{p+2}| + kappa s_p`` (with the rounding bound).
 
