@@ -140,11 +140,14 @@ def suite(mode: str) -> list[Problem]:
 
     * ``quick``: the matrix for noise 0 and 1e-3 at n = 1e3, ``sin`` (same
       noise levels) at 1e2, 1e4 and 1e5;
+    * ``matrix``: every function, noise level and layout at 1e2 and 1e4 (7 min);
     * ``full``: the full matrix at 1e2..1e4, the matrix for exact data at 1e5,
       ``sin`` (all noise levels) at 1e5..1e7.
     """
     if mode == "quick":
         probs = matrix(1000, (0.0, 1e-3)) + scaling((100, 10_000, 100_000), (0.0, 1e-3))
+    elif mode == "matrix":
+        probs = matrix(100) + matrix(10_000)
     elif mode == "full":
         probs = matrix(100) + matrix(1000) + matrix(10_000)
         probs += [p for p in matrix(100_000) if p.noise == 0.0]

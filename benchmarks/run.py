@@ -5,6 +5,8 @@ Usage::
     python benchmarks/run.py            # full suite + target ratios (long)
     python benchmarks/run.py --quick    # < 2 min; also rewrites benchmarks/latest_quick.md
     python benchmarks/run.py --targets  # only the target ratios
+    python benchmarks/run.py --matrix   # every problem at n = 1e2 and 1e4 (7 min);
+                                        # also rewrites benchmarks/latest_matrix.md
     python benchmarks/run.py --out DIR  # results directory (default benchmarks/results/)
 
 Writes ``results.csv``/``results.json``, ``pareto_n*.png``, ``time_vs_n.png``,
@@ -50,6 +52,7 @@ SETTINGS: dict[str, dict[str, float]] = {
         fast_limit=5.0,
     ),
 }
+SETTINGS["matrix"] = SETTINGS["full"]
 MATRIX_N = 1000
 """Cases up to this n run first, in order; larger ones are scheduled cheapest first."""
 QUICK_EXACT_ONLY = ("sph trapezoid", "sph simpson", "sph cspm")
@@ -146,10 +149,25 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="reduced suite, < 2 minutes")
     ap.add_argument("--targets", action="store_true", help="only the target ratios")
+    ap.add_argument("--matrix", action="store_true", help="every problem at n = 1e2, 1e4")
     ap.add_argument("--out", type=Path, default=HERE / "results", help="output directory")
     args = ap.parse_args(argv)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    if args.matrix:
+        t0 = time.perf_counter()
+        rows = run_suite("matrix", out)
+        parts = [
+            report.summary_markdown(rows, n, f"sph3learn benchmark (matrix, n = {n})")
+            for n in (100, 10_000)
+        ]
+        md = "\n".join(parts) + "\nNotes:\n\n" + notes_text()
+        seconds = time.perf_counter() - t0
+        md += f"\nRun time {seconds:.0f} s (`python benchmarks/run.py --matrix`).\n"
+        (out / "summary.md").write_text(md)
+        (HERE / "latest_matrix.md").write_text(md)
+        print(md)
+        return 0
     if not args.targets:
         mode = "quick" if args.quick else "full"
         t0 = time.perf_counter()
