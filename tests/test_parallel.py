@@ -35,8 +35,9 @@ def test_1d_predict_and_std_equal_to_rounding_with_two_threads():
     x = rng.uniform(0, 1, 60_000)
     y = np.sin(2 * np.pi * x) + 1e-4 * rng.normal(size=x.size)
     q = rng.uniform(0, 1, 3 * MIN_QUERIES_PER_JOB)  # unsorted
-    serial = ThirdDerivativeEstimator().fit(x, y).predict(q, return_std=True)
-    threads = ThirdDerivativeEstimator(n_jobs=2).fit(x, y).predict(q, return_std=True)
+    setting = dict(h=0.05, degree=6)  # a fixed setting: the test is about the split
+    serial = ThirdDerivativeEstimator(**setting).fit(x, y).predict(q, return_std=True)
+    threads = ThirdDerivativeEstimator(n_jobs=2, **setting).fit(x, y).predict(q, return_std=True)
     # each chunk pads its anchors' windows to its own width, so the batched products
     # round differently: measured 1.4e-11 absolute, 5e-14 of max |f'''|
     for a, b in zip(serial, threads):
@@ -45,8 +46,9 @@ def test_1d_predict_and_std_equal_to_rounding_with_two_threads():
 
 def test_nd_partials_identical_with_two_threads():
     rng = np.random.default_rng(2)
-    X = rng.uniform(0, 1, (2 * MIN_QUERIES_PER_JOB + 10, 2))
+    X = rng.uniform(0, 1, (3000, 2))
+    q = rng.uniform(0.1, 0.9, (2 * MIN_QUERIES_PER_JOB + 10, 2))
     f = np.sin(2 * X[:, 0]) * np.cos(3 * X[:, 1])
-    a = ThirdDerivativeEstimator().fit(X, f).predict_partials(X)
-    b = ThirdDerivativeEstimator(n_jobs=2).fit(X, f).predict_partials(X)
+    a = ThirdDerivativeEstimator(degree=4).fit(X, f).predict_partials(q)
+    b = ThirdDerivativeEstimator(degree=4, n_jobs=2).fit(X, f).predict_partials(q)
     np.testing.assert_array_equal(a, b)
