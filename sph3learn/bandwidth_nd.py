@@ -39,6 +39,12 @@ NOISY_DEGREES_ND = (4, 6)
 
 K_LADDER_RATIO = 1.3
 N_PROBES_ND = 64
+RESOLVED_SHARE = 0.25
+"""Lepskii's level is raised to the first ``K`` whose noise is at most this share of
+the estimate.  Below it the nested comparisons reject by chance: 2-D, n = 4000,
+sigma = 1e-2, one draw (of 4) stopped at K = 469, relative MAE 1.7; with the floor
+it takes K = 1339, relative MAE 0.22 (0.5 gave K = 609, 1.08).  The other 11
+draws of sigma = 1e-5..1e-2 are unchanged."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +86,12 @@ def k_ladder(n: int, dim: int, degree: int, ratio: float = K_LADDER_RATIO) -> ND
 def probe_rows(n: int, n_probes: int = N_PROBES_ND) -> NDArray[np.intp]:
     """Evenly spaced particle indices (the fitted order is deterministic)."""
     return np.unique(np.linspace(0, n - 1, min(n, n_probes)).round().astype(np.intp))
+
+
+def _resolved(est: FloatArray, stoch: FloatArray) -> bool:
+    """Whether an estimate stands out of its noise: median stochastic error (largest
+    partial) at most ``RESOLVED_SHARE`` of the median largest ``|estimate|`` over probes."""
+    return bool(np.median(stoch.max(axis=1)) <= RESOLVED_SHARE * np.median(np.abs(est).max(axis=1)))
 
 
 def select_neighbours_lepskii(
@@ -153,10 +165,14 @@ def select_neighbours_lepskii(
             s = np.sqrt((sigma * norm) ** 2 + (eps_f * norm * np.sqrt(k)) ** 2)
             stoch.append(s.reshape(P, -1))
             levels = lepskii_levels(np.array(est), np.array(stoch), kappa)
-            if i and np.count_nonzero(levels < i) >= settled:
+            resolved = _resolved(est[-1], stoch[-1])
+            if i and np.count_nonzero(levels < i) >= settled and resolved:
                 break
-        level = int(np.quantile(levels, quantile, method="lower"))
         med = np.median(np.array(stoch).max(axis=2), axis=1)
+        level = int(np.quantile(levels, quantile, method="lower"))
+        floor = np.flatnonzero([_resolved(e, st) for e, st in zip(est, stoch)])
+        if len(floor):  # never stop where the noise still swamps the estimate
+            level = max(level, int(floor[0]))
         ladders[p] = {"neighbours": ks[: len(med)].astype(np.float64), "error": med}
         err = (1 + kappa) * float(med[level])
         if best is None or err < best.expected_error:

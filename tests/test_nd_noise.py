@@ -121,3 +121,16 @@ def test_lepskii_nd_k_grows_at_the_asymptotic_rate():
         ks.append(est.neighbours_)
     growth = ks[1] / ks[0]
     assert 16 ** (14 / 16) / 2.5 < growth < 16 ** (14 / 16) * 2.5, ks
+
+
+def test_lepskii_nd_never_stops_where_noise_swamps_the_estimate():
+    """A draw whose nested comparisons rejected by chance at K = 469 (relative MAE 1.7):
+    the level is raised to the first K whose noise is under a quarter of the estimate."""
+    rng = np.random.default_rng(1)
+    X = rng.uniform(0, 1, (4000, 2))
+    f = field(X)[0] + 1e-2 * rng.normal(size=4000)
+    est = ThirdDerivativeEstimator().fit(X, f)
+    q = X[np.all((X > 0.1) & (X < 0.9), axis=1)]
+    truth = field(q)[1]
+    rel = np.abs(est.predict(q) - truth).mean() / np.abs(truth).mean()
+    assert est.neighbours_ >= 1000 and rel < 0.4, (est.neighbours_, rel)
