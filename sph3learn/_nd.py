@@ -16,10 +16,12 @@ from sklearn.utils.validation import check_is_fitted
 from . import _validation as V
 from .bandwidth_nd import NOISY_DEGREES_ND, select_neighbours_lepskii
 from .noise import noise_std_nd
-from .parallel import QueryEstimate, map_queries, resolve_n_jobs
+from .parallel import map_queries
 from .particles import ParticleSet
+from .schemes.anchored1d import AnchoredEstimate
 from .schemes.anchorednd import anchored_nd, lattice_pays
 from .schemes.localnd import (
+    LocalEstimateND,
     basis_size,
     corrected_nd,
     default_neighbours,
@@ -133,17 +135,18 @@ class NDMixin:
         V.check_in_range(q, self.particles_.lower, self.particles_.upper)
         return q
 
-    def _partials(self, q: FloatArray, orders: NDArray[np.intp]) -> QueryEstimate:
+    def _partials(
+        self, q: FloatArray, orders: NDArray[np.intp]
+    ) -> AnchoredEstimate | LocalEstimateND:
         p = self.particles_
 
-        def evaluate(chunk: FloatArray) -> QueryEstimate:
+        def evaluate(chunk: FloatArray) -> AnchoredEstimate | LocalEstimateND:
             if self._anchored:
-                a = anchored_nd(
+                return anchored_nd(
                     p.tree, p.x, p.f, chunk, self.degree_, orders, self.neighbours_, self.h_,
                     window=self.window, need_norm=True,  # type: ignore[attr-defined]
                 )  # fmt: skip
-                return QueryEstimate(a.values, a.weight_norm)
-            est = corrected_nd(
+            return corrected_nd(
                 p.tree,
                 p.x,
                 p.f,
@@ -154,9 +157,8 @@ class NDMixin:
                 window=self.window,  # type: ignore[attr-defined]
                 radius=self._radius,
             )
-            return QueryEstimate(est.values, est.weight_norm)
 
-        return map_queries(evaluate, q, resolve_n_jobs(self.n_jobs))  # type: ignore[attr-defined]
+        return map_queries(evaluate, q, self._jobs())  # type: ignore[attr-defined]
 
     def _out(self, values: FloatArray) -> FloatArray:
         return values[..., 0] if self._single_output else values

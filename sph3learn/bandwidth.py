@@ -413,12 +413,14 @@ def select_bandwidth(
     particles = 2 * TAPER * ladder / spacing if spacing > 0 else np.zeros_like(ladder)
     count = max(1, int(np.searchsorted(particles, FIRST_STAGE_WINDOW, "right")))
     cache: dict[int, tuple[FloatArray, FloatArray]] = {}
+    done = 0  # ladder levels already scored
     while True:  # climb the ladder in stages until every degree's error has clearly risen
-        hs, done = ladder[:count], len(next(iter(cache.values()))[0]) if cache else 0
+        hs = ladder[:count]
         for d in needed:
             est, stoch = ladder_estimates(x, f, probes, hs[done:], d, *args)
             old = cache.get(d, (est[:0], stoch[:0]))
             cache[d] = (np.concatenate([old[0], est]), np.concatenate([old[1], stoch]))
+        done = count
         scored = _scores(cache, needed, degrees, fixed_degree)
         if count == len(ladder) or _risen(scored):
             break

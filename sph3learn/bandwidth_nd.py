@@ -157,6 +157,7 @@ def select_neighbours_lepskii(
             continue
         ks = k_ladder(n, dim, p)
         est, stoch = [], []
+        resolved: list[bool] = []
         levels = np.zeros(P, dtype=np.intp)
         for i, k in enumerate(ks):
             r = corrected_nd(tree, x, f, probes, p, orders, int(k), window=window)
@@ -165,14 +166,13 @@ def select_neighbours_lepskii(
             s = np.sqrt((sigma * norm) ** 2 + (eps_f * norm * np.sqrt(k)) ** 2)
             stoch.append(s.reshape(P, -1))
             levels = lepskii_levels(np.array(est), np.array(stoch), kappa)
-            resolved = _resolved(est[-1], stoch[-1])
-            if i and np.count_nonzero(levels < i) >= settled and resolved:
+            resolved.append(_resolved(est[-1], stoch[-1]))
+            if i and np.count_nonzero(levels < i) >= settled and resolved[-1]:
                 break
         med = np.median(np.array(stoch).max(axis=2), axis=1)
         level = int(np.quantile(levels, quantile, method="lower"))
-        floor = np.flatnonzero([_resolved(e, st) for e, st in zip(est, stoch)])
-        if len(floor):  # never stop where the noise still swamps the estimate
-            level = max(level, int(floor[0]))
+        if any(resolved):  # never stop where the noise still swamps the estimate
+            level = max(level, resolved.index(True))
         ladders[p] = {"neighbours": ks[: len(med)].astype(np.float64), "error": med}
         err = (1 + kappa) * float(med[level])
         if best is None or err < best.expected_error:

@@ -26,14 +26,6 @@ from numpy.typing import NDArray
 R = TypeVar("R")
 
 
-@dataclasses.dataclass(frozen=True)
-class QueryEstimate:
-    """Per-query ``values`` and ``weight_norm`` (the part of a fit that predictions use)."""
-
-    values: NDArray[np.float64]
-    weight_norm: NDArray[np.float64] | None
-
-
 MIN_QUERIES_PER_JOB = 20_000
 """Fewest queries per thread for which splitting pays (measured: 1e5 1-D gains 1.5x)."""
 
@@ -78,22 +70,23 @@ def map_queries(
     evaluate: Callable[[NDArray[np.float64]], R],
     queries: NDArray[np.float64],
     n_jobs: int,
-    sort_1d: bool = True,
 ) -> R:
     """``evaluate(queries)``, computed on contiguous chunks in ``n_jobs`` threads.
+
+    The queries are split in the order of their first coordinate, so that each
+    chunk covers one stretch (or slab) of the data and anchored fits are not
+    repeated across chunks.
 
     Parameters
     ----------
     evaluate : callable
         Maps an array of queries (first axis) to an array or a dataclass of
-        arrays (or ``None`` fields) whose first axis follows the queries.
+        arrays (or ``None`` fields) whose first axis follows the queries, such
+        as :class:`~sph3learn.schemes.anchored1d.AnchoredEstimate` or
+        :class:`~sph3learn.schemes.localnd.LocalEstimateND`.
     queries : ndarray (Q,) or (Q, d)
     n_jobs : int
         Resolved thread count (:func:`resolve_n_jobs`).
-    sort_1d : bool
-        Split the queries in the order of their first coordinate, so that each
-        chunk covers one stretch (or slab) of the data and anchored fits are
-        not repeated across chunks.
 
     Returns
     -------
@@ -104,7 +97,7 @@ def map_queries(
         return evaluate(queries)
     order = None
     key = queries if queries.ndim == 1 else queries[:, 0]
-    if sort_1d and np.any(key[1:] < key[:-1]):
+    if np.any(key[1:] < key[:-1]):
         order = np.argsort(key, kind="stable")
         queries = queries[order]
     chunks = np.array_split(queries, jobs)

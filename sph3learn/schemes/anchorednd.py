@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ..neighbours import DEFAULT_BLOCK
+from .anchored1d import AnchoredEstimate
 from .corrected import multi_indices
 from .localnd import knn_fits
 
@@ -129,14 +130,6 @@ def taylor_factors_nd(u: FloatArray, taylor: IntArray, orders: IntArray) -> Floa
     return out
 
 
-@dataclass(frozen=True)
-class AnchoredND:
-    """``values (Q, T, k)``; ``weight_norm (Q, T)`` (``None`` unless asked for)."""
-
-    values: FloatArray
-    weight_norm: FloatArray | None
-
-
 def _anchor_fits(
     tree: cKDTree,
     x: FloatArray,
@@ -175,7 +168,7 @@ def anchored_nd(
     window: str = "triweight",
     need_norm: bool = False,
     block: int = DEFAULT_BLOCK,
-) -> AnchoredND:
+) -> AnchoredEstimate:
     """Partials ``d^alpha f`` at ``queries`` from anchored ``K``-nearest fits.
 
     Parameters
@@ -191,7 +184,8 @@ def anchored_nd(
 
     Returns
     -------
-    AnchoredND
+    AnchoredEstimate
+        As in 1-D: ``values (Q, T, k)``, ``weight_norm (Q, T)`` or ``None``.
 
     Raises
     ------
@@ -225,4 +219,4 @@ def anchored_nd(
             if norm is not None and M is not None:
                 quad = np.einsum("qtr,qrs,qts->qt", coef, M[a], coef)
                 norm[keep] += lam[:, None] * np.sqrt(np.maximum(quad, 0.0))
-    return AnchoredND(values, norm)
+    return AnchoredEstimate(values, norm)

@@ -44,9 +44,9 @@ SIMPSON: tuple[tuple[float, float], ...] = tuple(
 )
 STENCILS = {"trapezoid": TRAPEZOID, "simpson": SIMPSON}
 DEFAULT_H_IN_STEPS = {"trapezoid": 2, "simpson": 4}
+"""The paper's choice: ``h = 2 dx`` for scheme 1 and ``h = 4 dx`` for scheme 2."""
 STENCIL_BLOCK = 1 << 15
 """Grid nodes per block of :func:`apply_grid_stencil` (two 256 KiB buffers)."""
-"""The paper's choice: ``h = 2 dx`` for scheme 1 and ``h = 4 dx`` for scheme 2."""
 
 
 def locate_nodes(
