@@ -1,0 +1,226 @@
+"""The estimator's parameters, declared once for every face.
+
+:data:`PARAMETERS` lists each parameter of
+:class:`~sph3learn.ThirdDerivativeEstimator` with its default, its check and a
+one-line help text.  The estimator validates ``get_params()`` with
+:func:`check_params` at ``fit``; the transformer, the pandas face and the CLI
+take the same names, the same defaults and the same checks from here (the CLI
+builds its options from :data:`PARAMETERS` and parses text with
+:meth:`Param.parse`).  Importing this module costs no scikit-learn or pandas
+import, so the CLI answers ``--help`` at once.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+SCHEMES = ("corrected", "trapezoid", "simpson", "cspm")
+WINDOWS = ("triweight", "biweight", "epanechnikov", "uniform", "cubic_spline", "gaussian")
+"""The corrected fit's window weights (:data:`sph3learn.kernels.WINDOWS`; a test keeps them equal)."""
+BOUNDARIES = ("raise", "corrected")
+DERIVATIVE_KERNELS = ("corrected", "cubic_spline", "gaussian", "delta")
+NAN_POLICIES = ("raise", "omit")
+MIN_DEGREE, MAX_DEGREE = 3, 15
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def check_choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``choices``, else a ``ValueError`` that lists them."""
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"unknown {name} {value!r}; choose one of {', '.join(choices)}")
+    return value
+
+
+def check_h(h: Any, name: str = "h") -> float | str:
+    """``"auto"`` or a positive finite number (a float)."""
+    if isinstance(h, str):
+        if h == "auto":
+            return "auto"
+        raise ValueError(f"{name} must be a positive number or 'auto', got {h!r}")
+    if not _is_real(h):
+        raise ValueError(f"{name} must be a positive number or 'auto', got {h!r}")
+    value = float(h)
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {h!r}")
+    return value
+
+
+def check_degree(degree: Any, name: str = "degree") -> int | str:
+    """``"auto"`` or an integer in ``[3, 15]``."""
+    if isinstance(degree, str):
+        if degree == "auto":
+            return "auto"
+        raise ValueError(f"{name} must be an integer or 'auto', got {degree!r}")
+    if not _is_int(degree):
+        raise ValueError(f"{name} must be an integer or 'auto', got {degree!r}")
+    if not MIN_DEGREE <= int(degree) <= MAX_DEGREE:
+        raise ValueError(
+            f"{name} must be between {MIN_DEGREE} and {MAX_DEGREE} for a third derivative, "
+            f"got {degree}"
+        )
+    return int(degree)
+
+
+def check_rtol(rtol: Any, name: str = "rtol") -> float:
+    """A finite number ``>= 0``."""
+    if not _is_real(rtol):
+        raise TypeError(f"{name} must be a number, got {type(rtol).__name__} {rtol!r}")
+    value = float(rtol)
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {rtol!r}")
+    return value
+
+
+def check_derivative(derivative: Any, name: str = "derivative") -> tuple[int, ...] | None:
+    """``None`` or a tuple of non-negative integers summing to 3 (a multi-index)."""
+    if derivative is None:
+        return None
+    try:
+        items = tuple(derivative)
+    except TypeError:
+        raise ValueError(
+            f"{name} must be None or a tuple of integers such as (2, 1), got {derivative!r}"
+        ) from None
+    if not items or not all(_is_int(a) and a >= 0 for a in items) or sum(items) != 3:
+        raise ValueError(
+            f"{name} must be non-negative integers summing to 3 (a third partial), "
+            f"got {derivative!r}"
+        )
+    return tuple(int(a) for a in items)
+
+
+def check_n_jobs(n_jobs: Any, name: str = "n_jobs") -> int | None:
+    """``None`` or a non-zero integer (scikit-learn's convention: ``-1`` is all cores)."""
+    if n_jobs is None:
+        return None
+    if not _is_int(n_jobs) or n_jobs == 0:
+        raise ValueError(f"{name} must be None or a non-zero integer, got {n_jobs!r}")
+    return int(n_jobs)
+
+
+def _parse_auto_float(text: str) -> Any:
+    return "auto" if text == "auto" else float(text)
+
+
+def _parse_auto_int(text: str) -> Any:
+    return "auto" if text == "auto" else int(text)
+
+
+def _parse_tuple(text: str) -> Any:
+    if text.lower() == "none":
+        return None
+    return tuple(int(part) for part in text.split(","))
+
+
+def _parse_jobs(text: str) -> Any:
+    return None if text.lower() == "none" else int(text)
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: its default, its check, how to read it from text, and its help."""
+
+    name: str
+    default: Any
+    check: Callable[[Any, str], Any]
+    help: str
+    parse: Callable[[str], Any] = str
+    choices: tuple[str, ...] | None = None
+
+    def validate(self, value: Any) -> Any:
+        """The checked (normalised) value, or ``ValueError``/``TypeError`` naming it."""
+        return self.check(value, self.name)
+
+    def from_text(self, text: str) -> Any:
+        """Parse command-line text, then validate it."""
+        try:
+            value = self.parse(text)
+        except ValueError:
+            raise ValueError(f"{self.name}: cannot read {text!r}") from None
+        return self.validate(value)
+
+
+def _choice(choices: tuple[str, ...]) -> Callable[[Any, str], str]:
+    return lambda value, name: check_choice(value, name, choices)
+
+
+PARAMETERS: dict[str, Param] = {
+    p.name: p
+    for p in (
+        Param(
+            "scheme", "corrected", _choice(SCHEMES),
+            "corrected (default), trapezoid (eq. 12), simpson (eq. 13) or cspm (eq. 15)",
+            choices=SCHEMES,
+        ),
+        Param("h", "auto", check_h, "smoothing length, or 'auto'", _parse_auto_float),
+        Param("degree", "auto", check_degree, "local degree 3-15, or 'auto'", _parse_auto_int),
+        Param(
+            "window", "triweight", _choice(WINDOWS), "window of the corrected fit",
+            choices=WINDOWS,
+        ),
+        Param(
+            "boundary", "raise", _choice(BOUNDARIES),
+            "gridded schemes: raise where a stencil leaves the data, or use the corrected fit",
+            choices=BOUNDARIES,
+        ),
+        Param(
+            "derivative_kernel", "corrected", _choice(DERIVATIVE_KERNELS),
+            "cspm: how f' and f'' are estimated when not supplied",
+            choices=DERIVATIVE_KERNELS,
+        ),
+        Param(
+            "nan_policy", "raise", _choice(NAN_POLICIES),
+            "raise on NaN samples, or omit them", choices=NAN_POLICIES,
+        ),
+        Param("rtol", 1e-8, check_rtol, "accuracy goal of h='auto' on exact data", float),
+        Param(
+            "derivative", None, check_derivative,
+            "N-D: the third partial, e.g. 2,1 for d3f/dx0^2dx1", _parse_tuple,
+        ),
+        Param("n_jobs", None, check_n_jobs, "threads for predictions (-1: all cores)", _parse_jobs),
+    )
+}  # fmt: skip
+"""Every parameter of ``ThirdDerivativeEstimator``, in signature order."""
+
+
+def defaults() -> dict[str, Any]:
+    """``{name: default}`` for every parameter."""
+    return {name: p.default for name, p in PARAMETERS.items()}
+
+
+def check_params(params: Mapping[str, Any], where: str = "ThirdDerivativeEstimator") -> dict[str, Any]:
+    """Validate estimator parameters; return them normalised, defaults filled in.
+
+    Unknown names are a ``TypeError`` that names them (as a bad keyword
+    argument would be).
+
+    Examples
+    --------
+    >>> check_params({"h": 1, "degree": 6})["h"]
+    1.0
+    >>> check_params({"rtol": -1})
+    Traceback (most recent call last):
+    ...
+    ValueError: rtol must be a finite number >= 0, got -1
+    """
+    unknown = sorted(set(params) - set(PARAMETERS))
+    if unknown:
+        raise TypeError(
+            f"{where} got unexpected parameter(s) {', '.join(map(repr, unknown))}; "
+            f"valid ones are {', '.join(PARAMETERS)}"
+        )
+    out = defaults()
+    for name, value in params.items():
+        out[name] = PARAMETERS[name].validate(value)
+    return out
