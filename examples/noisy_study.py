@@ -45,7 +45,7 @@ from scipy.interpolate import UnivariateSpline
 from scipy.signal import savgol_filter
 
 from sph3learn import ThirdDerivativeEstimator
-from sph3learn.schemes.local1d import corrected_1d
+from sph3learn.local.window1d import corrected_1d
 
 OUT = Path(__file__).resolve().parent / "output"
 TWO_PI = 2 * np.pi

@@ -5,9 +5,9 @@ third order derivatives" (with its errata), and a moment-corrected scheme that
 is accurate on scattered particles and at the ends of the data.
 """
 
-from .bandwidth import BandwidthChoice, select_bandwidth
 from .estimator import ThirdDerivativeEstimator
 from .frames import third_derivative
+from .selection.exact import BandwidthChoice, select_bandwidth
 from .transformer import ThirdDerivativeTransformer
 
 __all__ = [

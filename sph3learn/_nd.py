@@ -14,19 +14,19 @@ from numpy.typing import NDArray
 from sklearn.utils.validation import check_is_fitted
 
 from . import _validation as V
-from .bandwidth_nd import NOISY_DEGREES_ND, select_neighbours_lepskii
-from .noise import noise_std_nd
-from .parallel import map_queries
-from .particles import ParticleSet
-from .schemes.anchored1d import AnchoredEstimate
-from .schemes.anchorednd import anchored_nd, lattice_pays
-from .schemes.localnd import (
+from .local.anchored1d import AnchoredEstimate
+from .local.anchorednd import anchored_nd, lattice_pays
+from .local.knn import (
     LocalEstimateND,
     basis_size,
     corrected_nd,
     default_neighbours,
     third_order_indices,
 )
+from .parallel import map_queries
+from .particles import ParticleSet
+from .selection.lepskii_nd import NOISY_DEGREES_ND, select_neighbours_lepskii
+from .selection.noise import noise_std_nd
 
 FloatArray = NDArray[np.float64]
 

@@ -20,7 +20,7 @@ from typing import Any
 
 SCHEMES = ("corrected", "trapezoid", "simpson", "cspm")
 WINDOWS = ("triweight", "biweight", "epanechnikov", "uniform", "cubic_spline", "gaussian")
-"""The corrected fit's window weights (:data:`sph3learn.kernels.WINDOWS`; a test keeps them equal)."""
+"""The corrected fit's window weights, the keys of :data:`sph3learn.kernels.WINDOWS`."""
 BOUNDARIES = ("raise", "corrected")
 DERIVATIVE_KERNELS = ("corrected", "cubic_spline", "gaussian", "delta")
 NAN_POLICIES = ("raise", "omit")
@@ -199,7 +199,9 @@ def defaults() -> dict[str, Any]:
     return {name: p.default for name, p in PARAMETERS.items()}
 
 
-def check_params(params: Mapping[str, Any], where: str = "ThirdDerivativeEstimator") -> dict[str, Any]:
+def check_params(
+    params: Mapping[str, Any], where: str = "ThirdDerivativeEstimator"
+) -> dict[str, Any]:
     """Validate estimator parameters; return them normalised, defaults filled in.
 
     Unknown names are a ``TypeError`` that names them (as a bad keyword

@@ -17,17 +17,17 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
 from ._nd import NDMixin
-from .bandwidth import DEGREES, BandwidthChoice, select_bandwidth
-from .bandwidth_noisy import NOISY_DEGREES, select_bandwidth_lepskii
 from .kernels import KERNELS, WINDOWS
-from .neighbours import nearest_index
-from .noise import noise_std
+from .local.anchored1d import AnchoredEstimate, anchored_1d
+from .local.neighbourhoods import nearest_index
+from .local.window1d import TAPER, exact_data_neighbours
 from .parallel import map_queries, resolve_n_jobs
 from .particles import GRID_RTOL, ParticleSet, grid_deviation
 from .schemes import cspm as cspm_mod
 from .schemes import gridded
-from .schemes.anchored1d import AnchoredEstimate, anchored_1d
-from .schemes.local1d import TAPER, exact_data_neighbours
+from .selection.exact import DEGREES, BandwidthChoice, select_bandwidth
+from .selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
+from .selection.noise import noise_std
 
 FloatArray = NDArray[np.float64]
 

@@ -24,7 +24,7 @@ from scipy import sparse
 from . import _validation as V
 from .estimator import ThirdDerivativeEstimator
 from .kernels import WINDOWS
-from .schemes.anchored1d import anchored_weight_matrix
+from .local.anchored1d import anchored_weight_matrix
 
 FloatArray = NDArray[np.float64]
 

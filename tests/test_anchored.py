@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 
 from sph3learn import ThirdDerivativeEstimator
-from sph3learn.schemes.anchored1d import (
+from sph3learn.local.anchored1d import (
     AnchorGrid,
     anchored_1d,
     anchored_weight_matrix,
     needed_anchors,
 )
-from sph3learn.schemes.local1d import corrected_1d
+from sph3learn.local.window1d import corrected_1d
 
 
 @pytest.fixture

@@ -5,8 +5,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from sph3learn import ThirdDerivativeEstimator
-from sph3learn.schemes.anchorednd import Lattice, anchored_nd, lattice_pays, taylor_indices
-from sph3learn.schemes.localnd import corrected_nd, third_order_indices
+from sph3learn.local.anchorednd import Lattice, anchored_nd, lattice_pays, taylor_indices
+from sph3learn.local.knn import corrected_nd, third_order_indices
 
 
 @pytest.fixture

@@ -6,7 +6,7 @@ import numpy as np
 def test_staged_exact_ladder_stops_early_with_the_same_choice(monkeypatch):
     """The exact-data ladder stops once every degree's error has clearly risen, and
     picks what climbing the whole ladder picks (bump, n = 1e4: 1.4 s -> 0.2 s)."""
-    from sph3learn import bandwidth
+    from sph3learn.selection import exact as bandwidth
 
     x = np.linspace(0.0, 1.0, 10_000)
     f = np.exp(-(((x - 0.5) / 0.1) ** 2))[:, None]

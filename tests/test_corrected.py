@@ -5,14 +5,14 @@ import pytest
 from helpers import slope
 
 from sph3learn import ThirdDerivativeEstimator
-from sph3learn.schemes.corrected import (
+from sph3learn.local.basis import (
     RCOND_MIN,
     batched_cholesky,
     legendre_table,
     local_polynomial_weights,
     multi_indices,
 )
-from sph3learn.schemes.local1d import corrected_1d, corrected_weights_1d
+from sph3learn.local.window1d import corrected_1d, corrected_weights_1d
 
 
 def test_discrete_moments_are_enforced(rng):

@@ -5,7 +5,7 @@ import pytest
 from helpers import slope
 
 from sph3learn import ThirdDerivativeEstimator
-from sph3learn.schemes.localnd import third_order_indices
+from sph3learn.local.knn import third_order_indices
 
 
 def poly_2d(X, rng, degree):

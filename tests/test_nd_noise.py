@@ -5,9 +5,9 @@ import pytest
 from scipy.spatial import cKDTree
 
 from sph3learn import ThirdDerivativeEstimator
-from sph3learn.bandwidth_nd import k_ladder, select_neighbours_lepskii
-from sph3learn.noise import noise_std_nd
-from sph3learn.schemes.localnd import corrected_nd
+from sph3learn.selection.lepskii_nd import k_ladder, select_neighbours_lepskii
+from sph3learn.selection.noise import noise_std_nd
+from sph3learn.local.knn import corrected_nd
 
 
 def field(X):

@@ -5,7 +5,7 @@ import pytest
 from sklearn.model_selection import GridSearchCV, KFold
 
 from sph3learn import ThirdDerivativeEstimator
-from sph3learn.noise import noise_std
+from sph3learn.selection.noise import noise_std
 
 
 @pytest.mark.parametrize("iid", [False, True])

@@ -5,7 +5,7 @@ import pytest
 
 from sph3learn import ThirdDerivativeEstimator
 from sph3learn.parallel import MIN_QUERIES_PER_JOB, map_queries, resolve_n_jobs
-from sph3learn.schemes.anchored1d import AnchoredEstimate
+from sph3learn.local.anchored1d import AnchoredEstimate
 
 
 def test_resolve_n_jobs():

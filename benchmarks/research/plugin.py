@@ -21,15 +21,15 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .bandwidth import (
+from sph3learn.local.window1d import corrected_1d, min_particles
+from sph3learn.selection.exact import (
     N_PROBES,
     BandwidthChoice,
     h_ladder,
     probe_indices,
     select_bandwidth,
 )
-from .bandwidth_noisy import NOISY_DEGREES
-from .schemes.local1d import corrected_1d, min_particles
+from sph3learn.selection.lepskii import NOISY_DEGREES
 
 FloatArray = NDArray[np.float64]
 
@@ -41,8 +41,8 @@ def equivalent_kernel(degree: int, nu: int, window: str = "triweight", nodes: in
     for the corrected scheme's window ``K(t) = W(|t| / TAPER)`` on ``[-1, 1]``.
     Returns ``(t, K*_nu(t), quadrature weights)`` on Gauss-Legendre nodes.
     """
-    from .kernels import window_weight
-    from .schemes.local1d import TAPER
+    from sph3learn.kernels import window_weight
+    from sph3learn.local.window1d import TAPER
 
     t, q = np.polynomial.legendre.leggauss(nodes)
     K = window_weight(np.abs(t) / TAPER, window)

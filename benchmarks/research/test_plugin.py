@@ -4,8 +4,7 @@ from fractions import Fraction
 from math import factorial
 
 import pytest
-
-from sph3learn.plugin import bias_constant, plugin_bandwidth, plugin_constant
+from plugin import bias_constant, plugin_bandwidth, plugin_constant
 
 
 def solve(A, b):

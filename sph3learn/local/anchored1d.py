@@ -53,8 +53,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
 
-from ..neighbours import DEFAULT_BLOCK
-from .local1d import TAPER, corrected_1d, corrected_weights_1d
+from .neighbourhoods import DEFAULT_BLOCK
+from .window1d import TAPER, corrected_1d, corrected_weights_1d
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

@@ -38,10 +38,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from ..neighbours import DEFAULT_BLOCK
 from .anchored1d import AnchoredEstimate
-from .corrected import multi_indices
-from .localnd import knn_fits
+from .basis import multi_indices
+from .knn import knn_fits
+from .neighbourhoods import DEFAULT_BLOCK
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

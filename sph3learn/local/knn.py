@@ -28,8 +28,8 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ..kernels import window_weight
-from ..neighbours import DEFAULT_BLOCK, chunks
-from .corrected import RCOND_MIN, local_polynomial_weights, multi_indices
+from .basis import RCOND_MIN, local_polynomial_weights, multi_indices
+from .neighbourhoods import DEFAULT_BLOCK, chunks
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..kernels import window_weight
-from .corrected import basis_derivatives, batched_cholesky, cholesky_solve
+from .basis import basis_derivatives, batched_cholesky, cholesky_solve
 
 FloatArray = NDArray[np.float64]
 

@@ -27,9 +27,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..kernels import window_weight
-from ..neighbours import DEFAULT_BLOCK, chunks, interval_bounds, padded_windows
 from . import moments1d
-from .corrected import RCOND_MIN, local_polynomial_weights
+from .basis import RCOND_MIN, local_polynomial_weights
+from .neighbourhoods import DEFAULT_BLOCK, chunks, interval_bounds, padded_windows
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

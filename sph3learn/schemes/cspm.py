@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..kernels import Kernel
-from ..neighbours import DEFAULT_BLOCK, chunks, interval_bounds, padded_windows
+from ..local.neighbourhoods import DEFAULT_BLOCK, chunks, interval_bounds, padded_windows
 
 FloatArray = NDArray[np.float64]
 

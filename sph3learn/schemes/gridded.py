@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..neighbours import nearest_index
+from ..local.neighbourhoods import nearest_index
 from ..particles import GRID_RTOL, UniformGrid
 
 FloatArray = NDArray[np.float64]

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .neighbours import interval_bounds
-from .schemes.local1d import TAPER, corrected_1d, exact_data_neighbours, min_particles
+from ..local.neighbourhoods import interval_bounds
+from ..local.window1d import TAPER, corrected_1d, exact_data_neighbours, min_particles
 
 FloatArray = NDArray[np.float64]
 

@@ -29,8 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from .bandwidth_noisy import lepskii_levels
-from .schemes.localnd import basis_size, corrected_nd, default_neighbours, third_order_indices
+from ..local.knn import basis_size, corrected_nd, default_neighbours, third_order_indices
+from .lepskii import lepskii_levels
 
 FloatArray = NDArray[np.float64]
 

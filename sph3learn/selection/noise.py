@@ -30,9 +30,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from .schemes.corrected import RCOND_MIN
-from .schemes.local1d import corrected_weights_1d, min_particles
-from .schemes.localnd import basis_size, knn_weights
+from ..local.basis import RCOND_MIN
+from ..local.knn import basis_size, knn_weights
+from ..local.window1d import corrected_weights_1d, min_particles
 
 FloatArray = NDArray[np.float64]
 

@@ -1,0 +1,6 @@
+"""Lets the research tests import their modules by name."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
