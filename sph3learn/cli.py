@@ -3,25 +3,44 @@
 Errors in the input (unreadable file, missing or non-numeric column, NaN,
 too few rows, bad options) print one line ``sph3learn: error: ...`` to stderr
 and exit with status 1 (2 for bad command-line syntax).
+
+The input is never changed: an output that is the input file is refused, an
+existing output is kept unless ``--force`` is given, and every column that is
+not computed is written back with its original text (IDs such as ``00001``,
+``NA`` cells and all digits of floats survive).  The CSV is written before the
+optional plot is drawn, so a failing plot does not lose the computed columns.
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any, TextIO
 
 import numpy as np
 import pandas as pd
 
 from . import __version__
-from . import _validation as V
+from ._params import PARAMETERS, Param
 from .frames import coordinates, derivative_columns
 
 PROG = "sph3learn"
+SNIFF_CHARS = 8192
+"""Characters of the input read to find its delimiter and header."""
+DELIMITERS = ",;\t|"
+"""Delimiters the sniffer chooses from (``--sep`` takes any one character)."""
+NA_TEXT = frozenset(
+    {"", "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN", "-nan", "1.#IND", "1.#QNAN",
+     "<NA>", "N/A", "NA", "NULL", "NaN", "None", "n/a", "nan", "null"}
+)  # fmt: skip
+"""Cell texts read as missing in the x and y columns (pandas' default NA strings)."""
+BOOL_TEXT = frozenset({"True", "False", "true", "false", "TRUE", "FALSE"})
+"""Cell texts of a boolean column (skipped by the default choice of y columns)."""
 
 
 class ProgressBar:
@@ -58,30 +77,33 @@ class ProgressBar:
             self.stream.flush()
 
 
-def _h(text: str) -> float | str:
-    try:
-        return V.check_smoothing_length("auto" if text == "auto" else float(text))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+def _param_type(param: Param) -> Callable[[str], Any]:
+    """An argparse ``type=`` that reads and checks ``param`` with :meth:`Param.from_text`."""
 
+    def parse(text: str) -> Any:
+        try:
+            return param.from_text(text)
+        except (ValueError, TypeError) as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
 
-def _degree(text: str) -> int | str:
-    try:
-        return V.check_degree("auto" if text == "auto" else int(text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"must be an integer 3-15 or 'auto', got {text!r}"
-        ) from None
+    parse.__name__ = param.name
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``sph3learn``.
 
+    Every estimator parameter of :data:`sph3learn._params.PARAMETERS` is an
+    option ``--name`` (``_`` written ``-``), read and checked by
+    :meth:`~sph3learn._params.Param.from_text`.
+
     Examples
     --------
     >>> args = build_parser().parse_args(["data.csv", "--x", "t", "--h", "0.5"])
-    >>> args.x, args.h, args.degree, args.nan_policy
-    ('t', 0.5, 'auto', 'raise')
+    >>> args.x, args.h, args.degree, args.nan_policy, args.rtol
+    ('t', 0.5, 'auto', 'raise', 1e-08)
+    >>> build_parser().parse_args(["d.csv", "--x", "t", "--derivative", "3"]).derivative
+    (3,)
     """
     p = argparse.ArgumentParser(
         prog=PROG,
@@ -89,54 +111,178 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("input", help="input CSV file ('-' for stdin)")
     p.add_argument("--x", required=True, metavar="COL", help="coordinate column (numeric or dates)")
-    p.add_argument("--y", nargs="+", metavar="COL", help="signal columns (default: all others)")
+    p.add_argument(
+        "--y", nargs="+", metavar="COL", help="signal columns (default: all others but booleans)"
+    )
     p.add_argument("-o", "--output", metavar="FILE", help="output CSV (default: stdout)")
+    p.add_argument(
+        "--force", action="store_true", help="overwrite an existing output (never the input)"
+    )
     p.add_argument("--suffix", default="_d3", help="suffix of the added columns (default: _d3)")
     p.add_argument("--unit", default=None, help="time unit of a date/time x column (default: s)")
-    p.add_argument("--scheme", default="corrected", choices=V.SCHEMES)
-    p.add_argument("--h", type=_h, default="auto", help="smoothing length or 'auto'")
-    p.add_argument("--degree", type=_degree, default="auto", help="3-15 or 'auto'")
-    p.add_argument("--window", default="triweight", help="window of the corrected scheme")
-    p.add_argument("--nan-policy", default="raise", choices=V.NAN_POLICIES)
+    est = p.add_argument_group("estimator parameters (see ThirdDerivativeEstimator)")
+    for name, param in PARAMETERS.items():
+        metavar = "{" + ",".join(param.choices) + "}" if param.choices else None
+        est.add_argument(
+            "--" + name.replace("_", "-"),
+            dest=name,
+            type=_param_type(param),
+            default=param.default,
+            metavar=metavar,
+            help=f"{param.help} (default: {param.default})",
+        )
     p.add_argument("--plot", metavar="PNG", help="also draw the signals and f''' to this file")
     p.add_argument("-q", "--quiet", action="store_true", help="no summary and no progress bar")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return p
 
 
-def _read(path: str) -> pd.DataFrame:
+@dataclass
+class Table:
+    """A CSV file read as text: header, cells (``str``), delimiter and line ending."""
+
+    header: list[str]
+    cells: pd.DataFrame
+    sep: str
+    lineterminator: str
+
+    def column(self, name: str) -> pd.Series:
+        """The text of column ``name``."""
+        return self.cells.iloc[:, self.header.index(name)]
+
+
+def _read(path: str) -> Table:
+    """Read ``path`` (``-``: stdin) once, every cell as its original text."""
     try:
-        return pd.read_csv(sys.stdin if path == "-" else path)
+        if path == "-":
+            text = sys.stdin.read()
+            source: Any = io.StringIO(text)
+            sample = text[:SNIFF_CHARS]
+        else:
+            with open(path, encoding="utf-8-sig", newline="") as fh:
+                sample = fh.read(SNIFF_CHARS)
+            source = path
+        if not sample.strip():
+            raise ValueError("No columns to parse from file")
+        sep = ","
+        raw = pd.read_csv(
+            source,
+            sep=sep,
+            header=None,
+            dtype=str,
+            keep_default_na=False,
+            na_filter=False,
+            encoding="utf-8-sig",
+        )
     except FileNotFoundError:
         raise ValueError(f"cannot read {path!r}: no such file") from None
-    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+    except IsADirectoryError:
+        raise ValueError(f"cannot read {path!r}: is a directory") from None
+    except (OSError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ValueError(f"cannot read {path!r}: {reason}") from None
+    header = [str(c) for c in raw.iloc[0]]
+    cells = raw.iloc[1:].reset_index(drop=True)
+    cells.columns = range(len(header))
+    terminator = "\r\n" if "\r\n" in sample else "\n"
+    return Table(header, cells, sep, terminator)
 
 
-def _numeric(frame: pd.DataFrame, col: str) -> np.ndarray:
-    values = pd.to_numeric(frame[col], errors="coerce").to_numpy(dtype=np.float64)
-    bad = np.isnan(values) & frame[col].notna().to_numpy()
+def _missing(text: pd.Series) -> np.ndarray:
+    return (text.isna() | text.str.strip().isin(NA_TEXT)).to_numpy(dtype=bool)
+
+
+def _is_bool(text: pd.Series) -> bool:
+    present = text[~_missing(text)].str.strip()
+    return len(present) > 0 and bool(present.isin(BOOL_TEXT).all())
+
+
+def _numeric(text: pd.Series, col: str) -> np.ndarray:
+    """Column ``col`` as float64; missing cells (``NA``, empty, ...) are NaN."""
+    missing = _missing(text)
+    stripped = text.str.strip().where(~missing)
+    values = pd.to_numeric(stripped, errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
+    bad = np.isnan(values) & ~missing
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(
-            f"column {col!r} has a non-numeric value {frame[col].iloc[i]!r} at row {i}"
-        )
+        value = text.iloc[i]
+        if value.strip() in BOOL_TEXT:
+            raise ValueError(f"column {col!r} is boolean ({value!r} at row {i}), not numeric")
+        raise ValueError(f"column {col!r} has a non-numeric value {value!r} at row {i}")
     return values
 
 
-def _x(frame: pd.DataFrame, col: str, unit: str | None) -> np.ndarray:
-    s = frame[col]
-    if s.dtype == object or pd.api.types.is_string_dtype(s.dtype):
+def _x(text: pd.Series, col: str, unit: str | None) -> np.ndarray:
+    try:
+        values = _numeric(text, col)
+    except ValueError as numeric_error:
+        missing = _missing(text)
         try:
-            s = pd.to_datetime(s, format="ISO8601")
+            dates = pd.to_datetime(text.where(~missing), format="ISO8601", utc=True)
         except (ValueError, TypeError):
-            return coordinates(_numeric(frame, col), unit, f"x column {col!r}")
-    return coordinates(s, unit, f"x column {col!r}")
+            raise numeric_error from None
+        return coordinates(dates, unit, f"x column {col!r}")
+    return coordinates(values, unit, f"x column {col!r}")
+
+
+def _same_file(a: str, b: str) -> bool:
+    """Whether paths ``a`` and ``b`` name one file (symlinks and hard links included)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def _check_target(path: str, what: str, args: argparse.Namespace, parent: bool = True) -> None:
+    """Refuse an output ``path`` that is the input or exists (without ``--force``).
+
+    With ``parent``, also one whose directory does not exist.
+    """
+    if args.input != "-" and _same_file(path, args.input):
+        raise ValueError(
+            f"{what} {path!r} is the input file; refusing to overwrite it (choose another name)"
+        )
+    if os.path.isdir(path):
+        raise ValueError(f"cannot write {path!r}: is a directory")
+    if os.path.lexists(path) and not args.force:
+        raise ValueError(f"{what} {path!r} exists; pass --force to overwrite it")
+    folder = os.path.dirname(os.path.abspath(path))
+    if parent and not os.path.isdir(folder):
+        raise ValueError(f"cannot write {path!r}: no such directory {folder!r}")
+
+
+def _check_targets(args: argparse.Namespace) -> None:
+    if args.output:
+        _check_target(args.output, "output file", args)
+    if args.plot:
+        if args.output and _same_file(args.plot, args.output):
+            raise ValueError(f"--plot {args.plot!r} is the output file; choose another name")
+        _check_target(args.plot, "plot file", args, parent=False)  # fails after the CSV
+
+
+def _write(frame: pd.DataFrame, header: list[str], table: Table, args: argparse.Namespace) -> None:
+    options: dict[str, Any] = dict(
+        sep=table.sep, header=header, index=False, lineterminator=table.lineterminator
+    )
+    if not args.output:
+        frame.to_csv(sys.stdout, **options)
+        sys.stdout.flush()
+        return
+    try:
+        with open(args.output, "w" if args.force else "x", encoding="utf-8", newline="") as fh:
+            frame.to_csv(fh, **options)
+    except FileExistsError:
+        raise ValueError(
+            f"output file {args.output!r} exists; pass --force to overwrite it"
+        ) from None
+    except OSError as exc:
+        raise ValueError(f"cannot write {args.output!r}: {exc.strerror or exc}") from None
 
 
 def _plot(
-    path: str, x: np.ndarray, xlabel: str, frame: pd.DataFrame, ys: list[str], d3: np.ndarray
+    path: str, x: np.ndarray, xlabel: str, Y: np.ndarray, ys: list[str], d3: np.ndarray
 ) -> None:
     try:
         from matplotlib.figure import Figure
@@ -148,7 +294,7 @@ def _plot(
     fig = Figure(figsize=(7, 5), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True)
     for j, col in enumerate(ys):
-        top.plot(x[order], frame[col].to_numpy(dtype=float)[order], label=col)
+        top.plot(x[order], Y[order, j], label=col)
         bottom.plot(x[order], d3[order, j], label=f"{col}'''")
     top.set_ylabel("f")
     bottom.set_ylabel("f'''")
@@ -164,47 +310,51 @@ def _plot(
 def _run(args: argparse.Namespace, stderr: TextIO) -> int:
     """Execute a parsed command line; raise ``ValueError`` on bad input."""
     start = time.perf_counter()
-    frame = _read(args.input)
-    ys = args.y if args.y else [c for c in frame.columns if c != args.x]
-    missing = [c for c in [args.x, *ys] if c not in frame.columns]
+    table = _read(args.input)
+    columns = table.header
+    ys = args.y if args.y else [c for c in columns if c != args.x]
+    missing = [c for c in [args.x, *ys] if c not in columns]
     if missing:
-        names = ", ".join(map(str, frame.columns))
+        names = ", ".join(columns)
         raise ValueError(f"no column {missing[0]!r} in {args.input!r}; columns are {names}")
+    _check_targets(args)
+    if not args.y:
+        flags = [c for c in ys if _is_bool(table.column(c))]
+        ys = [c for c in ys if c not in flags]
+        if flags and not args.quiet:
+            stderr.write(
+                f"{PROG}: skipping boolean column(s) {', '.join(map(repr, flags))} "
+                "(choose columns with --y)\n"
+            )
     if not ys:
         raise ValueError("no y column: pass --y COL")
     new = [f"{c}{args.suffix}" for c in ys]
-    clash = [c for c in new if c in frame.columns]
+    clash = [c for c in new if c in columns]
     if clash:
         raise ValueError(f"output column {clash[0]!r} already exists; choose another --suffix")
-    x = _x(frame, args.x, args.unit)
-    Y = np.column_stack([_numeric(frame, c) for c in ys])
+    x = _x(table.column(args.x), args.x, args.unit)
+    Y = np.column_stack([_numeric(table.column(c), c) for c in ys])
     bar = ProgressBar(stderr, enabled=not args.quiet and stderr.isatty())
-    params: dict[str, Any] = dict(scheme=args.scheme, h=args.h, degree=args.degree)
+    params: dict[str, Any] = {name: getattr(args, name) for name in PARAMETERS}
+    nan_policy = params.pop("nan_policy")
     try:
-        d3, info = derivative_columns(
-            x, Y, ys, args.nan_policy, progress=bar, window=args.window, **params
-        )
+        d3, info = derivative_columns(x, Y, ys, nan_policy, progress=bar, **params)
     finally:
         bar.close()
-    out = frame.assign(**{name: d3[:, j] for j, name in enumerate(new)})
-    if args.plot:
-        _plot(
-            args.plot, x, args.x if args.unit is None else f"{args.x} [{args.unit}]", frame, ys, d3
-        )
-    if args.output:
-        try:
-            out.to_csv(args.output, index=False)
-        except OSError as exc:
-            raise ValueError(f"cannot write {args.output!r}: {exc.strerror or exc}") from None
-    else:
-        out.to_csv(sys.stdout, index=False)
+    out = table.cells.copy()
+    for j in range(len(new)):
+        out[len(columns) + j] = d3[:, j]
+    _write(out, [*columns, *new], table, args)
     if not args.quiet:
         for col, d in zip(ys, info):
             noise = "n/a" if d["noise_std"] is None else f"{float(np.max(d['noise_std'])):.3g}"
             degree = "-" if d["degree"] is None else d["degree"]
             stderr.write(f"{PROG}: {col}: h={d['h']:.4g} degree={degree} noise_std={noise}\n")
         elapsed = time.perf_counter() - start
-        stderr.write(f"{PROG}: {len(frame)} rows, {len(ys)} column(s) in {elapsed:.2f} s\n")
+        stderr.write(f"{PROG}: {len(out)} rows, {len(ys)} column(s) in {elapsed:.2f} s\n")
+    if args.plot:
+        xlabel = args.x if args.unit is None else f"{args.x} [{args.unit}]"
+        _plot(args.plot, x, xlabel, Y, ys, d3)
     return 0
 
 

@@ -12,7 +12,8 @@ CLI rows expect an exit status (``exit 1``: bad input, one stderr line
 ``sph3learn: error: ...``; ``exit 2``: bad command-line syntax, argparse's usage
 lines then the error line) and match the pattern against stderr; bare file
 names refer to small CSV files written by :func:`make_namespace`
-(``good.csv`` holds columns ``t, f, s``).
+(``good.csv`` holds columns ``t, f, s``; ``bool.csv`` holds ``t, f, b``
+with ``b`` boolean).
 """
 
 from __future__ import annotations
@@ -148,11 +149,28 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("CLI", "NaN in y", "cli('nan.csv', '--x', 't')", "exit 1", r"column 'f' contains NaN \(first at row 10\)"),  # noqa: E501
     ("CLI", "too few rows", "cli('few.csv', '--x', 't', '--h', '0.3', '--degree', '4')", "exit 1", r"too few particles: a degree-4 fit needs at least 5"),  # noqa: E501
     ("CLI", "bad --h", "cli('good.csv', '--x', 't', '--h', '-1')", "exit 2", r"argument --h: h must be a positive finite number"),  # noqa: E501
-    ("CLI", "bad --degree", "cli('good.csv', '--x', 't', '--degree', '2')", "exit 2", r"argument --degree: must be an integer 3-15 or 'auto', got '2'"),  # noqa: E501
-    ("CLI", "bad --scheme", "cli('good.csv', '--x', 't', '--scheme', 'euler')", "exit 2", r"argument --scheme: invalid choice: 'euler'"),  # noqa: E501
-    ("CLI", "bad --nan-policy", "cli('good.csv', '--x', 't', '--nan-policy', 'drop')", "exit 2", r"argument --nan-policy: invalid choice: 'drop'"),  # noqa: E501
-    ("CLI", "bad --window", "cli('good.csv', '--x', 't', '--y', 'f', '--window', 'box')", "exit 1", r"unknown window 'box'"),  # noqa: E501
+    ("CLI", "bad --degree", "cli('good.csv', '--x', 't', '--degree', '2')", "exit 2", r"argument --degree: degree must be between 3 and 15 for a third derivative, got 2"),  # noqa: E501
+    ("CLI", "--degree not an integer", "cli('good.csv', '--x', 't', '--degree', '4.5')", "exit 2", r"argument --degree: degree: cannot read '4.5'"),  # noqa: E501
+    ("CLI", "bad --scheme", "cli('good.csv', '--x', 't', '--scheme', 'euler')", "exit 2", r"argument --scheme: unknown scheme 'euler'; choose one of corrected, trapezoid, simpson, cspm"),  # noqa: E501
+    ("CLI", "bad --nan-policy", "cli('good.csv', '--x', 't', '--nan-policy', 'drop')", "exit 2", r"argument --nan-policy: unknown nan_policy 'drop'; choose one of raise, omit"),  # noqa: E501
+    ("CLI", "bad --window", "cli('good.csv', '--x', 't', '--y', 'f', '--window', 'box')", "exit 2", r"argument --window: unknown window 'box'; choose one of"),  # noqa: E501
+    ("CLI", "bad --boundary", "cli('good.csv', '--x', 't', '--boundary', 'wrap')", "exit 2", r"argument --boundary: unknown boundary 'wrap'; choose one of raise, corrected"),  # noqa: E501
+    ("CLI", "bad --derivative-kernel", "cli('good.csv', '--x', 't', '--derivative-kernel', 'fd')", "exit 2", r"argument --derivative-kernel: unknown derivative_kernel 'fd'; choose one of"),  # noqa: E501
+    ("CLI", "bad --rtol", "cli('good.csv', '--x', 't', '--rtol', '-1')", "exit 2", r"argument --rtol: rtol must be a finite number >= 0, got -1.0"),  # noqa: E501
+    ("CLI", "--rtol not a number", "cli('good.csv', '--x', 't', '--rtol', 'tight')", "exit 2", r"argument --rtol: rtol: cannot read 'tight'"),  # noqa: E501
+    ("CLI", "bad --n-jobs", "cli('good.csv', '--x', 't', '--n-jobs', '0')", "exit 2", r"argument --n-jobs: n_jobs must be None or a non-zero integer, got 0"),  # noqa: E501
+    ("CLI", "bad --derivative", "cli('good.csv', '--x', 't', '--derivative', '2,2')", "exit 2", r"argument --derivative: derivative must be non-negative integers summing to 3"),  # noqa: E501
+    ("CLI", "--derivative not integers", "cli('good.csv', '--x', 't', '--derivative', 'x')", "exit 2", r"argument --derivative: derivative: cannot read 'x'"),  # noqa: E501
     ("CLI", "--unit with numeric x", "cli('good.csv', '--x', 't', '--y', 'f', '--unit', 's')", "exit 1", r"unit='s' applies to datetime or timedelta coordinates only"),  # noqa: E501
+    ("CLI", "boolean y column", "cli('bool.csv', '--x', 't', '--y', 'b')", "exit 1", r"column 'b' is boolean \('False' at row 0\), not numeric"),  # noqa: E501
+    ("CLI", "--output is the input", "cli('good.csv', '--x', 't', '--y', 'f', '--output', 'good.csv')", "exit 1", r"output file '.*good.csv' is the input file; refusing to overwrite it"),  # noqa: E501
+    ("CLI", "--output is the input, --force", "cli('good.csv', '--x', 't', '--y', 'f', '--output', 'good.csv', '--force')", "exit 1", r"output file '.*good.csv' is the input file"),  # noqa: E501
+    ("CLI", "--output exists", "cli('good.csv', '--x', 't', '--y', 'f', '--output', 'nan.csv')", "exit 1", r"output file '.*nan.csv' exists; pass --force to overwrite it"),  # noqa: E501
+    ("CLI", "--output a directory", "cli('good.csv', '--x', 't', '--y', 'f', '--output', '/')", "exit 1", r"cannot write '/': is a directory"),  # noqa: E501
+    ("CLI", "--plot is the input", "cli('good.csv', '--x', 't', '--y', 'f', '--plot', 'good.csv')", "exit 1", r"plot file '.*good.csv' is the input file"),  # noqa: E501
+    ("CLI", "--plot is the output", "cli('good.csv', '--x', 't', '--y', 'f', '--output', 'new.csv', '--plot', 'new.csv')", "exit 1", r"--plot '.*new.csv' is the output file"),  # noqa: E501
+    ("CLI", "--plot exists", "cli('good.csv', '--x', 't', '--y', 'f', '--plot', 'few.csv')", "exit 1", r"plot file '.*few.csv' exists; pass --force to overwrite it"),  # noqa: E501
+    ("CLI", "unwritable --plot (the CSV is written first)", "cli('good.csv', '--x', 't', '--y', 'f', '-q', '--plot', '/nonexistent/p.png')", "exit 1", r"cannot write plot '/nonexistent/p.png'"),  # noqa: E501
     ("CLI", "unwritable --output", "cli('good.csv', '--x', 't', '--y', 'f', '--output', '/nonexistent/o.csv')", "exit 1", r"cannot write '/nonexistent/o.csv'"),  # noqa: E501
 ]
 # fmt: on
@@ -173,6 +191,7 @@ def make_namespace(data_dir: Path) -> dict[str, object]:
     frame.to_csv(data_dir / "good.csv", index=False)
     frame.assign(f=np.where(x > 0.5, np.nan, x))[["t", "f"]].to_csv(data_dir / "nan.csv")
     frame[["t", "f"]].iloc[:3].to_csv(data_dir / "few.csv", index=False)
+    frame.assign(b=x > 0.5)[["t", "f", "b"]].to_csv(data_dir / "bool.csv", index=False)
     (data_dir / "empty.csv").write_bytes(b"")
     (data_dir / "binary.csv").write_bytes(b"\xff\xfe\x00\x01garbage\x00\xff")
 

@@ -122,7 +122,7 @@ def test_usage_errors_exit_2(csv, capsys):
     code, _, err = run([csv, "--x", "t", "--h", "-1"], capsys)
     assert code == 2 and "h must be a positive finite number" in err
     code, _, err = run([csv, "--x", "t", "--degree", "20"], capsys)
-    assert code == 2 and "integer 3-15" in err
+    assert code == 2 and "degree must be between 3 and 15" in err
     code, _, err = run([csv], capsys)
     assert code == 2 and "--x" in err
 
@@ -150,3 +150,115 @@ def test_python_dash_m(csv):
     )
     assert proc.returncode == 0, proc.stderr
     np.testing.assert_allclose(pd.read_csv(io.StringIO(proc.stdout))["a_d3"], 3.0, atol=1e-7)
+
+
+def test_every_estimator_parameter_is_an_option():
+    from sph3learn._params import PARAMETERS
+    from sph3learn.cli import build_parser
+
+    parser = build_parser()
+    flags = {o for a in parser._actions for o in a.option_strings}
+    for name, param in PARAMETERS.items():
+        assert "--" + name.replace("_", "-") in flags
+        assert getattr(parser.parse_args(["d.csv", "--x", "t"]), name) == param.default
+    args = parser.parse_args(
+        ["d.csv", "--x", "t", "--rtol", "1e-6", "--n-jobs", "2", "--boundary", "corrected"]
+        + ["--derivative-kernel", "gaussian", "--derivative", "3", "--window", "biweight"]
+    )
+    assert (args.rtol, args.n_jobs, args.boundary) == (1e-6, 2, "corrected")
+    assert (args.derivative_kernel, args.derivative, args.window) == ("gaussian", (3,), "biweight")
+
+
+def test_new_parameters_reach_the_estimator(csv, capsys):
+    code, out, err = run(
+        [csv, "--x", "t", "--y", "a", "--n-jobs", "2", "--rtol", "1e-6", "-q"], capsys
+    )
+    assert code == 0, err
+    np.testing.assert_allclose(pd.read_csv(io.StringIO(out))["a_d3"], 3.0, atol=1e-6)
+    code, _, err = run([csv, "--x", "t", "--n-jobs", "0"], capsys)
+    assert code == 2 and "argument --n-jobs: n_jobs must be None or a non-zero integer" in err
+
+
+ROUND_TRIP = "id,t,flag,note,a,exact\n" + "".join(
+    f"{i:05d},{i / 10},{'True' if i % 2 else 'False'},{'NA' if i % 3 == 0 else ''},"
+    f"{(i / 10) ** 3!r},1.10000000000000009\n"
+    for i in range(1, 41)
+)
+
+
+def test_untouched_columns_keep_their_text(tmp_path, capsys):
+    src = tmp_path / "data.csv"
+    src.write_text(ROUND_TRIP)
+    out_path = tmp_path / "out.csv"
+    code, _, err = run([src, "--x", "t", "--y", "a", "-o", out_path], capsys)
+    assert code == 0, err
+    lines_in = ROUND_TRIP.splitlines()
+    lines_out = out_path.read_text().splitlines()
+    assert lines_out[0] == lines_in[0] + ",a_d3"
+    for before, after in zip(lines_in[1:], lines_out[1:]):
+        assert after.rsplit(",", 1)[0] == before  # 00001, NA, '' and 17 digits unchanged
+    assert lines_out[1].startswith("00001,") and ",NA," in lines_out[3]
+    assert lines_out[1].split(",")[5] == "1.10000000000000009"
+    np.testing.assert_allclose(pd.read_csv(out_path)["a_d3"], 6.0, atol=1e-6)
+    assert src.read_text() == ROUND_TRIP
+
+
+def test_refuses_to_overwrite_the_input(tmp_path, capsys):
+    src = tmp_path / "data.csv"
+    src.write_text(ROUND_TRIP)
+    link = tmp_path / "link.csv"
+    link.symlink_to(src)
+    for target in (src, tmp_path / "." / "data.csv", link):
+        for extra in ([], ["--force"]):
+            code, out, err = run([src, "--x", "t", "--y", "a", "-o", target, *extra], capsys)
+            assert code == 1 and out == "" and err.count("\n") == 1
+            assert err.startswith("sph3learn: error: output file") and "is the input file" in err
+    code, _, err = run([src, "--x", "t", "--y", "a", "--plot", src], capsys)
+    assert code == 1 and "is the input file" in err
+    assert src.read_text() == ROUND_TRIP
+
+
+def test_existing_output_needs_force(csv, tmp_path, capsys):
+    out_path = tmp_path / "out.csv"
+    out_path.write_text("precious\n")
+    code, out, err = run([csv, "--x", "t", "--y", "a", "-o", out_path], capsys)
+    assert code == 1 and out == ""
+    message = f"output file '{out_path}' exists; pass --force to overwrite it"
+    assert err == f"sph3learn: error: {message}\n"
+    assert out_path.read_text() == "precious\n"
+    code, _, err = run([csv, "--x", "t", "--y", "a", "-o", out_path, "--force", "-q"], capsys)
+    assert code == 0 and "a_d3" in out_path.read_text()
+
+
+def test_csv_is_written_before_a_failing_plot(csv, tmp_path, capsys):
+    out_path = tmp_path / "out.csv"
+    png = tmp_path / "no" / "such" / "dir" / "p.png"
+    code, _, err = run([csv, "--x", "t", "--y", "a", "-o", out_path, "--plot", png, "-q"], capsys)
+    assert code == 1 and err.startswith("sph3learn: error: ") and err.count("\n") == 1
+    assert str(png) in err
+    np.testing.assert_allclose(pd.read_csv(out_path)["a_d3"], 3.0, atol=1e-7)
+
+
+def test_csv_is_written_when_matplotlib_is_missing(csv, tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib.figure", None)
+    out_path = tmp_path / "out.csv"
+    png = tmp_path / "p.png"
+    code, _, err = run([csv, "--x", "t", "--y", "a", "-o", out_path, "--plot", png], capsys)
+    assert code == 1 and "sph3learn: error: --plot needs matplotlib" in err.splitlines()[-1]
+    assert "a_d3" in pd.read_csv(out_path).columns
+
+
+def test_default_columns_skip_booleans(tmp_path, capsys):
+    src = tmp_path / "data.csv"
+    x = np.linspace(0, 1, 30)
+    pd.DataFrame({"t": x, "ok": x > 0.5, "a": x**3, "b": x**4}).to_csv(src, index=False)
+    code, out, err = run([src, "--x", "t"], capsys)
+    assert code == 0, err
+    assert "sph3learn: skipping boolean column(s) 'ok' (choose columns with --y)\n" in err
+    df = pd.read_csv(io.StringIO(out))
+    assert list(df.columns) == ["t", "ok", "a", "b", "a_d3", "b_d3"]
+    assert df["ok"].dtype == bool
+    code, out, err = run([src, "--x", "t", "-q"], capsys)
+    assert code == 0 and err == ""
+    code, _, err = run([src, "--x", "t", "--y", "ok"], capsys)
+    assert code == 1 and "column 'ok' is boolean ('False' at row 0), not numeric" in err
