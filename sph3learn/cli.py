@@ -14,20 +14,21 @@ optional plot is drawn, so a failing plot does not lose the computed columns.
 from __future__ import annotations
 
 import argparse
+import csv
 import io
 import os
 import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, TextIO
-
-import numpy as np
-import pandas as pd
+from typing import TYPE_CHECKING, Any, TextIO
 
 from . import __version__
 from ._params import PARAMETERS, Param
-from .frames import coordinates, derivative_columns
+
+if TYPE_CHECKING:  # imported where needed, after the cheap checks (``--help`` answers at once)
+    import numpy as np
+    import pandas as pd
 
 PROG = "sph3learn"
 SNIFF_CHARS = 8192
@@ -138,6 +139,54 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 @dataclass
+class Head:
+    """What the first :data:`SNIFF_CHARS` characters of the input tell, read without pandas."""
+
+    header: list[str]
+    sep: str
+    lineterminator: str
+    text: str | None
+    """The whole input when it is stdin (read once), else ``None``."""
+
+
+def _cannot_read(path: str, exc: BaseException) -> ValueError:
+    if isinstance(exc, FileNotFoundError):
+        return ValueError(f"cannot read {path!r}: no such file")
+    if isinstance(exc, IsADirectoryError):
+        return ValueError(f"cannot read {path!r}: is a directory")
+    text = str(exc).strip()
+    if isinstance(exc, OSError) and exc.strerror:
+        text = exc.strerror
+    reason = text.splitlines()[0] if text else type(exc).__name__
+    return ValueError(f"cannot read {path!r}: {reason}")
+
+
+def _delimiter(sample: str, sep: str | None) -> str:
+    return sep or ","
+
+
+def _peek(path: str, sep: str | None) -> Head:
+    """Header, delimiter and line ending of ``path`` (``-``: stdin) from its first characters."""
+    text = None
+    try:
+        if path == "-":
+            text = sys.stdin.read()
+            sample = text[:SNIFF_CHARS]
+        else:
+            with open(path, encoding="utf-8-sig", newline="") as fh:
+                sample = fh.read(SNIFF_CHARS)
+    except (OSError, ValueError) as exc:  # UnicodeDecodeError is a ValueError
+        raise _cannot_read(path, exc) from None
+    if not sample.strip():
+        raise ValueError(f"cannot read {path!r}: No columns to parse from file")
+    delimiter = _delimiter(sample, sep)
+    rows = csv.reader(io.StringIO(sample, newline=""), delimiter=delimiter)
+    header = next((row for row in rows if row), [])
+    terminator = "\r\n" if "\r\n" in sample else "\n"
+    return Head(header, delimiter, terminator, text)
+
+
+@dataclass
 class Table:
     """A CSV file read as text: header, cells (``str``), delimiter and line ending."""
 
@@ -151,44 +200,31 @@ class Table:
         return self.cells.iloc[:, self.header.index(name)]
 
 
-def _read(path: str) -> Table:
-    """Read ``path`` (``-``: stdin) once, every cell as its original text."""
+def _load(path: str, head: Head) -> Table:
+    """Read ``path`` once with pandas, every cell as its original text."""
+    import pandas as pd
+
+    source: Any = path if head.text is None else io.StringIO(head.text)
     try:
-        if path == "-":
-            text = sys.stdin.read()
-            source: Any = io.StringIO(text)
-            sample = text[:SNIFF_CHARS]
-        else:
-            with open(path, encoding="utf-8-sig", newline="") as fh:
-                sample = fh.read(SNIFF_CHARS)
-            source = path
-        if not sample.strip():
-            raise ValueError("No columns to parse from file")
-        sep = ","
         raw = pd.read_csv(
             source,
-            sep=sep,
+            sep=head.sep,
             header=None,
             dtype=str,
             keep_default_na=False,
             na_filter=False,
             encoding="utf-8-sig",
         )
-    except FileNotFoundError:
-        raise ValueError(f"cannot read {path!r}: no such file") from None
-    except IsADirectoryError:
-        raise ValueError(f"cannot read {path!r}: is a directory") from None
     except (OSError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ValueError(f"cannot read {path!r}: {reason}") from None
+        raise _cannot_read(path, exc) from None
     header = [str(c) for c in raw.iloc[0]]
     cells = raw.iloc[1:].reset_index(drop=True)
     cells.columns = range(len(header))
-    terminator = "\r\n" if "\r\n" in sample else "\n"
-    return Table(header, cells, sep, terminator)
+    return Table(header, cells, head.sep, head.lineterminator)
 
 
 def _missing(text: pd.Series) -> np.ndarray:
+
     return (text.isna() | text.str.strip().isin(NA_TEXT)).to_numpy(dtype=bool)
 
 
@@ -199,6 +235,9 @@ def _is_bool(text: pd.Series) -> bool:
 
 def _numeric(text: pd.Series, col: str) -> np.ndarray:
     """Column ``col`` as float64; missing cells (``NA``, empty, ...) are NaN."""
+    import numpy as np
+    import pandas as pd
+
     missing = _missing(text)
     stripped = text.str.strip().where(~missing)
     values = pd.to_numeric(stripped, errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
@@ -213,6 +252,10 @@ def _numeric(text: pd.Series, col: str) -> np.ndarray:
 
 
 def _x(text: pd.Series, col: str, unit: str | None) -> np.ndarray:
+    import pandas as pd
+
+    from .frames import coordinates
+
     try:
         values = _numeric(text, col)
     except ValueError as numeric_error:
@@ -290,6 +333,8 @@ def _plot(
         raise ValueError(
             "--plot needs matplotlib; install it with: pip install 'sph3learn[plot]'"
         ) from None
+    import numpy as np
+
     order = np.argsort(x, kind="stable")
     fig = Figure(figsize=(7, 5), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True)
@@ -307,17 +352,52 @@ def _plot(
         raise ValueError(f"cannot write plot {path!r}: {exc}") from None
 
 
-def _run(args: argparse.Namespace, stderr: TextIO) -> int:
-    """Execute a parsed command line; raise ``ValueError`` on bad input."""
-    start = time.perf_counter()
-    table = _read(args.input)
-    columns = table.header
-    ys = args.y if args.y else [c for c in columns if c != args.x]
-    missing = [c for c in [args.x, *ys] if c not in columns]
+def _columns(args: argparse.Namespace, header: list[str]) -> list[str]:
+    """The y columns asked for (default: all but x); refuse names not in ``header``."""
+    ys = args.y if args.y else [c for c in header if c != args.x]
+    missing = [c for c in [args.x, *ys] if c not in header]
     if missing:
-        names = ", ".join(columns)
+        names = ", ".join(header)
         raise ValueError(f"no column {missing[0]!r} in {args.input!r}; columns are {names}")
+    twice = [c for c in [args.x, *ys] if header.count(c) > 1]
+    if twice:
+        raise ValueError(
+            f"column {twice[0]!r} appears {header.count(twice[0])} times in {args.input!r}; "
+            "rename the copies"
+        )
+    return ys
+
+
+def _new_columns(args: argparse.Namespace, header: list[str], ys: list[str]) -> list[str]:
+    if not ys:
+        raise ValueError("no y column: pass --y COL")
+    new = [f"{c}{args.suffix}" for c in ys]
+    clash = [c for c in new if c in header]
+    if clash:
+        raise ValueError(f"output column {clash[0]!r} already exists; choose another --suffix")
+    return new
+
+
+def _run(args: argparse.Namespace, stderr: TextIO) -> int:
+    """Execute a parsed command line; raise ``ValueError`` on bad input.
+
+    The cheap checks (the file, its header, the output paths) come before
+    numpy, pandas and the estimator are imported.
+    """
+    start = time.perf_counter()
+    head = _peek(args.input, None)
+    ys = _columns(args, head.header)
+    if args.y:
+        _new_columns(args, head.header, ys)
     _check_targets(args)
+
+    import numpy as np
+
+    from .frames import derivative_columns
+
+    table = _load(args.input, head)
+    columns = table.header
+    ys = _columns(args, columns)  # pandas' reading of the header is the one written back
     if not args.y:
         flags = [c for c in ys if _is_bool(table.column(c))]
         ys = [c for c in ys if c not in flags]
@@ -326,12 +406,7 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
                 f"{PROG}: skipping boolean column(s) {', '.join(map(repr, flags))} "
                 "(choose columns with --y)\n"
             )
-    if not ys:
-        raise ValueError("no y column: pass --y COL")
-    new = [f"{c}{args.suffix}" for c in ys]
-    clash = [c for c in new if c in columns]
-    if clash:
-        raise ValueError(f"output column {clash[0]!r} already exists; choose another --suffix")
+    new = _new_columns(args, columns, ys)
     x = _x(table.column(args.x), args.x, args.unit)
     Y = np.column_stack([_numeric(table.column(c), c) for c in ys])
     bar = ProgressBar(stderr, enabled=not args.quiet and stderr.isatty())

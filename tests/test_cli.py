@@ -262,3 +262,52 @@ def test_default_columns_skip_booleans(tmp_path, capsys):
     assert code == 0 and err == ""
     code, _, err = run([src, "--x", "t", "--y", "ok"], capsys)
     assert code == 1 and "column 'ok' is boolean ('False' at row 0), not numeric" in err
+
+
+def _modules_after(code: str) -> set[str]:
+    """Heavy modules imported by running ``code`` in a fresh interpreter."""
+    heavy = ("sklearn", "scipy", "pandas", "numpy", "matplotlib")
+    probe = f"{code}\nimport sys\nprint(' '.join(m for m in {heavy!r} if m in sys.modules))"
+    proc = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    return set(proc.stdout.split())
+
+
+def test_import_is_lazy():
+    assert _modules_after("import sph3learn.cli") == set()
+    assert _modules_after("import sph3learn; sph3learn.__version__") == set()
+    assert "sklearn" in _modules_after("import sph3learn; sph3learn.ThirdDerivativeEstimator")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--version"],
+        ["--help"],
+        ["missing.csv", "--x", "t"],
+        ["{csv}", "--x", "zz"],
+        ["{csv}", "--x", "t", "--y", "a", "-o", "{csv}"],
+        ["{csv}", "--x", "t", "--h", "-1"],
+    ],
+)
+def test_cheap_answers_import_no_numerics(csv, argv):
+    argv = [a.format(csv=csv) for a in argv]
+    code = (
+        "import contextlib, io\nfrom sph3learn.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):"
+        f"\n    assert main({argv!r}) in (0, 1, 2)"
+    )
+    assert _modules_after(code) == set()
+
+
+def test_package_names_resolve_lazily():
+    import sph3learn
+
+    assert set(sph3learn.__all__) <= set(dir(sph3learn))
+    for name in sph3learn.__all__:
+        assert getattr(sph3learn, name).__name__ == name
+    assert sph3learn.third_derivative is sph3learn.frames.third_derivative
+    with pytest.raises(AttributeError, match="has no attribute 'nope'"):
+        sph3learn.nope  # noqa: B018
