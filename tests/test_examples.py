@@ -2,7 +2,9 @@
 
 The scripts run in a subprocess with ``sys.executable`` (the interpreter
 running the tests, not whatever ``python`` is first on PATH); each asserts its
-accuracy against the known answer and saves a PNG into examples/output/.
+accuracy against the known answer and saves a PNG into examples/output/.  Marked
+``examples``: the default ``pytest`` skips them, ``pytest -m "slow or examples"`` (CI's second
+step) runs them, with no wall-clock timeout.
 """
 
 import subprocess
@@ -31,7 +33,6 @@ def test_example_quick(script):
         [sys.executable, str(path), "--quick"],
         capture_output=True,
         text=True,
-        timeout=300,
         check=False,
         cwd=EXAMPLES.parent,
     )

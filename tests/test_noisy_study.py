@@ -1,4 +1,9 @@
-"""The noisy-data study runs in quick mode and passes its own checks."""
+"""The noisy-data study runs in quick mode and passes its own checks.
+
+Marked ``examples`` and ``slow`` (12 s on an idle 2-core machine, over 120 s on a loaded one),
+so the default ``pytest`` skips it; CI runs it with ``pytest -m "slow or examples"``.  No
+wall-clock timeout: a slow machine is not a failure.
+"""
 
 import subprocess
 import sys
@@ -10,13 +15,13 @@ SCRIPT = Path(__file__).resolve().parents[1] / "examples" / "noisy_study.py"
 
 
 @pytest.mark.examples
+@pytest.mark.slow
 def test_noisy_study_quick():
     """``noisy_study.py --quick`` exits 0 and prints its table and summary."""
     proc = subprocess.run(
         [sys.executable, str(SCRIPT), "--quick"],
         capture_output=True,
         text=True,
-        timeout=120,
         check=False,
         cwd=SCRIPT.parents[1],
     )
