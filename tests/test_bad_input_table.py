@@ -13,7 +13,9 @@ CLI rows expect an exit status (``exit 1``: bad input, one stderr line
 lines then the error line) and match the pattern against stderr; bare file
 names refer to small CSV files written by :func:`make_namespace`
 (``good.csv`` holds columns ``t, f, s``; ``bool.csv`` holds ``t, f, b``
-with ``b`` boolean).
+with ``b`` boolean; ``dates.csv`` holds ``d, f`` with ISO dates ``d``;
+``baddate.csv`` and ``nodate.csv`` are it with one bad or empty date;
+``euro.csv`` uses ``;`` and decimal commas; ``dup.csv`` has two ``f`` columns).
 """
 
 from __future__ import annotations
@@ -159,7 +161,7 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("CLI", "bad --rtol", "cli('good.csv', '--x', 't', '--rtol', '-1')", "exit 2", r"argument --rtol: rtol must be a finite number >= 0, got -1.0"),  # noqa: E501
     ("CLI", "--rtol not a number", "cli('good.csv', '--x', 't', '--rtol', 'tight')", "exit 2", r"argument --rtol: rtol: cannot read 'tight'"),  # noqa: E501
     ("CLI", "bad --n-jobs", "cli('good.csv', '--x', 't', '--n-jobs', '0')", "exit 2", r"argument --n-jobs: n_jobs must be None or a non-zero integer, got 0"),  # noqa: E501
-    ("CLI", "bad --derivative", "cli('good.csv', '--x', 't', '--derivative', '2,2')", "exit 2", r"argument --derivative: derivative must be non-negative integers summing to 3"),  # noqa: E501
+    ("CLI", "bad --derivative", "cli('good.csv', '--x', 't', '--derivative=-1,4')", "exit 2", r"argument --derivative: derivative must be .*non-negative integers"),  # noqa: E501
     ("CLI", "--derivative not integers", "cli('good.csv', '--x', 't', '--derivative', 'x')", "exit 2", r"argument --derivative: derivative: cannot read 'x'"),  # noqa: E501
     ("CLI", "--unit with numeric x", "cli('good.csv', '--x', 't', '--y', 'f', '--unit', 's')", "exit 1", r"unit='s' applies to datetime or timedelta coordinates only"),  # noqa: E501
     ("CLI", "boolean y column", "cli('bool.csv', '--x', 't', '--y', 'b')", "exit 1", r"column 'b' is boolean \('False' at row 0\), not numeric"),  # noqa: E501
@@ -171,6 +173,13 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("CLI", "--plot is the output", "cli('good.csv', '--x', 't', '--y', 'f', '--output', 'new.csv', '--plot', 'new.csv')", "exit 1", r"--plot '.*new.csv' is the output file"),  # noqa: E501
     ("CLI", "--plot exists", "cli('good.csv', '--x', 't', '--y', 'f', '--plot', 'few.csv')", "exit 1", r"plot file '.*few.csv' exists; pass --force to overwrite it"),  # noqa: E501
     ("CLI", "unwritable --plot (the CSV is written first)", "cli('good.csv', '--x', 't', '--y', 'f', '-q', '--plot', '/nonexistent/p.png')", "exit 1", r"cannot write plot '/nonexistent/p.png'"),  # noqa: E501
+    ("CLI", "bad --sep", "cli('good.csv', '--x', 't', '--sep', ';;')", "exit 2", r"argument --sep: must be one character other than a quote or newline"),  # noqa: E501
+    ("CLI", "--decimal equal to the delimiter", "cli('good.csv', '--x', 't', '--decimal', ',')", "exit 1", r"--decimal ',' is also the delimiter; pass another --sep"),  # noqa: E501
+    ("CLI", "decimal commas without --decimal", "cli('euro.csv', '--x', 't')", "exit 1", r"column 't' has a non-numeric value '0,0' at row 0 \(a decimal comma\? pass --decimal ,\)"),  # noqa: E501
+    ("CLI", "dates not in --date-format", "cli('dates.csv', '--x', 'd', '--date-format', '%d.%m.%Y')", "exit 1", r"x column 'd': cannot read dates with --date-format '%d.%m.%Y': time data"),  # noqa: E501
+    ("CLI", "unreadable date", "cli('baddate.csv', '--x', 'd')", "exit 1", r"x column 'd': cannot read dates: .*2024-13-45"),  # noqa: E501
+    ("CLI", "missing date", "cli('nodate.csv', '--x', 'd')", "exit 1", r"x column 'd' contains NaN, NaT or inf \(first at row 3\)"),  # noqa: E501
+    ("CLI", "x column name twice", "cli('dup.csv', '--x', 't', '--y', 'f')", "exit 1", r"column 'f' appears 2 times in '.*dup.csv'; rename the copies"),  # noqa: E501
     ("CLI", "unwritable --output", "cli('good.csv', '--x', 't', '--y', 'f', '--output', '/nonexistent/o.csv')", "exit 1", r"cannot write '/nonexistent/o.csv'"),  # noqa: E501
 ]
 # fmt: on
@@ -192,6 +201,15 @@ def make_namespace(data_dir: Path) -> dict[str, object]:
     frame.assign(f=np.where(x > 0.5, np.nan, x))[["t", "f"]].to_csv(data_dir / "nan.csv")
     frame[["t", "f"]].iloc[:3].to_csv(data_dir / "few.csv", index=False)
     frame.assign(b=x > 0.5)[["t", "f", "b"]].to_csv(data_dir / "bool.csv", index=False)
+    (data_dir / "euro.csv").write_text("t;f\n" + "".join(f"{i},0;{i**3},0\n" for i in range(20)))
+    days = [f"2024-01-{i + 1:02d}" for i in range(20)]
+    dates = pd.DataFrame({"d": days, "f": x**3})
+    dates.to_csv(data_dir / "dates.csv", index=False)
+    dates.assign(d=days[:5] + ["2024-13-45"] + days[6:]).to_csv(
+        data_dir / "baddate.csv", index=False
+    )
+    dates.assign(d=days[:3] + [""] + days[4:]).to_csv(data_dir / "nodate.csv", index=False)
+    (data_dir / "dup.csv").write_text("t,f,f\n" + "".join(f"{i},{i},{i}\n" for i in range(20)))
     (data_dir / "empty.csv").write_bytes(b"")
     (data_dir / "binary.csv").write_bytes(b"\xff\xfe\x00\x01garbage\x00\xff")
 

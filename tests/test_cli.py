@@ -1,6 +1,7 @@
 """The sph3learn command line (sph3learn.cli.main)."""
 
 import io
+import re
 import subprocess
 import sys
 
@@ -311,3 +312,120 @@ def test_package_names_resolve_lazily():
     assert sph3learn.third_derivative is sph3learn.frames.third_derivative
     with pytest.raises(AttributeError, match="has no attribute 'nope'"):
         sph3learn.nope  # noqa: B018
+
+
+def test_semicolon_csv_is_sniffed_and_kept(tmp_path, capsys):
+    x = np.linspace(0, 2, 40)
+    text = "t;a;note\r\n" + "".join(f"{v!r};{0.5 * v**3!r};x,y\r\n" for v in x.tolist())
+    src = tmp_path / "semi.csv"
+    src.write_bytes(text.encode())
+    code, out, err = run([src, "--x", "t", "--y", "a", "-q"], capsys)
+    assert code == 0, err
+    df = pd.read_csv(io.StringIO(out), sep=";")
+    assert list(df.columns) == ["t", "a", "note", "a_d3"] and (df["note"] == "x,y").all()
+    np.testing.assert_allclose(df["a_d3"], 3.0, atol=1e-7)
+    out_path = tmp_path / "out.csv"
+    assert run([src, "--x", "t", "--y", "a", "-q", "-o", out_path], capsys)[0] == 0
+    lines = out_path.read_bytes().decode().split("\r\n")  # the line ending is kept too
+    assert lines[0] == "t;a;note;a_d3" and lines[1].startswith(text.split("\r\n")[1] + ";")
+
+
+def test_sep_option_and_decimal_comma(tmp_path, capsys):
+    x = np.linspace(0, 2, 40)
+    src = tmp_path / "tab.txt"
+    src.write_text("t\ta\n" + "".join(f"{v!r}\t{0.5 * v**3!r}\n" for v in x.tolist()))
+    code, out, _ = run([src, "--x", "t", "--sep", "\\t", "-q"], capsys)
+    assert code == 0 and out.splitlines()[0] == "t\ta\ta_d3"
+    euro = tmp_path / "euro.csv"
+    euro.write_text(
+        "t;a\n" + "".join(f"{v!r};{0.5 * v**3!r}\n".replace(".", ",") for v in x.tolist())
+    )
+    code, _, err = run([euro, "--x", "t", "-q"], capsys)
+    assert code == 1 and "(a decimal comma? pass --decimal ,)" in err
+    code, out, err = run([euro, "--x", "t", "-q", "--decimal", ","], capsys)
+    assert code == 0, err
+    d3 = [float(v.split(";")[2].replace(",", ".")) for v in out.splitlines()[1:]]
+    np.testing.assert_allclose(d3, 3.0, atol=1e-6)
+    code, _, err = run([euro, "--x", "t", "--sep", ",", "--decimal", ","], capsys)
+    assert code == 1 and "is also the delimiter" in err
+    code, _, err = run([euro, "--x", "t", "--sep", ";;"], capsys)
+    assert code == 2 and "argument --sep: must be one character" in err
+
+
+def _dated(tmp_path, stamps, name="d.csv"):
+    path = tmp_path / name
+    seconds = pd.to_datetime(pd.Series(stamps), utc=True, format="mixed", dayfirst=True)
+    s = (seconds - seconds.min()).dt.total_seconds().to_numpy() / 1e5
+    pd.DataFrame({"when": stamps, "p": s**3}).to_csv(path, index=False)
+    return path
+
+
+def test_dates_with_mixed_utc_offsets(tmp_path, capsys):
+    t = pd.date_range("2024-03-20", periods=40, freq="6h", tz="UTC")
+    stamps = [
+        ts.tz_convert("Europe/Paris" if i % 2 else "America/New_York").isoformat()
+        for i, ts in enumerate(t)
+    ]
+    code, out, err = run([_dated(tmp_path, stamps), "--x", "when"], capsys)
+    assert code == 0, err
+    np.testing.assert_allclose(pd.read_csv(io.StringIO(out))["p_d3"], 6e-15, rtol=1e-6)
+    assert "x 'when': dates, in s since 2024-03-20 00:00:00 UTC" in err
+    assert "note" not in err  # ISO 8601 dates are never ambiguous
+    assert re.search(r"p: h=[0-9.e+]+ s degree=\d+ ", err)
+
+
+def test_slash_dates_day_first_and_formats(tmp_path, capsys):
+    t = pd.date_range("2024-01-01", periods=40, freq="D")
+    dayfirst = [f"{ts:%d/%m/%Y}" for ts in t]  # 13/01/2024 cannot be month first
+    code, out, err = run([_dated(tmp_path, dayfirst), "--x", "when", "--unit", "D"], capsys)
+    assert code == 0, err
+    assert "read them day first" in err and "h=" in err and " D degree=" in err
+    np.testing.assert_allclose(pd.read_csv(io.StringIO(out))["p_d3"], 6 * 0.864**3, rtol=1e-6)
+    ambiguous = [f"{ts:%d/%m/%Y}" for ts in t[:12]]  # 01/02/2024: 1 Feb or 2 Jan?
+    path = tmp_path / "amb.csv"
+    pd.DataFrame({"when": ambiguous, "p": np.arange(12.0) ** 3}).to_csv(path, index=False)
+    code, _, err = run([path, "--x", "when", "--h", "4", "--degree", "3", "--unit", "D"], capsys)
+    assert code == 0 and "read month first ('02/01/2024' is 2024-02-01)" in err
+    code, out, err = run([path, "--x", "when", "--h", "4", "--degree", "3", "--unit", "D",
+                          "--dayfirst"], capsys)  # fmt: skip
+    assert code == 0 and "month first" not in err
+    np.testing.assert_allclose(pd.read_csv(io.StringIO(out))["p_d3"], 6.0, atol=1e-6)
+    dotted = [f"{ts:%d.%m.%Y %H:%M}" for ts in t]
+    path = tmp_path / "dot.csv"
+    pd.DataFrame({"when": dotted, "p": np.arange(40.0) ** 3}).to_csv(path, index=False)
+    argv = [path, "--x", "when", "--unit", "D", "-q"]
+    code, out, err = run([*argv, "--date-format", "%d.%m.%Y %H:%M"], capsys)
+    assert code == 0, err
+    np.testing.assert_allclose(pd.read_csv(io.StringIO(out))["p_d3"], 6.0, atol=1e-6)
+    code, _, err = run([*argv, "--date-format", "%Y-%m-%d"], capsys)
+    assert code == 1 and err.count("\n") == 1
+    assert err.startswith("sph3learn: error: x column 'when': cannot read dates with --date-format")
+
+
+def test_plot_of_dates_has_a_date_axis_and_robust_limits(tmp_path, capsys):
+    import argparse
+
+    from matplotlib.dates import ConciseDateFormatter
+
+    from sph3learn.cli import Coordinates, figure, robust_limits
+
+    t = pd.date_range("2024-01-01", periods=60, freq="h", tz="UTC")
+    x = np.arange(60.0) * 3600
+    d3 = np.full((60, 1), 2.0)
+    d3[0], d3[-1] = 1e9, -1e9  # end spikes
+    args = argparse.Namespace(x="when", unit=None)
+    fig = figure(Coordinates(x, pd.Series(t)), args, x[:, None] ** 3, ["p"], d3)
+    top, bottom = fig.axes
+    assert isinstance(bottom.xaxis.get_major_formatter(), ConciseDateFormatter)
+    lo, hi = bottom.get_ylim()
+    assert lo < 2.0 < hi and hi - lo < 1.0 and "2 value(s) off the scale" in bottom.get_title()
+    assert robust_limits(d3) == (lo, hi)
+    fig = figure(Coordinates(x), args, x[:, None] ** 3, ["p"], np.full((60, 1), 2.0))
+    assert fig.axes[1].get_title() == ""  # nothing off the scale: autoscaled
+    stamps = [f"{ts:%Y-%m-%dT%H:%M:%S%z}" for ts in t]
+    path = tmp_path / "d.csv"
+    pd.DataFrame({"when": stamps, "p": (x / 1e4) ** 3}).to_csv(path, index=False)
+    png = tmp_path / "d.png"
+    code, _, err = run([path, "--x", "when", "--plot", png, "-q"], capsys)
+    assert code == 0, err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
