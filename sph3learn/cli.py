@@ -138,6 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--decimal",
         choices=(".", ","),
+        metavar="{.|,}",
         default=".",
         help="decimal mark of the x and y numbers and of the added columns (default: .)",
     )
