@@ -83,7 +83,7 @@ def check_rtol(rtol: Any, name: str = "rtol") -> float:
 
 
 def check_derivative(derivative: Any, name: str = "derivative") -> tuple[int, ...] | None:
-    """``None`` or a tuple of non-negative integers summing to 3 (a multi-index)."""
+    """``None`` or a tuple of non-negative integers (its length and sum are checked at fit)."""
     if derivative is None:
         return None
     try:
@@ -92,10 +92,10 @@ def check_derivative(derivative: Any, name: str = "derivative") -> tuple[int, ..
         raise ValueError(
             f"{name} must be None or a tuple of integers such as (2, 1), got {derivative!r}"
         ) from None
-    if not items or not all(_is_int(a) and a >= 0 for a in items) or sum(items) != 3:
+    if not items or not all(_is_int(a) and a >= 0 for a in items):
         raise ValueError(
-            f"{name} must be non-negative integers summing to 3 (a third partial), "
-            f"got {derivative!r}"
+            f"{name} must be a tuple of non-negative integers summing to 3 (a third "
+            f"partial), got {derivative!r}"
         )
     return tuple(int(a) for a in items)
 
@@ -219,7 +219,7 @@ def check_params(
     unknown = sorted(set(params) - set(PARAMETERS))
     if unknown:
         raise TypeError(
-            f"{where} got unexpected parameter(s) {', '.join(map(repr, unknown))}; "
+            f"{where}() got an unexpected keyword argument {unknown[0]!r}; "
             f"valid ones are {', '.join(PARAMETERS)}"
         )
     out = defaults()

@@ -1,13 +1,16 @@
-"""``ThirdDerivativeEstimator``: a thin scikit-learn face over the numerical core.
+"""``ThirdDerivativeEstimator``: validate, pick a scheme, delegate.
 
-The estimator validates input, resolves ``h="auto"`` and ``degree="auto"`` into
-``h_`` and ``degree_``, holds the fitted :class:`~sph3learn.particles.ParticleSet`
-and dispatches ``predict`` to the scheme functions.  All numerics live in
-:mod:`sph3learn.schemes` and :mod:`sph3learn.bandwidth`.
+The estimator holds one piece of fitted state, ``scheme_`` (a scheme object of
+:mod:`sph3learn.schemes`), built aside in ``fit`` and swapped in with one
+assignment: a failed refit leaves the previous model intact, and threads that
+predict during a refit see the old model or the new one, never a mixture.
+Every reported attribute (``h_``, ``degree_``, ``bandwidth_``, ...) is read from
+``scheme_``.  There is no numerics here and no fitting in ``predict``.
 """
 
 from __future__ import annotations
 
+from math import factorial
 from typing import Any
 
 import numpy as np
@@ -16,29 +19,19 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
-from ._nd import NDMixin
-from .kernels import KERNELS, WINDOWS
-from .local.anchored1d import AnchoredEstimate, anchored_1d
-from .local.neighbourhoods import nearest_index
-from .local.window1d import TAPER, exact_data_neighbours
-from .parallel import map_queries, resolve_n_jobs
-from .particles import GRID_RTOL, ParticleSet, grid_deviation
-from .schemes import cspm as cspm_mod
-from .schemes import gridded
-from .selection.exact import DEGREES, BandwidthChoice, select_bandwidth
-from .selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
-from .selection.noise import noise_std
+from ._params import check_params
+from .local.basis import multi_indices
+from .local.knn import third_order_indices
+from .parallel import resolve_n_jobs
+from .particles import ParticleSet
+from .schemes import CorrectedScheme, CSPMScheme, GriddedScheme, Scheme, fit_corrected, fit_scheme
+from .selection.exact import BandwidthChoice
 
 FloatArray = NDArray[np.float64]
-
-DERIVATIVE_KERNELS = ("cubic_spline", "gaussian", "delta", "corrected")
-BOUNDARIES = ("raise", "corrected")
-CSPM_H_IN_SPACINGS = 5.0
-"""``h="auto"`` for CSPM: five mean spacings, the paper's ratio (h = 0.1 for 51
-particles on [0, 1])."""
+IntArray = NDArray[np.intp]
 
 
-class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
+class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
     """Estimate f''' from samples ``(x_j, f_j)`` with SPH kernels.
 
     Parameters
@@ -54,13 +47,13 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         (trapezoid), ``4 dx`` (Simpson) on a uniform grid and five mean
         spacings for CSPM.  For ``"corrected"`` it is the window half-width,
         and ``"auto"`` balances truncation and rounding, see
-        :func:`sph3learn.bandwidth.select_bandwidth`, or on noisy data truncation
-        and noise, see :func:`sph3learn.bandwidth_noisy.select_bandwidth_lepskii`.
+        :func:`sph3learn.selection.exact.select_bandwidth`, or on noisy data truncation
+        and noise, see :func:`sph3learn.selection.lepskii.select_bandwidth_lepskii`.
         In N-D (``X`` with ``d > 1`` columns) a float ``h`` is a ball radius:
         every particle within ``h`` of the query, weighted ``W(r / 1.5h)``;
         ``"auto"`` takes the ``K`` nearest particles instead (``neighbours_``),
         with ``K`` from the degree on exact data and from Lepskii's method on
-        noisy data (:func:`sph3learn.bandwidth_nd.select_neighbours_lepskii`),
+        noisy data (:func:`sph3learn.selection.lepskii_nd.select_neighbours_lepskii`),
         and ``h_`` reports the median distance to the ``K``-th neighbour.
     degree : int or "auto", default="auto"
         Local polynomial degree of the corrected scheme (3 to 15).
@@ -74,12 +67,14 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         the corrected scheme's local fit (default), or by the paper's route,
         CSPM with the cubic spline's or Gaussian's first and second derivatives
         (smoothing length ``h/2``, so the support is ``[-h, h]``) or with
-        ``delta'`` and ``delta''`` (length ``h``).  Measured on 51 i.i.d.
-        particles, exp(x), h = 0.1: MAE 0.047 with exact or ``"corrected"``
-        f', f''; 12, 29 and 127 with the cubic-spline, Gaussian and delta
-        estimates, whose f'' errors (about 0.2) eq. (15) amplifies by
-        ``3 M2 / M3``.
+        ``delta'`` and ``delta''`` (length ``h``).
+        f', f''; far larger with the cubic-spline, Gaussian and delta
+        estimates, whose f'' errors eq. (15) amplifies by ``3 M2 / M3``
+        (measurements in ``docs/measurements.md``).
 
+    nan_policy : {"raise", "omit"}, default="raise"
+        ``"raise"``: NaN in ``y`` (or ``df``, ``d2f``) is a ``ValueError``;
+        ``"omit"``: those samples are left out of the fit.
     rtol : float, default=1e-8
         Accuracy goal of ``h="auto"`` on exact data, relative to the typical
         ``|f'''|``: the lowest (cheapest) degree whose estimated error is within
@@ -94,8 +89,7 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         reads it (``None``: 1 unless in a ``joblib.parallel_backend`` context;
         ``-1``: all cores).  Queries are split into contiguous chunks of at
         least 20 000 (:mod:`sph3learn.parallel`); the result is identical to
-        the serial one to rounding.  Measured here: 1e6 1-D queries 0.51 s -> 0.27 s, 1e5
-        2-D queries 5.7 s -> 3.2 s on 2 cores.
+        the serial one to rounding.
 
     Attributes
     ----------
@@ -112,6 +106,34 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
     n_features_in_ : int
         Number of input features ``d``.
 
+    Attributes
+    ----------
+    scheme_ : Scheme
+        The fitted scheme object (:mod:`sph3learn.schemes`): the only fitted state.
+    particles_ : ParticleSet
+        Sorted, duplicate-merged particles (a copy of the input).
+    h_ : float
+        Smoothing length used, after any widening of the automatic choice.
+    degree_ : int or None
+        Degree used by the corrected scheme (``None`` for the others).
+    bandwidth_ : BandwidthChoice or NeighbourChoice or None
+        Diagnostics of the automatic choice.
+    neighbours_ : int or None
+        N-D with ``h="auto"``: the number ``K`` of nearest particles per fit.
+    n_features_in_ : int
+        Number of input features ``d``.
+
+    See Also
+    --------
+    sph3learn.third_derivative : the same estimate for pandas objects.
+    sph3learn.ThirdDerivativeTransformer : f''' of many signals sampled at shared x.
+
+    References
+    ----------
+    .. [1] Yaiche & Zaoui (2021), "New kernel function for the approximation of
+       third order derivatives": the kernel ``psi`` (section 2.2.3, with the
+       errata), schemes (12), (13) and (15)-(17).
+
     Examples
     --------
     >>> import numpy as np
@@ -124,6 +146,7 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
 
     def __init__(
         self,
+        *,
         scheme: str = "corrected",
         h: float | str = "auto",
         degree: int | str = "auto",
@@ -148,35 +171,29 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
 
     # ------------------------------------------------------------------ fit
     def fit(self, X: Any, y: Any, df: Any = None, d2f: Any = None) -> ThirdDerivativeEstimator:
-        """Store the particles and resolve the smoothing length.
+        """Store the particles and resolve the scheme's setting.
 
         Parameters
         ----------
-        X : array-like of shape (n,) or (n, 1)
+        X : array-like of shape (n,) or (n, d)
             Particle positions.
         y : array-like of shape (n,) or (n, k)
             Samples of f (``k`` signals at once are allowed).
         df, d2f : array-like like ``y``, optional
-            f' and f'' at the particles, used as given by ``scheme="cspm"``.
+            f' and f'' at the particles, used as given by ``scheme="cspm"``
+            (never re-estimated).
 
         Returns
         -------
         self
+            Fitted; on an error the previous fitted state is left as it was.
         """
-        scheme = V.check_choice(self.scheme, "scheme", V.SCHEMES)
-        h = V.check_smoothing_length(self.h)
-        degree = V.check_degree(self.degree)
-        V.check_choice(self.window, "window", tuple(WINDOWS))
-        V.check_choice(self.boundary, "boundary", BOUNDARIES)
-        V.check_choice(self.derivative_kernel, "derivative_kernel", DERIVATIVE_KERNELS)
-        resolve_n_jobs(self.n_jobs)  # a bad n_jobs is refused at fit, not at predict
+        params = check_params(self.get_params())
+        n_jobs = resolve_n_jobs(params["n_jobs"])
         x = V.check_points(X, "X")
         if len(x) == 1:
             raise ValueError("too few particles: n_samples=1; a third derivative needs several")
-        validate_data(self, X, reset=True, skip_check_array=True)
-        self.n_features_in_ = x.shape[1]
-        V.check_choice(self.nan_policy, "nan_policy", V.NAN_POLICIES)
-        x, y, df, d2f = V.apply_nan_policy(x, y, df, d2f, self.nan_policy)
+        x, y, df, d2f = V.apply_nan_policy(x, y, df, d2f, params["nan_policy"])
         values = V.check_values(y, len(x), "y")
         extras = [
             None if v is None else V.check_values(v, len(x), name)
@@ -185,126 +202,80 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         for v, name in zip(extras, ("df", "d2f")):
             if v is not None and v.shape != values.shape:
                 raise ValueError(f"{name} must have the shape of y, {values.shape}, got {v.shape}")
-        if x.shape[1] > 1:
-            if df is not None or d2f is not None:
-                raise ValueError("df and d2f (for scheme='cspm') are 1-D only")
-            self._fit_nd(x, values, degree, h)
-            return self
-        if self.derivative is not None and tuple(np.ravel(self.derivative)) != (3,):
-            raise ValueError(f"derivative={self.derivative!r}: 1-D data have only d3/dx3, (3,)")
-        self._single_output = values.ndim == 1
-        cols = lambda v: None if v is None else v.reshape(len(x), -1)  # noqa: E731
-        self.particles_ = ParticleSet(x, cols(values), cols(extras[0]), cols(extras[1]))
-        p = self.particles_
-        self.degree_ = None
-        self.bandwidth_ = None
-        self._noise = None
-        for stale in ("_corrected_h", "_corrected_degree", "_corrected_choice"):
-            self.__dict__.pop(stale, None)
-        if scheme == "corrected" or (scheme in gridded.STENCILS and self.boundary == "corrected"):
-            self._fit_corrected(h if scheme == "corrected" else "auto", degree)
-            if scheme == "corrected":
-                self.h_, self.degree_ = self._corrected_h, self._corrected_degree
-                self.bandwidth_ = self._corrected_choice
-                return self
-        if p.n < 2:
-            raise ValueError(f"too few particles: scheme={scheme!r} needs at least 2, got {p.n}")
-        if scheme in gridded.STENCILS:
-            if h == "auto":
-                if p.grid is None:
-                    raise ValueError(
-                        f"h='auto' for scheme={scheme!r} needs particles on a uniform grid "
-                        "(it is 2 dx or 4 dx, as in the paper); pass h explicitly or use "
-                        "scheme='corrected'"
-                    )
-                h = gridded.DEFAULT_H_IN_STEPS[scheme] * p.grid.step
-            self.h_ = float(h)
-        else:  # cspm
-            if self.derivative_kernel == "corrected" and (p.df is None or p.d2f is None):
-                self._fit_corrected("auto", degree)
-            self.h_ = float(CSPM_H_IN_SPACINGS * p.mean_spacing if h == "auto" else h)
+        dim = x.shape[1]
+        if dim > 1 and (df is not None or d2f is not None):
+            raise ValueError("df and d2f (for scheme='cspm') are 1-D only")
+        alpha = _default_order(params["derivative"], dim)
+        scheme = fit_scheme(ParticleSet(x, values, *extras), params, n_jobs)
+        scheme.derivative = alpha  # type: ignore[attr-defined]
+        validate_data(self, X, reset=True, skip_check_array=True)
+        self.scheme_ = scheme  # the one swap of fitted state
         return self
 
-    def _fit_corrected(self, h: float | str, degree: int | str) -> None:
-        """Resolve the corrected scheme's (h, degree) into private state."""
-        p = self.particles_
-        if h == "auto":
-            sigma = self._noise_array()
-            if np.any(sigma > 0):
-                degrees = NOISY_DEGREES if degree == "auto" else (int(degree),)
-                choice = select_bandwidth_lepskii(p.x1, p.f, sigma, degrees, window=self.window)
-            else:
-                degrees = DEGREES if degree == "auto" else (int(degree),)
-                try:
-                    choice = select_bandwidth(
-                        p.x1,
-                        p.f,
-                        degrees,
-                        window=self.window,
-                        fixed_degree=degree != "auto",
-                        rtol=self.rtol,
-                    )
-                except ValueError:
-                    if degree != "auto" or p.n < 4:
-                        raise
-                    # too few (or too clustered) particles to compare degrees:
-                    # the lowest candidate degree that fits, on the widest window
-                    fallback = (max(3, min(DEGREES[0], p.n - 1)),)
-                    choice = select_bandwidth(
-                        p.x1, p.f, fallback, window=self.window, fixed_degree=True
-                    )
-            h_used, degree_used = choice.h, choice.degree
-        else:
-            choice = None
-            h_used, degree_used = float(h), 6 if degree == "auto" else int(degree)
-        if p.n < degree_used + 1:
-            raise ValueError(
-                f"too few particles: a degree-{degree_used} corrected fit needs at least "
-                f"{degree_used + 1} distinct x values, got {p.n}"
-            )
-        # the corrected fit's own setting; h_/degree_ report it only for scheme="corrected"
-        self._corrected_h, self._corrected_degree = h_used, degree_used
-        self._corrected_choice = choice
+    # ------------------------------------------------------- fitted state
+    def _fitted(self) -> Scheme:
+        check_is_fitted(self, "scheme_")
+        return self.scheme_
 
-    def _noise_array(self) -> FloatArray:
-        if self.particles_.dim > 1:
-            return self._noise_nd()
-        if getattr(self, "_noise", None) is None:
-            p = self.particles_
-            self._noise = noise_std(p.x1, p.f, window=self.window)
-        return self._noise
+    @property
+    def particles_(self) -> ParticleSet:
+        """The fitted particles (sorted, duplicates merged)."""
+        return self._fitted().particles
+
+    @property
+    def h_(self) -> float:
+        """Smoothing length used (see the ``h`` parameter for its meaning per scheme)."""
+        return float(self._fitted().h)
+
+    @property
+    def degree_(self) -> int | None:
+        """Local polynomial degree of the corrected scheme; ``None`` for the others."""
+        return self._fitted().degree
+
+    @property
+    def bandwidth_(self) -> Any:
+        """Diagnostics of the automatic choice (``None`` for a fixed setting)."""
+        scheme = self._fitted()
+        return scheme.choice if isinstance(scheme, CorrectedScheme) else None
+
+    @property
+    def neighbours_(self) -> int | None:
+        """N-D with ``h="auto"``: ``K``, the nearest particles per fit; else ``None``."""
+        scheme = self._fitted()
+        return scheme.neighbours if isinstance(scheme, CorrectedScheme) else None
 
     @property
     def noise_std_(self) -> float | FloatArray:
         """Estimated noise standard deviation of ``y`` (per column for several outputs).
 
-        Residuals of wide local polynomial pilot fits, see
-        :func:`sph3learn.noise.noise_std`; 0 for data exact to rounding.  It is
-        computed in ``fit`` when ``h="auto"`` needs it, else on first use.
+        Residuals of local polynomial pilot fits, see
+        :func:`sph3learn.selection.noise.noise_std`; 0 for data exact to
+        rounding.  Computed in ``fit`` when ``h="auto"`` needs it, else on first
+        use (a diagnostic: it changes no estimate).
         """
-        check_is_fitted(self, "particles_")
-        sigma = self._noise_array()
-        return float(sigma[0]) if self._single_output else sigma.copy()
+        scheme = self._fitted()
+        sigma = scheme.noise_std()
+        return float(sigma[0]) if scheme.particles.single_output else sigma.copy()
 
     # -------------------------------------------------------------- predict
     def _queries(self, X: Any) -> FloatArray:
-        check_is_fitted(self, "particles_")
-        q = V.check_points(X, "X", n_features=1)
-        V.check_in_range(q, self.particles_.lower, self.particles_.upper)
-        return q[:, 0]
+        p = self._fitted().particles
+        q = V.check_points(X, "X", n_features=p.dim)
+        V.check_in_range(q, p.lower, p.upper)
+        return q
 
-    def _shape(self, values: FloatArray) -> FloatArray:
-        return values[:, 0] if self._single_output else values
+    def _out(self, values: FloatArray) -> FloatArray:
+        return values[..., 0] if self._fitted().particles.single_output else values
 
     def predict(
         self, X: Any, return_std: bool = False
     ) -> FloatArray | tuple[FloatArray, FloatArray]:
-        """Estimate f''' at the query points.
+        """Estimate f''' (or the partial ``derivative``) at the query points.
 
         Parameters
         ----------
-        X : array-like of shape (n_queries,) or (n_queries, 1)
-            Query positions inside the fitted data range.
+        X : array-like of shape (n_queries,) or (n_queries, d)
+            Query positions inside the fitted data's bounding box.
         return_std : bool, default=False
             Also return the standard error of each estimate,
             ``noise_std_ * sqrt(sum_j w_j^2)`` from the estimate's linear
@@ -318,25 +289,26 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         f3 : ndarray of shape (n_queries,) or (n_queries, k)
         std : ndarray like ``f3``, only with ``return_std=True``
         """
-        check_is_fitted(self, "particles_")
-        if self.particles_.dim > 1:
-            return self._predict_nd(X, return_std)
+        scheme = self._fitted()
         q = self._queries(X)
-        if self.scheme == "cspm":
-            if return_std:
-                raise ValueError("return_std is not available for scheme='cspm'")
-            return self._shape(self._cspm(q))
-        if self.scheme == "corrected":
-            est = self._corrected_fit(q, (3,), need_norm=return_std)
-            values = est.values[:, 0, :]
-            norm = None if est.weight_norm is None else est.weight_norm[:, 0]
-        else:
-            values, norm = self._gridded(q)
+        est = scheme.evaluate(q, scheme.derivative[None, :], need_norm=return_std)  # type: ignore[attr-defined]
+        values = self._out(est.values[:, 0, :])
         if not return_std:
-            return self._shape(values)
-        assert norm is not None
-        std = norm[:, None] * self._noise_array()[None, :]
-        return self._shape(values), self._shape(std)
+            return values
+        assert est.weight_norm is not None
+        std = est.weight_norm[:, 0, None] * scheme.noise_std()[None, :]
+        return values, self._out(std)
+
+    def _local_scheme(self) -> CorrectedScheme:
+        """The corrected fit behind ``score`` and the lower derivatives."""
+        scheme = self._fitted()
+        if isinstance(scheme, CorrectedScheme):
+            return scheme
+        if isinstance(scheme, GriddedScheme) and scheme.fallback is not None:
+            return scheme.fallback
+        if isinstance(scheme, CSPMScheme) and scheme.local is not None:
+            return scheme.local
+        return fit_corrected(scheme.particles, scheme.h, 6, self.window)
 
     def score(self, X: Any, y: Any) -> float:
         """R^2 of reconstructing ``y`` at ``X`` with the same local fit.
@@ -345,179 +317,145 @@ class ThirdDerivativeEstimator(NDMixin, RegressorMixin, BaseEstimator):
         score is that of the corrected scheme's order-0 estimate (the local
         polynomial of degree ``degree_`` and half-width ``h_``) against the
         held-out ``y``: ``GridSearchCV(ThirdDerivativeEstimator(), {"h": ...})``
-        then picks the ``h`` that best predicts f at unseen points.  Its bias:
-        reconstructing f favours a smaller ``h`` than is best for f''' (the
+        then picks the ``h`` that best predicts f at unseen points.
+        Reconstructing f favours a smaller ``h`` than is best for f''' (the
         variance of f''' grows like ``h^-7``, that of f like ``h^-1``), so read
         it as a lower bound for ``h``; ``h="auto"`` is tuned for f''' itself.
-        Points of ``X`` outside the fitted range (the ends of a shuffled
-        cross-validation fold) are left out of the score, never extrapolated.
-        In N-D the fit is that of ``predict`` (``K`` nearest or radius ``h``) and
-        "outside" means outside the fitted bounding box.
+
+        Parameters
+        ----------
+        X : array-like of shape (n, d)
+            Held-out positions; those outside the fitted bounding box are left
+            out of the score, never extrapolated.
+        y : array-like of shape (n,) or (n, k)
+            Held-out samples of f.
+
+        Returns
+        -------
+        float
+            ``1 - SS_res / SS_tot`` (``-SS_res`` when ``y`` is constant).
         """
-        check_is_fitted(self, "particles_")
-        p = self.particles_
+        p = self._fitted().particles
         q = V.check_points(X, "X", n_features=p.dim)
         target = V.check_values(y, len(q), "y").reshape(len(q), -1)
         inside = np.all((q >= p.lower) & (q <= p.upper), axis=1)
         if not inside.any():
             raise ValueError("score: no point of X lies inside the fitted data range")
         q, target = q[inside], target[inside]
-        if p.dim > 1:  # the same K-nearest (or radius) fit, order 0
-            fitted = self._partials(q, np.zeros((1, p.dim), dtype=np.intp)).values[:, 0, :]
-        else:
-            setting = None if hasattr(self, "_corrected_h") else (self.h_, 6)
-            fitted = self._corrected_fit(q[:, 0], (0,), setting=setting).values[:, 0, :]
+        zero = np.zeros((1, p.dim), dtype=np.intp)
+        fitted = self._local_scheme().evaluate(q, zero, need_norm=False).values[:, 0, :]
         resid = float(np.sum((target - fitted) ** 2))
         total = float(np.sum((target - target.mean(axis=0)) ** 2))
         return 1.0 - resid / total if total > 0 else -resid
 
-    def predict_derivatives(self, X: Any, orders: tuple[int, ...] = (0, 1, 2, 3)) -> FloatArray:
+    def predict_derivatives(self, X: Any, orders: Any = None) -> FloatArray:
         """f and its derivatives from the corrected scheme's local fit.
 
-        Returns an array of shape ``(n_queries, len(orders))`` (or
-        ``(n_queries, len(orders), k)`` for ``k`` outputs) from one solve per
-        query; ``orders`` may include any order up to ``degree_``.  In N-D each
-        order is a multi-index, e.g. ``[(0, 0), (1, 0), (0, 1)]`` for f and
-        its gradient.
+        Parameters
+        ----------
+        X : array-like of shape (n_queries,) or (n_queries, d)
+        orders : sequence, optional
+            1-D: derivative orders, default ``(0, 1, 2, 3)``; N-D: multi-indices
+            such as ``[(0, 0), (1, 0), (0, 1)]``, default every ``|alpha| <= 3``
+            (in :func:`sph3learn.local.basis.multi_indices` order).  Each order
+            is at most ``degree_``.
+
+        Returns
+        -------
+        ndarray of shape (n_queries, len(orders)) or (n_queries, len(orders), k)
+            From one solve per query (or per anchor).
         """
-        check_is_fitted(self, "particles_")
-        if self.particles_.dim > 1:
-            q = self._queries_nd(X)
-            alphas = np.array(orders, dtype=np.intp).reshape(len(orders), -1)
-            if alphas.shape[1] != q.shape[1] or np.any(alphas < 0):
-                raise ValueError(f"orders must be multi-indices of length {q.shape[1]} in N-D")
-            if alphas.sum(axis=1).max() > self.degree_:
-                raise ValueError(f"derivative order exceeds degree {self.degree_}")
-            return self._out(self._partials(q, alphas).values)
-        q = self._queries(X)
-        if not hasattr(self, "_corrected_h"):
+        scheme = self._fitted()
+        if not isinstance(scheme, CorrectedScheme):
             raise ValueError("predict_derivatives needs scheme='corrected'")
-        out = self._corrected(q, tuple(int(o) for o in orders))
-        return out[:, :, 0] if self._single_output else out
+        q = self._queries(X)
+        alphas = _check_orders(orders, q.shape[1])
+        return self._out(scheme.evaluate(q, alphas, need_norm=False).values)
 
-    def _corrected_fit(
-        self,
-        q: FloatArray,
-        orders: tuple[int, ...],
-        need_norm: bool = True,
-        setting: tuple[float, int] | None = None,
-    ) -> AnchoredEstimate:
-        """The corrected scheme at ``q``: anchored fits (:mod:`sph3learn.schemes.anchored1d`)."""
-        p = self.particles_
-        h, degree = setting or (self._corrected_h, self._corrected_degree)
-        if max(orders) > degree:
-            raise ValueError(f"derivative order {max(orders)} exceeds degree {degree}")
-        cap = exact_data_neighbours(degree, p.n)
-        typical = 2 * TAPER * h / p.mean_spacing
-        if cap is not None and typical > cap and np.any(self._noise_array() > 0):
-            cap = None  # noisy data are never thinned: every sample lowers the variance
-        fit = (h, degree, orders, self.window, cap, p.counts, need_norm)
-        return map_queries(lambda chunk: anchored_1d(p.x1, p.f, chunk, *fit), q, self._jobs())
+    def _partials(self, X: Any, orders: IntArray) -> tuple[FloatArray, FloatArray]:
+        scheme = self._fitted()
+        if not isinstance(scheme, CorrectedScheme):
+            raise ValueError("partial derivatives need scheme='corrected'")
+        q = self._queries(X)
+        return q, scheme.evaluate(q, orders, need_norm=False).values
 
-    def _jobs(self) -> int:
-        return resolve_n_jobs(self.n_jobs)
+    def predict_partials(self, X: Any) -> FloatArray:
+        """All third partials at once, shape ``(n_queries, C(d+2, 3))`` (``(.., k)`` for k outputs).
 
-    def _corrected(self, q: FloatArray, orders: tuple[int, ...]) -> FloatArray:
-        return self._corrected_fit(q, orders, need_norm=False).values
+        Columns follow :func:`sph3learn.local.knn.third_order_indices`: for
+        2-D ``[f_xxx, f_xxy, f_xyy, f_yyy]``, for 3-D the 10 partials
+        ``(3,0,0), (2,1,0), (2,0,1), (1,2,0), (1,1,1), (1,0,2), (0,3,0), ...``.
+        One local solve per query gives them all.
+        """
+        dim = self._fitted().particles.dim
+        return self._out(self._partials(X, third_order_indices(dim))[1])
 
-    def _gridded(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Stencil values and weight norms; stencils off the data per ``boundary``."""
-        p = self.particles_
-        grid = p.grid
-        stencil_norm = float(
-            np.sqrt(np.sum(np.array([c for _, c in gridded.STENCILS[self.scheme]]) ** 2))
+    def predict_gradient_laplacian(self, X: Any) -> FloatArray:
+        """``grad(laplacian f)``, shape ``(n_queries, d)``: ``sum_j d_i d_j^2 f``."""
+        dim = self._fitted().particles.dim
+        eye = np.eye(dim, dtype=np.intp)
+        orders = np.array([eye[i] + 2 * eye[j] for i in range(dim) for j in range(dim)])
+        q, vals = self._partials(X, orders)
+        return self._out(vals.reshape(len(q), dim, dim, -1).sum(axis=2))
+
+    def predict_directional(self, X: Any, direction: Any) -> FloatArray:
+        """Third directional derivative ``(v . grad)^3 f = sum_|a|=3 (3!/a!) v^a d^a f``.
+
+        ``direction`` is normalised to a unit vector.
+        """
+        dim = self._fitted().particles.dim
+        v = np.asarray(direction, dtype=np.float64).reshape(-1)
+        if v.shape != (dim,) or not np.all(np.isfinite(v)) or not np.any(v):
+            raise ValueError(f"direction must be a non-zero finite vector of length {dim}")
+        v = v / np.linalg.norm(v)
+        orders = third_order_indices(dim)
+        coef = np.array(
+            [6.0 / np.prod([factorial(int(a)) for a in row]) * np.prod(v**row) for row in orders]
         )
-        norm = np.broadcast_to(stencil_norm / self.h_**3, (len(q),))  # constant: a view
-        if grid is not None and len(q) > 1:
-            fast = self._gridded_consecutive(q)
-            if fast is not None:
-                return fast, norm
-        idx, found, coef = gridded.stencil_indices(p.x1, q, self.h_, self.scheme, grid)
-        ok = found.all(axis=1)
-        out = np.empty((len(q), p.f.shape[1]))
-        out[ok] = np.einsum("s,qsk->qk", coef, p.f[idx[ok]])
-        if not ok.all():
-            if self.boundary != "corrected":
-                i = int(np.flatnonzero(~ok)[0])
-                offsets = np.array([o for o, _ in gridded.STENCILS[self.scheme]])
-                raise ValueError(
-                    gridded.missing_nodes_message(
-                        self.scheme, i, float(q[i]), offsets[~found[i]], self.h_
-                    )
-                )
-            est = self._corrected_fit(q[~ok], (3,))
-            out[~ok] = est.values[:, 0, :]
-            norm = norm.copy()
-            norm[~ok] = est.weight_norm[:, 0]
-        return out, norm
-
-    def _gridded_consecutive(self, q: FloatArray) -> FloatArray | None:
-        """Slicing fast path: queries are consecutive grid nodes, stencils inside."""
-        grid = self.particles_.grid
-        assert grid is not None
-        plan = gridded.stencil_on_grid_slices(grid, self.h_, self.scheme)
-        if plan is None:
-            return None
-        steps, coef = plan
-        first = int(np.rint((q[0] - grid.start) / grid.step))
-        tol = grid.tolerance(max(abs(q[0]), abs(q[-1]), abs(grid.start)))
-        if not grid_deviation(q, grid.start, grid.step, first) <= tol:
-            return None
-        if first + steps.min() < 0 or first + len(q) - 1 + steps.max() > grid.size - 1:
-            return None
-        return gridded.apply_grid_stencil(self.particles_.f, first, len(q), steps, coef)
-
-    def _cspm(self, q: FloatArray) -> FloatArray:
-        p = self.particles_
-        x = p.x1
-        j = nearest_index(x, q)
-        on_particle = np.abs(x[j] - q) <= GRID_RTOL * p.mean_spacing + 4 * np.finfo(
-            float
-        ).eps * np.abs(q)
-        need_fit = not on_particle.all()
-        local = None
-        if need_fit or self.derivative_kernel == "corrected" and (p.df is None or p.d2f is None):
-            if not hasattr(self, "_corrected_h"):
-                self._fit_corrected("auto", "auto")
-            local = self._corrected(q, (0, 1, 2))
-
-        def at_query(values: FloatArray | None, order: int) -> FloatArray | None:
-            if values is None:
-                return None
-            out = values[j].copy()
-            if need_fit:
-                assert local is not None
-                out[~on_particle] = local[~on_particle, order, :]
-            return out
-
-        f0 = at_query(p.f, 0)
-        df, d2f = at_query(p.df, 1), at_query(p.d2f, 2)
-        if df is None or d2f is None:
-            if self.derivative_kernel == "corrected":
-                assert local is not None
-                df = local[:, 1, :] if df is None else df
-                d2f = local[:, 2, :] if d2f is None else d2f
-            else:
-                k1, k2, hd = self._derivative_kernels()
-                if df is None:
-                    df = cspm_mod.cspm_derivative(1, k1, hd, x, p.f, p.volumes, q, [f0])
-                if d2f is None:
-                    d2f = cspm_mod.cspm_derivative(2, k2, hd, x, p.f, p.volumes, q, [f0, df])
-        return cspm_mod.cspm_derivative(
-            3, KERNELS["psi"], self.h_, x, p.f, p.volumes, q, [f0, df, d2f]
-        )
-
-    def _derivative_kernels(self) -> tuple[Any, Any, float]:
-        name = self.derivative_kernel
-        if name == "delta":
-            return KERNELS["delta1"], KERNELS["delta2"], self.h_
-        return KERNELS[f"{name}_d1"], KERNELS[f"{name}_d2"], self.h_ / 2.0
+        _, vals = self._partials(X, orders)
+        return self._out(np.einsum("t,qtk->qk", coef, vals))
 
     def __sklearn_tags__(self):  # type: ignore[no-untyped-def]
         tags = super().__sklearn_tags__()
         tags.target_tags.multi_output = True
         tags.regressor_tags.poor_score = True
         return tags
+
+
+def _default_order(derivative: tuple[int, ...] | None, dim: int) -> IntArray:
+    """The partial ``predict`` returns: ``derivative`` checked against ``dim``; ``None`` is
+    ``(3, 0, ...)``."""
+    alpha = np.zeros(dim, dtype=np.intp)
+    if derivative is None:
+        alpha[0] = 3
+        return alpha
+    if len(derivative) != dim or sum(derivative) != 3:
+        if dim == 1:
+            raise ValueError(f"derivative={derivative!r}: 1-D data have only d3/dx3, (3,)")
+        raise ValueError(
+            f"derivative must be {dim} non-negative integers summing to 3 (a third partial), "
+            f"got {derivative!r}"
+        )
+    return np.array(derivative, dtype=np.intp)
+
+
+def _check_orders(orders: Any, dim: int) -> IntArray:
+    """Validated derivative orders ``(T, d)`` for :meth:`predict_derivatives`."""
+    if orders is None:
+        return np.array([[0], [1], [2], [3]], dtype=np.intp) if dim == 1 else multi_indices(dim, 3)
+    rows = [orders] if np.isscalar(orders) else list(orders)
+    if not rows:
+        raise ValueError("orders is empty: pass at least one derivative order")
+    out = []
+    for row in rows:
+        items = [row] if np.isscalar(row) else list(row)
+        if len(items) != dim or not all(
+            isinstance(a, (int, np.integer)) and not isinstance(a, bool) and a >= 0 for a in items
+        ):
+            what = "non-negative integers" if dim == 1 else f"multi-indices of {dim} integers"
+            raise ValueError(f"orders must be {what}, got {orders!r}")
+        out.append([int(a) for a in items])
+    return np.array(out, dtype=np.intp)
 
 
 __all__ = ["ThirdDerivativeEstimator", "BandwidthChoice"]

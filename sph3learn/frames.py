@@ -11,7 +11,6 @@ cheap.
 
 from __future__ import annotations
 
-import numbers
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from typing import Any
@@ -22,9 +21,11 @@ from numpy.typing import NDArray
 from scipy import sparse
 
 from . import _validation as V
+from ._params import check_params
 from .estimator import ThirdDerivativeEstimator
-from .kernels import WINDOWS
-from .local.anchored1d import anchored_weight_matrix
+from .local.window1d import TAPER, THIN_MIN_PARTICLES
+from .particles import ParticleSet
+from .schemes import fit_corrected, rows_weight_matrix
 
 FloatArray = NDArray[np.float64]
 
@@ -33,15 +34,21 @@ CACHE_SIZE = 8
 """Weight matrices kept for reuse (about ``n * width`` floats each)."""
 PREDICT_CHUNK = 20_000
 """Queries per ``predict`` call between progress reports."""
+MAX_WEIGHT_ENTRIES = 20_000_000
+"""Largest weight matrix (non-zeros) built for the shared-x fast path; wider
+windows of long series are predicted directly, never as a dense-in-effect matrix."""
 
 
 def weight_matrix(
     x: FloatArray, queries: FloatArray, h: float, degree: int, window: str = "triweight"
 ) -> sparse.csr_array:
-    """Sparse ``W`` with ``W @ f`` the corrected scheme's f''' at ``queries``.
+    """Sparse ``W`` with ``W @ f`` the corrected scheme's f''' at ``queries`` (fixed setting).
 
-    ``x`` may be unsorted and hold duplicates: duplicate samples are averaged,
-    as :class:`~sph3learn.ThirdDerivativeEstimator` does.  Shape ``(Q, n)``.
+    ``x`` may be unsorted and hold duplicates, merged as
+    :class:`~sph3learn.ThirdDerivativeEstimator` merges them.  Shape ``(Q, n)``.
+    With at most :data:`~sph3learn.local.window1d.THIN_MIN_PARTICLES` distinct
+    ``x`` the weights do not depend on ``f``; above it exact data are thinned,
+    which only a fit on ``f`` can decide.
 
     Examples
     --------
@@ -51,13 +58,8 @@ def weight_matrix(
     >>> W.shape, np.round(W @ x**3, 8) + 0.0
     ((2, 11), array([6., 6.]))
     """
-    xu, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
-    W = anchored_weight_matrix(xu, queries, h, degree, 3, window)
-    # average of duplicates: f_unique = A @ f, A[u, i] = 1/count[u] where inverse[i] == u
-    A = sparse.csr_array((1.0 / counts[inverse], (inverse, np.arange(len(x)))), (len(xu), len(x)))
-    out = sparse.csr_array(W @ A)
-    out.eliminate_zeros()
-    return out
+    particles = ParticleSet(x[:, None], np.zeros(len(x)))
+    return rows_weight_matrix(fit_corrected(particles, h, degree, window), queries)
 
 
 def _cached_weights(x: FloatArray, h: float, degree: int, window: str) -> sparse.csr_array:
@@ -123,15 +125,20 @@ def coordinates(values: Any, unit: str | None = None, name: str = "the index") -
     return x
 
 
-def _fast_path(params: dict[str, Any]) -> bool:
-    h, degree = params.get("h", "auto"), params.get("degree", "auto")
-    return (
-        params.get("scheme", "corrected") == "corrected"
-        and isinstance(h, numbers.Real)
-        and not isinstance(h, bool)
-        and isinstance(degree, numbers.Integral)
-        and not isinstance(degree, bool)
-    )
+def _fast_path(params: dict[str, Any], x: FloatArray) -> bool:
+    """Whether a column's f''' can come from the cached shared-x weights.
+
+    Only for the corrected scheme at a fixed ``(h, degree)``, with at most
+    :data:`~sph3learn.local.window1d.THIN_MIN_PARTICLES` samples (so that the
+    weights do not depend on ``f``) and a sparse-enough matrix.
+    """
+    if params["scheme"] != "corrected" or params["h"] == "auto" or params["degree"] == "auto":
+        return False
+    if len(x) > THIN_MIN_PARTICLES or len(x) < 2:
+        return False
+    span = float(x.max() - x.min())
+    width = min(len(x), 2 * TAPER * params["h"] / span * len(x)) if span > 0 else len(x)
+    return len(x) * width <= MAX_WEIGHT_ENTRIES
 
 
 def derivative_columns(
@@ -161,14 +168,12 @@ def derivative_columns(
     {'h': 0.5, 'degree': 4, 'noise_std': None}
     """
     V.check_choice(nan_policy, "nan_policy", V.NAN_POLICIES)
-    est = ThirdDerivativeEstimator(nan_policy="raise", **estimator_params)
-    V.check_smoothing_length(est.h)
-    V.check_degree(est.degree)
-    V.check_choice(est.window, "window", tuple(WINDOWS))
+    params = check_params(estimator_params, where="third_derivative")
+    params["nan_policy"] = "raise"
+    est = ThirdDerivativeEstimator(**params)
     n, k = Y.shape
     out = np.full((n, k), np.nan)
     info: list[dict[str, Any]] = []
-    fast = _fast_path(estimator_params)
     for j in range(k):
         keep = ~np.isnan(Y[:, j])
         if not keep.all() and nan_policy == "raise":
@@ -180,9 +185,9 @@ def derivative_columns(
         V.check_finite(yj, f"column {labels[j]!r}")
         if not keep.any():
             raise ValueError(f"column {labels[j]!r} is NaN at every row: nothing left to fit")
-        if fast:
-            h, degree = float(est.h), int(est.degree)
-            W = _cached_weights(xj, h, degree, est.window)
+        if _fast_path(params, xj):
+            h, degree = float(params["h"]), int(params["degree"])
+            W = _cached_weights(xj, h, degree, params["window"])
             out[keep, j] = W @ yj
             info.append({"h": h, "degree": degree, "noise_std": None})
         else:

@@ -14,9 +14,11 @@ from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 from scipy.spatial import cKDTree
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 GRID_RTOL = 1e-9
 """A 1-D particle set is a uniform grid when every ``|x_i - (x_0 + i dx)|`` is at
@@ -60,55 +62,69 @@ def grid_deviation(values: FloatArray, start: float, step: float, first: int) ->
     return worst
 
 
-def _merge_duplicates(
-    x: FloatArray, values: list[FloatArray | None]
-) -> tuple[FloatArray, list[FloatArray | None], FloatArray | None]:
-    """Average the values of particles with identical sorted 1-D positions.
+def _average(values: FloatArray | None, group: IntArray, counts: FloatArray) -> FloatArray | None:
+    """Mean of ``values`` over the rows of each group (``group[i]`` is row ``i``'s group)."""
+    if values is None:
+        return None
+    flat = values.reshape(len(group), -1)
+    sums = np.zeros((len(counts), flat.shape[1]))
+    np.add.at(sums, group, flat)
+    return (sums / counts[:, None]).reshape((len(counts),) + values.shape[1:])
 
-    Returns the distinct positions, the averaged values and the multiplicity of
-    each merged particle (``None`` when nothing was merged).
+
+def merge_duplicates(x: FloatArray) -> tuple[IntArray | None, IntArray | None, FloatArray | None]:
+    """The one duplicate merge of every face: ``(order, group, counts)`` for points ``x (n, d)``.
+
+    ``order`` sorts 1-D points (``None`` when they already are, or in N-D, where
+    the input order is kept unless points repeat); ``group[i]`` is the merged
+    particle of the ``i``-th point *after* ``order``; ``counts`` the multiplicity
+    of each merged particle.  ``group`` and ``counts`` are ``None`` when every
+    point is distinct.  Merged samples are averaged, which is the least-squares
+    value of replicated measurements, and the corrected scheme weights a merged
+    particle by its count, so the merge changes nothing but the rounding.
     """
-    new = np.empty(len(x), dtype=bool)
-    new[0] = True
-    np.not_equal(x[1:], x[:-1], out=new[1:])
-    n_unique = int(new.sum())
-    if n_unique == len(x):
-        return x, values, None
-    group = np.cumsum(new) - 1
-    counts = np.bincount(group, minlength=n_unique).astype(np.float64)
-    merged: list[FloatArray | None] = []
-    for v in values:
-        if v is None:
-            merged.append(None)
-            continue
-        flat = v.reshape(len(x), -1)
-        sums = np.zeros((n_unique, flat.shape[1]))
-        np.add.at(sums, group, flat)
-        merged.append((sums / counts[:, None]).reshape((n_unique,) + v.shape[1:]))
-    return x[new], merged, counts
+    if x.shape[1] == 1:
+        xs = x[:, 0]
+        if len(xs) < 2 or bool(np.all(xs[1:] > xs[:-1])):  # sorted and distinct
+            return None, None, None
+        order = None if bool(np.all(xs[1:] >= xs[:-1])) else np.argsort(xs, kind="stable")
+        if order is not None:
+            xs = xs[order]
+        new = np.empty(len(xs), dtype=bool)
+        new[0] = True
+        np.not_equal(xs[1:], xs[:-1], out=new[1:])
+        if new.all():
+            return order, None, None
+        group = np.cumsum(new) - 1
+        return order, group, np.bincount(group).astype(np.float64)
+    _, first, inverse, counts = np.unique(
+        x, axis=0, return_index=True, return_inverse=True, return_counts=True
+    )
+    if len(counts) == len(x):
+        return None, None, None
+    return None, inverse.ravel(), counts.astype(np.float64)
 
 
 class ParticleSet:
-    """Particles ``(x_j, f_j)`` sorted along x (1-D), with lazily built extras.
+    """Particles ``(x_j, f_j)``: sorted along x in 1-D, duplicates merged, extras built lazily.
 
     Parameters
     ----------
     x : ndarray of shape (n, d)
         Finite positions.
     f : ndarray of shape (n,) or (n, k)
-        Finite samples.
+        Finite samples (stored as ``(n, k)``; ``single_output`` records a 1-D ``f``).
     df, d2f : ndarray of shape like ``f``, optional
         Supplied f' and f'' (1-D only), used as given by the CSPM scheme.
 
     Notes
     -----
-    In 1-D the particles are sorted (a sort is skipped when the input already
-    is) and exact duplicate positions are merged by averaging their samples,
-    which is the least-squares value for replicated measurements.  In N-D exact
-    duplicate points are merged the same way.  ``n_merged`` records how many
-    particles were folded into others and ``counts`` the multiplicity of each
-    (``None`` without duplicates): the corrected scheme weights a merged
-    particle by its count, so merging changes nothing but the rounding.
+    Exact duplicate positions are merged once, here, for every ``d`` and every
+    face (:func:`merge_duplicates`): their samples are averaged and ``counts``
+    holds each particle's multiplicity (``None`` without duplicates).
+    :meth:`row_matrix` maps samples given per input row to the particles, so
+    that a weight matrix over the particles becomes one over the input rows.
+    The positions are copied: a fitted model owns its data.
     """
 
     def __init__(
@@ -119,46 +135,44 @@ class ParticleSet:
         d2f: FloatArray | None = None,
     ) -> None:
         self.dim = x.shape[1]
-        extras: list[FloatArray | None] = [f, df, d2f]
-        if self.dim == 1:
-            xs = x[:, 0]
-            increasing = len(xs) < 2 or bool(np.all(xs[1:] > xs[:-1]))  # sorted, distinct
-            if not increasing:
-                if not bool(np.all(xs[1:] >= xs[:-1])):
-                    order = np.argsort(xs, kind="stable")
-                    xs = xs[order]
-                    extras = [None if v is None else v[order] for v in extras]
-                xs, extras, self.counts = _merge_duplicates(xs, extras)
-            else:
-                self.counts = None
-            self.n_merged = 0 if self.counts is None else len(x) - len(xs)
-            self.x = xs[:, None]
+        self.n_rows = len(x)
+        self.single_output = f.ndim == 1
+        cols = lambda v: None if v is None else v.reshape(len(x), -1)  # noqa: E731
+        extras: list[FloatArray | None] = [cols(f), cols(df), cols(d2f)]
+        self.order, self.group, self.counts = merge_duplicates(x)
+        if self.order is not None:
+            x = x[self.order]
+            extras = [None if v is None else v[self.order] for v in extras]
+        if self.group is not None:
+            assert self.counts is not None
+            starts = np.zeros(len(self.counts), dtype=np.intp)
+            starts[self.group[::-1]] = np.arange(len(x))[::-1]  # first row of each group
+            x = x[starts]
+            extras = [_average(v, self.group, self.counts) for v in extras]
         else:
-            uniq, inverse, counts = np.unique(x, axis=0, return_inverse=True, return_counts=True)
-            self.n_merged = len(x) - len(uniq)
-            self.counts = counts.astype(np.float64) if self.n_merged else None
-            if self.n_merged:
-                inverse = inverse.ravel()
-                merged: list[FloatArray | None] = []
-                for v in extras:
-                    if v is None:
-                        merged.append(None)
-                        continue
-                    flat = v.reshape(len(x), -1)
-                    sums = np.zeros((len(uniq), flat.shape[1]))
-                    np.add.at(sums, inverse, flat)
-                    merged.append((sums / counts[:, None]).reshape((len(uniq),) + v.shape[1:]))
-                extras = merged
-                self.x = uniq
-            else:
-                self.x = x
+            x = np.array(x, copy=True)
+            extras = [None if v is None else np.array(v, copy=True) for v in extras]
+        self.x = x
         self.f, self.df, self.d2f = extras
         self.n = len(self.x)
+        self.n_merged = self.n_rows - self.n
         if self.dim == 1:  # sorted: the ends are the bounds
             self.lower, self.upper = self.x[0].copy(), self.x[-1].copy()
         else:
             self.lower = self.x.min(axis=0)
             self.upper = self.x.max(axis=0)
+
+    def row_matrix(self) -> sparse.csr_array | None:
+        """Sparse ``A (n, n_rows)`` with ``A @ f_rows`` the particles' (merged, sorted) samples.
+
+        ``None`` when the particles are the rows in their order (nothing to map).
+        """
+        if self.order is None and self.group is None:
+            return None
+        rows = np.arange(self.n_rows) if self.order is None else self.order
+        group = np.arange(self.n_rows) if self.group is None else self.group
+        weight = np.ones(self.n_rows) if self.counts is None else 1.0 / self.counts[group]
+        return sparse.csr_array((weight, (group, rows)), shape=(self.n, self.n_rows))
 
     @property
     def x1(self) -> FloatArray:

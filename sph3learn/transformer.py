@@ -12,15 +12,20 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import sparse
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
+from ._params import check_params
 from .estimator import ThirdDerivativeEstimator
-from .frames import weight_matrix
+from .schemes import rows_weight_matrix
 
 FloatArray = NDArray[np.float64]
+
+ESTIMATOR_PARAMETERS = (
+    "scheme", "h", "degree", "window", "boundary", "derivative_kernel", "rtol", "n_jobs",
+)  # fmt: skip
+"""The estimator parameters the transformer passes on (declared in :mod:`sph3learn._params`)."""
 
 MIN_FEATURES = 4
 """A third derivative needs at least four distinct coordinates (degree 3)."""
@@ -44,12 +49,13 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         averaged).  Default ``arange(n_features)``.
     x_out : array-like of shape (n_out,), optional
         Where to evaluate f''' (inside the range of ``x``).  Default ``x``.
-    scheme, h, degree, window
+    scheme, h, degree, window, boundary, derivative_kernel, rtol, n_jobs
         As for :class:`~sph3learn.ThirdDerivativeEstimator`.  ``h="auto"``
         and ``degree="auto"`` are chosen once at ``fit`` from the mean of the
-        rows without NaN.  For ``scheme="corrected"`` ``W`` comes straight
-        from the local fits; for the other schemes it is the estimator applied
-        to the unit vectors (``O(n_features**2)`` at fit).
+        rows without NaN.  ``W`` is the fitted scheme's own weight matrix
+        (``scheme_.weights``), so ``transform`` equals the estimator's
+        ``predict`` on each row fitted with the same setting; for CSPM it is the
+        scheme applied to unit vectors (``O(n_features**2)`` at fit).
     nan_policy : {"raise", "omit"}, default="raise"
         ``"raise"``: NaN in ``X`` is a ``ValueError``.  ``"omit"``: NaN
         entries are left out by marking as NaN every output whose weights touch
@@ -88,13 +94,18 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
 
     def __init__(
         self,
+        *,
         x: Any = None,
         x_out: Any = None,
         scheme: str = "corrected",
         h: float | str = "auto",
         degree: int | str = "auto",
         window: str = "triweight",
+        boundary: str = "raise",
+        derivative_kernel: str = "corrected",
         nan_policy: str = "raise",
+        rtol: float = 1e-8,
+        n_jobs: int | None = None,
     ) -> None:
         self.x = x
         self.x_out = x_out
@@ -102,7 +113,11 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         self.h = h
         self.degree = degree
         self.window = window
+        self.boundary = boundary
+        self.derivative_kernel = derivative_kernel
         self.nan_policy = nan_policy
+        self.rtol = rtol
+        self.n_jobs = n_jobs
 
     def _check_X(self, X: Any, reset: bool) -> FloatArray:
         V.check_choice(self.nan_policy, "nan_policy", V.NAN_POLICIES)
@@ -147,17 +162,12 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         complete = ~np.isnan(X).any(axis=1)
         if not complete.any():
             raise ValueError("every row of X contains NaN: no complete row to fit h from")
-        params = dict(scheme=self.scheme, window=self.window, nan_policy="raise")
-        est = ThirdDerivativeEstimator(h=self.h, degree=self.degree, **params)
+        params = {name: getattr(self, name) for name in ESTIMATOR_PARAMETERS}
+        check_params(params, where="ThirdDerivativeTransformer")
+        est = ThirdDerivativeEstimator(**{**params, "nan_policy": "raise"})
         est.fit(x, X[complete].mean(axis=0))
         self.h_, self.degree_ = float(est.h_), est.degree_
-        if self.scheme == "corrected":
-            W = weight_matrix(x, x_out, self.h_, int(est.degree_), self.window)
-        else:
-            deg = "auto" if est.degree_ is None else est.degree_
-            unit = ThirdDerivativeEstimator(h=self.h_, degree=deg, **params).fit(x, np.eye(n))
-            W = sparse.csr_array(unit.predict(x_out))
-        self.weights_ = W
+        self.weights_ = rows_weight_matrix(est.scheme_, x_out)
         self.x_, self.x_out_ = x, x_out
         return self
 

@@ -50,9 +50,9 @@ def test_lattice_is_used_only_for_wide_neighbourhoods(cloud):
     assert Lattice.for_data(X, 0.3).nodes <= 0.25 * len(X) and lattice_pays(X, 0.3)
     assert not lattice_pays(X, 0.05)  # exact-data K: one fit per query
     exact = ThirdDerivativeEstimator().fit(X, X[:, 0] ** 3)
-    assert not exact._anchored
+    assert not exact.scheme_.anchored
     noisy = np.sin(2 * X[:, 0]) + 1e-2 * np.random.default_rng(1).normal(size=len(X))
     est = ThirdDerivativeEstimator().fit(X, noisy)
-    assert est._anchored
+    assert est.scheme_.anchored
     few = est.predict(X[:5])
     np.testing.assert_allclose(few, est.predict(X[:500])[:5], rtol=0, atol=1e-9 * np.abs(few).max())

@@ -72,7 +72,7 @@ def test_std_matches_monte_carlo_for_fixed_weights():
     for _ in range(400):
         est = ThirdDerivativeEstimator(h=0.2, degree=4).fit(x, 0.01 * rng.normal(size=200))
         draws.append(est.predict(q))
-    est._noise = np.array([0.01])  # the true sigma
+    est.scheme_.noise = np.array([0.01])  # the true sigma
     _, s = est.predict(q, return_std=True)
     np.testing.assert_allclose(np.std(draws, axis=0), s, rtol=0.15)
 
@@ -80,7 +80,7 @@ def test_std_matches_monte_carlo_for_fixed_weights():
 def test_gridded_std_is_the_stencil_norm():
     x = np.linspace(0, 1, 101)
     est = ThirdDerivativeEstimator(scheme="trapezoid").fit(x, np.sin(x))
-    est._noise = np.array([1.0])
+    est.scheme_.noise = np.array([1.0])
     _, s = est.predict(x[5:-5], return_std=True)
     dx = 0.01
     np.testing.assert_allclose(

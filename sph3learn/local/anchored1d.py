@@ -280,16 +280,19 @@ def anchored_weight_matrix(
     degree: int,
     order: int = 3,
     window: str = "triweight",
+    max_neighbours: int | None = None,
+    counts: FloatArray | None = None,
 ) -> sparse.csr_array:
     """The linear map of :func:`anchored_1d` as a sparse ``(Q, n)`` matrix: ``W @ f``.
 
     ``W = C A``: ``A`` holds the anchors' weight vectors, one row per (anchor,
     Taylor order), and ``C`` each query's blend of Taylor factors, at most
-    ``2 (p - order + 1)`` non-zeros per row.
+    ``2 (p - order + 1)`` non-zeros per row.  ``max_neighbours`` and ``counts``
+    are those of :func:`anchored_1d`, so ``W @ f`` is its estimate to rounding.
     """
     grid = AnchorGrid.for_data(x, h)
     if grid.finer_than_data(len(x)):
-        ww = corrected_weights_1d(x, queries, h, degree, (order,), window)
+        ww = corrected_weights_1d(x, queries, h, degree, (order,), window, max_neighbours, counts)
         rows = np.repeat(np.arange(len(queries)), ww.index.shape[1])
         shape = (len(queries), len(x))
         out = sparse.csr_array((ww.weights[:, :, 0].ravel(), (rows, ww.index.ravel())), shape)
@@ -300,7 +303,7 @@ def anchored_weight_matrix(
     anchors = grid.position(needed)
     taylor = tuple(range(order, degree + 1))
     R = len(taylor)
-    ww = corrected_weights_1d(x, anchors, h, degree, taylor, window)
+    ww = corrected_weights_1d(x, anchors, h, degree, taylor, window, max_neighbours, counts)
     m = ww.index.shape[1]
     hr = h ** np.array(taylor, dtype=np.float64)
     rows = np.repeat(np.arange(len(anchors) * R), m)

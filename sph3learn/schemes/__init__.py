@@ -1,1 +1,39 @@
-"""Numerical schemes: gridded (eqs. 12-13), CSPM (eqs. 15-17), moment-corrected."""
+"""The schemes behind one protocol (:mod:`.base`): gridded (eqs. 12, 13), CSPM (15), corrected.
+
+:func:`fit_scheme` is the one dispatch from validated parameters to a fitted
+scheme object; the estimator and every face call it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..particles import ParticleSet
+from .base import Estimate, Scheme, rows_weight_matrix
+from .corrected import CorrectedScheme, fit_corrected
+from .cspm import CSPMScheme, fit_cspm
+from .gridded import GriddedScheme, fit_gridded
+
+
+def fit_scheme(particles: ParticleSet, params: dict[str, Any], n_jobs: int = 1) -> Scheme:
+    """Build the scheme ``params["scheme"]`` on ``particles`` (parameters already validated)."""
+    name = params["scheme"]
+    common = dict(degree=params["degree"], window=params["window"], rtol=params["rtol"])
+    if name == "corrected":
+        return fit_corrected(particles, params["h"], n_jobs=n_jobs, **common)
+    if name == "cspm":
+        return fit_cspm(
+            particles, params["h"], params["derivative_kernel"], n_jobs=n_jobs, **common
+        )
+    return fit_gridded(particles, name, params["h"], params["boundary"], n_jobs=n_jobs, **common)
+
+
+__all__ = [
+    "CSPMScheme",
+    "CorrectedScheme",
+    "Estimate",
+    "GriddedScheme",
+    "Scheme",
+    "fit_scheme",
+    "rows_weight_matrix",
+]

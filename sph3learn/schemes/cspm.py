@@ -23,15 +23,34 @@ CSPM estimates of f' and f'' of Chen et al., 1999) and ``k = 3``.
 
 from __future__ import annotations
 
+import copy
+from dataclasses import dataclass, replace
 from math import factorial
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 
-from ..kernels import Kernel
-from ..local.neighbourhoods import DEFAULT_BLOCK, chunks, interval_bounds, padded_windows
+from ..kernels import KERNELS, Kernel
+from ..local.neighbourhoods import (
+    DEFAULT_BLOCK,
+    chunks,
+    interval_bounds,
+    nearest_index,
+    padded_windows,
+)
+from ..particles import GRID_RTOL, ParticleSet
+from .base import Estimate
+from .corrected import CorrectedScheme, estimate_noise, fit_corrected
 
 FloatArray = NDArray[np.float64]
+
+IntArray = NDArray[np.intp]
+
+CSPM_H_IN_SPACINGS = 5.0
+"""``h="auto"`` for CSPM: five mean spacings, the paper's ratio (h = 0.1 for 51
+particles on [0, 1])."""
 
 MOMENT_RTOL = 1e-8
 """A query whose ``|M_k|`` falls below this fraction of ``sum_j |x_j - x_i|^k
@@ -101,3 +120,145 @@ def cspm_derivative(
             )
         out[part] = factorial(order) * num / (moment[:, None] * h**order)
     return out
+
+
+@dataclass
+class CSPMScheme:
+    """A fitted CSPM scheme: eq. (15) with ``psi`` of support ``h``.
+
+    ``local`` is the corrected fit that supplies f, f', f'' where they are not
+    given: at off-particle queries, and for f' and f'' with
+    ``derivative_kernel="corrected"``.  It is resolved at fit, never at evaluate.
+    """
+
+    particles: ParticleSet
+    h: float
+    derivative_kernel: str
+    local: CorrectedScheme | None
+    unavailable: str = ""
+    degree: int | None = None
+
+    def noise_std(self) -> FloatArray:
+        """Noise standard deviation per column (from the corrected fit's pilots)."""
+        if self.local is not None:
+            return self.local.noise_std()
+        return estimate_noise(self.particles, "triweight")
+
+    def describe(self) -> dict[str, Any]:
+        """``h`` (the support of ``psi``) and ``degree`` (``None``)."""
+        return {"h": self.h, "degree": None, "neighbours": None}
+
+    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+        """f''' at ``queries`` by eq. (15), with f, f', f'' from :meth:`_lower`."""
+        if orders.shape != (1, 1) or int(orders[0, 0]) != 3:
+            raise ValueError("scheme='cspm' estimates f''' only; use scheme='corrected'")
+        if need_norm:
+            raise ValueError(
+                "return_std is not available for scheme='cspm' (its estimated f' and f'' "
+                "make the weights data-dependent)"
+            )
+        p, q = self.particles, queries[:, 0]
+        f0, df, d2f = self._lower(q)
+        out = cspm_derivative(3, KERNELS["psi"], self.h, p.x1, p.f, p.volumes, q, [f0, df, d2f])
+        return Estimate(out[:, None, :], None)
+
+    def _lower(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        p = self.particles
+        x = p.x1
+        j = nearest_index(x, q)
+        tol = GRID_RTOL * p.mean_spacing + 4 * np.finfo(float).eps * np.abs(q)
+        on_particle = np.abs(x[j] - q) <= tol
+        need_local = not on_particle.all() or (
+            self.derivative_kernel == "corrected" and (p.df is None or p.d2f is None)
+        )
+        local = None
+        if need_local:
+            if self.local is None:
+                raise ValueError(
+                    "scheme='cspm' needs the corrected fit for f, f', f'' at queries that "
+                    f"are not particles, and it cannot be built: {self.unavailable}"
+                )
+            orders = np.array([[0], [1], [2]], dtype=np.intp)
+            local = self.local.evaluate(q[:, None], orders, need_norm=False).values
+
+        def at_query(values: FloatArray | None, order: int) -> FloatArray | None:
+            if values is None:
+                return None
+            out = values[j].copy()
+            if not on_particle.all():
+                assert local is not None
+                out[~on_particle] = local[~on_particle, order, :]
+            return out
+
+        f0 = at_query(p.f, 0)
+        assert f0 is not None
+        df, d2f = at_query(p.df, 1), at_query(p.d2f, 2)
+        if df is None or d2f is None:
+            if self.derivative_kernel == "corrected":
+                assert local is not None
+                df = local[:, 1, :] if df is None else df
+                d2f = local[:, 2, :] if d2f is None else d2f
+            else:
+                k1, k2, hd = derivative_kernels(self.derivative_kernel, self.h)
+                if df is None:
+                    df = cspm_derivative(1, k1, hd, x, p.f, p.volumes, q, [f0])
+                if d2f is None:
+                    d2f = cspm_derivative(2, k2, hd, x, p.f, p.volumes, q, [f0, df])
+        return f0, df, d2f
+
+    def weights(self, queries: FloatArray, order: IntArray) -> sparse.csr_array:
+        """``W`` from unit vectors: CSPM is linear in f, but its weights chain local fits.
+
+        ``O(n^2)`` work and memory: fine for the transformer's spectra, not for
+        long series.
+        """
+        p = self.particles
+        if p.df is not None or p.d2f is not None:
+            raise ValueError("weights of scheme='cspm' with supplied df/d2f are not linear in f")
+        unit = copy.copy(p)  # the same positions (and cached grid, volumes, tree)
+        unit.f = np.eye(p.n)
+        local = None if self.local is None else replace(self.local, particles=unit, noise=None)
+        est = replace(self, particles=unit, local=local).evaluate(queries, order[None, :], False)
+        W = sparse.csr_array(est.values[:, 0, :])
+        W.eliminate_zeros()
+        return W
+
+
+def derivative_kernels(name: str, h: float) -> tuple[Kernel, Kernel, float]:
+    """The paper's f' and f'' kernels for CSPM: ``delta'``/``delta''`` with length ``h``, or
+    the cubic spline's or Gaussian's derivatives with length ``h/2`` (support ``[-h, h]``)."""
+    if name == "delta":
+        return KERNELS["delta1"], KERNELS["delta2"], h
+    return KERNELS[f"{name}_d1"], KERNELS[f"{name}_d2"], h / 2.0
+
+
+def fit_cspm(
+    particles: ParticleSet,
+    h: float | str,
+    derivative_kernel: str = "corrected",
+    degree: int | str = "auto",
+    window: str = "triweight",
+    rtol: float = 1e-8,
+    n_jobs: int = 1,
+) -> CSPMScheme:
+    """CSPM on 1-D ``particles``; ``h="auto"`` is five mean spacings (the paper's ratio).
+
+    The corrected fit for f, f', f'' at off-particle queries (and for f', f''
+    with ``derivative_kernel="corrected"`` when not supplied) is resolved here.
+    """
+    p = particles
+    if p.dim != 1:
+        raise ValueError(f"scheme='cspm' is 1-D only; {p.dim}-D particles need scheme='corrected'")
+    if p.n < 2:
+        raise ValueError(f"too few particles: scheme='cspm' needs at least 2, got {p.n}")
+    needs_fit = derivative_kernel == "corrected" and (p.df is None or p.d2f is None)
+    local, why = None, ""
+    if needs_fit:
+        local = fit_corrected(p, "auto", degree, window, rtol, n_jobs)
+    else:  # only off-particle queries will need it: an error waits for them
+        try:
+            local = fit_corrected(p, "auto", "auto", window, rtol, n_jobs)
+        except ValueError as exc:
+            why = str(exc)
+    h_used = CSPM_H_IN_SPACINGS * p.mean_spacing if h == "auto" else float(h)
+    return CSPMScheme(p, float(h_used), derivative_kernel, local, unavailable=why)

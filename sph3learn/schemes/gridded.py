@@ -18,11 +18,17 @@ arithmetic, elsewhere by ``searchsorted``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 
 from ..local.neighbourhoods import nearest_index
-from ..particles import GRID_RTOL, UniformGrid
+from ..particles import GRID_RTOL, ParticleSet, UniformGrid, grid_deviation
+from .base import Estimate
+from .corrected import CorrectedScheme, estimate_noise, fit_corrected
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -160,3 +166,143 @@ def missing_nodes_message(
         "The gridded schemes never interpolate; use scheme='cspm' or 'corrected', "
         "or boundary='corrected' to fall back where the stencil runs off the data"
     )
+
+
+@dataclass
+class GriddedScheme:
+    """A fitted gridded scheme: the fixed stencil of eq. (12) or (13) with support ``h``.
+
+    Queries whose stencil nodes are not all particles raise, or with a
+    ``fallback`` (``boundary="corrected"``) take the corrected scheme's estimate.
+    """
+
+    particles: ParticleSet
+    rule: str
+    h: float
+    fallback: CorrectedScheme | None = None
+    noise: FloatArray | None = field(default=None, repr=False)
+    degree: int | None = None
+
+    def noise_std(self) -> FloatArray:
+        """Noise standard deviation per column (cached)."""
+        if self.noise is None:
+            self.noise = estimate_noise(self.particles, "triweight")
+        return self.noise
+
+    def describe(self) -> dict[str, Any]:
+        """``h`` (the stencil's support) and ``degree`` (``None``)."""
+        return {"h": self.h, "degree": None, "neighbours": None}
+
+    def _stencil_norm(self) -> float:
+        coef = np.array([c for _, c in STENCILS[self.rule]])
+        return float(np.sqrt(np.sum(coef**2))) / self.h**3
+
+    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+        """f''' at ``queries``: grid slices where consecutive, node look-up elsewhere."""
+        _check_third(orders, self.rule)
+        p, q = self.particles, queries[:, 0]
+        norm = np.broadcast_to(self._stencil_norm(), (len(q), 1))  # constant: a view
+        fast = self._consecutive(q) if p.grid is not None and len(q) > 1 else None
+        if fast is not None:
+            return Estimate(fast[:, None, :], norm if need_norm else None)
+        idx, found, coef = stencil_indices(p.x1, q, self.h, self.rule, p.grid)
+        ok = self._check_found(q, found)
+        out = np.empty((len(q), p.f.shape[1]))
+        out[ok] = np.einsum("s,qsk->qk", coef, p.f[idx[ok]])
+        if not ok.all():
+            assert self.fallback is not None
+            est = self.fallback.evaluate(queries[~ok], orders, need_norm)
+            out[~ok] = est.values[:, 0, :]
+            if need_norm:
+                assert est.weight_norm is not None
+                norm = norm.copy()
+                norm[~ok] = est.weight_norm
+        return Estimate(out[:, None, :], norm if need_norm else None)
+
+    def weights(self, queries: FloatArray, order: IntArray) -> sparse.csr_array:
+        """The stencils as a sparse ``(Q, n)`` matrix (fallback rows from the corrected fit)."""
+        _check_third(order[None, :], self.rule)
+        p, q = self.particles, queries[:, 0]
+        idx, found, coef = stencil_indices(p.x1, q, self.h, self.rule, p.grid)
+        ok = self._check_found(q, found)
+        rows = np.repeat(np.flatnonzero(ok), len(coef))
+        W = sparse.csr_array(
+            (np.tile(coef, int(ok.sum())), (rows, idx[ok].ravel())), shape=(len(q), p.n)
+        )
+        if not ok.all():
+            assert self.fallback is not None
+            fill = sparse.csr_array(self.fallback.weights(queries[~ok], order))
+            lift = sparse.csr_array(
+                (np.ones(len(fill.indptr) - 1), (np.flatnonzero(~ok), np.arange(fill.shape[0]))),
+                shape=(len(q), fill.shape[0]),
+            )
+            W = sparse.csr_array(W + lift @ fill)
+        return W
+
+    def _check_found(self, q: FloatArray, found: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        ok = found.all(axis=1)
+        if not ok.all() and self.fallback is None:
+            i = int(np.flatnonzero(~ok)[0])
+            offsets = np.array([o for o, _ in STENCILS[self.rule]])
+            raise ValueError(
+                missing_nodes_message(self.rule, i, float(q[i]), offsets[~found[i]], self.h)
+            )
+        return ok
+
+    def _consecutive(self, q: FloatArray) -> FloatArray | None:
+        """Slicing fast path: queries are consecutive grid nodes, stencils inside."""
+        grid = self.particles.grid
+        assert grid is not None
+        plan = stencil_on_grid_slices(grid, self.h, self.rule)
+        if plan is None:
+            return None
+        steps, coef = plan
+        first = int(np.rint((q[0] - grid.start) / grid.step))
+        tol = grid.tolerance(max(abs(q[0]), abs(q[-1]), abs(grid.start)))
+        if not grid_deviation(q, grid.start, grid.step, first) <= tol:
+            return None
+        if first + steps.min() < 0 or first + len(q) - 1 + steps.max() > grid.size - 1:
+            return None
+        return apply_grid_stencil(self.particles.f, first, len(q), steps, coef)
+
+
+def _check_third(orders: IntArray, rule: str) -> None:
+    if orders.shape != (1, 1) or int(orders[0, 0]) != 3:
+        raise ValueError(f"scheme={rule!r} estimates f''' only; use scheme='corrected'")
+
+
+def fit_gridded(
+    particles: ParticleSet,
+    rule: str,
+    h: float | str,
+    boundary: str = "raise",
+    degree: int | str = "auto",
+    window: str = "triweight",
+    rtol: float = 1e-8,
+    n_jobs: int = 1,
+) -> GriddedScheme:
+    """The gridded scheme ``rule`` on 1-D ``particles``; ``h="auto"`` is 2 dx or 4 dx.
+
+    With ``boundary="corrected"`` the corrected scheme (automatic ``h``) is
+    resolved here for the queries whose stencil leaves the data.
+    """
+    p = particles
+    if p.dim != 1:
+        raise ValueError(
+            f"scheme={rule!r} is 1-D only; {p.dim}-D particles need scheme='corrected'"
+        )
+    if p.n < 2:
+        raise ValueError(f"too few particles: scheme={rule!r} needs at least 2, got {p.n}")
+    fallback = None
+    if boundary == "corrected":
+        fallback = fit_corrected(p, "auto", degree, window, rtol, n_jobs)
+    if h == "auto":
+        if p.grid is None:
+            raise ValueError(
+                f"h='auto' for scheme={rule!r} needs particles on a uniform grid "
+                "(it is 2 dx or 4 dx, as in the paper); pass h explicitly or use "
+                "scheme='corrected'"
+            )
+        h = DEFAULT_H_IN_STEPS[rule] * p.grid.step
+    noise = None if fallback is None else fallback.noise
+    return GriddedScheme(p, rule, float(h), fallback, noise)

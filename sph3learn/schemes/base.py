@@ -1,0 +1,85 @@
+"""The protocol every scheme implements, and the one result type they return.
+
+A scheme is built by its ``fit_*`` function from a
+:class:`~sph3learn.particles.ParticleSet` and the validated parameters; it then
+answers three questions and holds no other state:
+
+* :meth:`Scheme.evaluate` -- derivative estimates at query points, for the
+  requested orders (multi-indices), with the weight norms for standard errors;
+* :meth:`Scheme.weights` -- the same linear map as a sparse matrix over the
+  particles, so that every face (transformer, pandas, CLI) applies exactly the
+  numbers that ``predict`` computes;
+* the setting it resolved (``h``, ``degree``, ...) for the estimator to report.
+
+No scheme fits anything at ``evaluate`` time: whatever a query can need is
+resolved when the scheme is built.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import sparse
+
+from ..particles import ParticleSet
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Estimates of a batch of queries.
+
+    Attributes
+    ----------
+    values : ndarray (Q, T, k)
+        ``d^alpha f`` for each requested order ``alpha`` and output column.
+    weight_norm : ndarray (Q, T) or None
+        ``sqrt(sum_j w_j^2 / c_j)`` (``c_j`` the multiplicity of merged
+        particles): the standard error per unit noise.  ``None`` unless asked
+        for, or where the weights are data-dependent (CSPM).
+    """
+
+    values: FloatArray
+    weight_norm: FloatArray | None
+
+
+class Scheme(Protocol):
+    """What the estimator and the faces ask of a fitted scheme."""
+
+    particles: ParticleSet
+    h: float
+    degree: int | None
+
+    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+        """Estimates at ``queries (Q, d)`` of the multi-indices ``orders (T, d)``."""
+        ...
+
+    def weights(self, queries: FloatArray, order: IntArray) -> sparse.csr_array:
+        """Sparse ``W (Q, n)`` over the particles: ``W @ particles.f`` is ``evaluate``'s values."""
+        ...
+
+    def noise_std(self) -> FloatArray:
+        """Noise standard deviation per output column (0 for exact data)."""
+        ...
+
+    def describe(self) -> dict[str, Any]:
+        """The resolved setting, for ``h_``, ``degree_`` and the faces' summaries."""
+        ...
+
+
+def rows_weight_matrix(scheme: Scheme, queries: FloatArray) -> sparse.csr_array:
+    """``W (Q, n_rows)`` with ``W @ y_rows`` equal to the fitted ``scheme``'s f''' at ``queries``.
+
+    The scheme's own weights over its (sorted, merged) particles, composed
+    with the particles' row map, so duplicates count as the estimator counts them.
+    """
+    W = scheme.weights(queries[:, None], np.array([3], dtype=np.intp))
+    rows = scheme.particles.row_matrix()
+    out = sparse.csr_array(W if rows is None else W @ rows)
+    out.eliminate_zeros()
+    return out

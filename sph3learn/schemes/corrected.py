@@ -1,0 +1,292 @@
+"""The moment-corrected scheme as a scheme object: setting resolved at fit, any d.
+
+The corrected scheme enforces the paper's moment conditions (eqs. 5-6)
+discretely: at every query the weights ``w_j`` satisfy
+``sum_j w_j (x_j - x)^alpha = alpha! delta_{alpha, 3}`` for every ``|alpha| <= p``,
+so the estimate is exact for polynomials of degree ``p``
+(:mod:`sph3learn.local.basis`).  :func:`fit_corrected` resolves everything a
+query can need -- the smoothing length ``h`` (1-D half-width) or the
+neighbourhood (``K`` nearest or radius ``h`` in N-D), the degree, the thinning
+of exact data, whether anchored evaluation pays -- and returns a
+:class:`CorrectedScheme` that only evaluates.
+
+Meaning of ``h`` (one per dimension, reported as ``h``):
+
+* 1-D: the window half-width; the support radius is ``TAPER * h``;
+* N-D with a float ``h``: the ball radius;
+* N-D with ``h="auto"``: the median distance to the ``K``-th neighbour (the
+  neighbourhood itself is the ``K`` nearest particles).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import sparse
+
+from ..local.anchored1d import anchored_1d, anchored_weight_matrix
+from ..local.anchorednd import anchored_nd, lattice_pays
+from ..local.knn import basis_size, corrected_nd, default_neighbours
+from ..local.window1d import TAPER, exact_data_neighbours, min_particles
+from ..parallel import map_queries
+from ..particles import ParticleSet
+from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
+from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
+from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
+from ..selection.noise import noise_std, noise_std_nd
+from .base import Estimate
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+DEFAULT_DEGREE = 6
+"""Degree of a fixed ``h`` with ``degree="auto"`` in 1-D."""
+
+DEFAULT_DEGREE_ND = {2: 6, 3: 5}
+"""Default total degree per dimension on exact N-D data (4 beyond 3-D)."""
+
+
+def auto_degree_nd(dim: int, n: int) -> int:
+    """``degree="auto"`` on exact N-D data: the default, lowered while it needs more than ``n``.
+
+    Never below 3 (a third derivative); a degree-``p`` fit needs ``C(p + d, d)``
+    distinct points.
+
+    Examples
+    --------
+    >>> auto_degree_nd(2, 4000), auto_degree_nd(2, 20), auto_degree_nd(3, 30)
+    (6, 4, 3)
+    """
+    degree = DEFAULT_DEGREE_ND.get(dim, 4)
+    while degree > 3 and basis_size(dim, degree) > n:
+        degree -= 1
+    return degree
+
+
+@dataclass
+class CorrectedScheme:
+    """A fitted corrected scheme (see the module docstring for ``h``).
+
+    Attributes
+    ----------
+    particles : ParticleSet
+    h : float
+        1-D half-width, N-D ball radius, or N-D median ``K``-th-neighbour distance.
+    degree : int
+        Local polynomial degree ``p``.
+    window : str
+        Window weight of the local fits.
+    neighbours : int or None
+        N-D ``K`` (``None`` for a ball or in 1-D).
+    radius : float or None
+        N-D ball radius (a float ``h``).
+    max_neighbours : int or None
+        1-D thinning cap of exact data (``None``: every particle counts).
+    anchored : bool
+        N-D: whether fits run on the anchor lattice (1-D decides per ``h``).
+    choice : BandwidthChoice or NeighbourChoice or None
+        Diagnostics of the automatic choice.
+    noise : ndarray (k,) or None
+        Noise standard deviation per column, once estimated.
+    n_jobs : int
+        Threads for :meth:`evaluate`.
+    """
+
+    particles: ParticleSet
+    h: float
+    degree: int
+    window: str
+    neighbours: int | None = None
+    radius: float | None = None
+    max_neighbours: int | None = None
+    anchored: bool = False
+    choice: BandwidthChoice | NeighbourChoice | None = None
+    noise: FloatArray | None = field(default=None, repr=False)
+    n_jobs: int = 1
+
+    def noise_std(self) -> FloatArray:
+        """Noise standard deviation per column, from pilot residuals (cached)."""
+        if self.noise is None:
+            self.noise = estimate_noise(self.particles, self.window)
+        return self.noise
+
+    def describe(self) -> dict[str, Any]:
+        """``h``, ``degree``, ``neighbours`` and the choice's diagnostics."""
+        return {"h": self.h, "degree": self.degree, "neighbours": self.neighbours}
+
+    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+        """Estimates of the multi-indices ``orders (T, d)`` at ``queries (Q, d)``."""
+        p = self.particles
+        if int(orders.sum(axis=1).max()) > self.degree:
+            raise ValueError(
+                f"derivative order {int(orders.sum(axis=1).max())} exceeds degree {self.degree}"
+            )
+        if p.dim == 1:
+            order_1d = tuple(int(o) for o in orders[:, 0])
+
+            def run(chunk: FloatArray) -> Estimate:
+                est = anchored_1d(
+                    p.x1, p.f, chunk, self.h, self.degree, order_1d, self.window,
+                    self.max_neighbours, p.counts, need_norm,
+                )  # fmt: skip
+                return Estimate(est.values, est.weight_norm)
+
+            return map_queries(run, queries[:, 0], self.n_jobs)
+
+        def run_nd(chunk: FloatArray) -> Estimate:
+            if self.anchored:
+                assert self.neighbours is not None
+                est = anchored_nd(
+                    p.tree, p.x, p.f, chunk, self.degree, orders, self.neighbours, self.h,
+                    window=self.window, need_norm=need_norm,
+                )  # fmt: skip
+            else:
+                est = corrected_nd(
+                    p.tree, p.x, p.f, chunk, self.degree, orders, self.neighbours,
+                    window=self.window, radius=self.radius,
+                )  # fmt: skip
+            return Estimate(est.values, est.weight_norm if need_norm else None)
+
+        return map_queries(run_nd, queries, self.n_jobs)
+
+    def weights(self, queries: FloatArray, order: IntArray) -> sparse.csr_array:
+        """Sparse ``W (Q, n)`` with ``W @ particles.f`` equal to :meth:`evaluate` (1-D)."""
+        p = self.particles
+        if p.dim != 1:
+            raise ValueError("weight matrices of the corrected scheme are 1-D only")
+        return anchored_weight_matrix(
+            p.x1, queries[:, 0], self.h, self.degree, int(order[0]), self.window,
+            self.max_neighbours, p.counts,
+        )  # fmt: skip
+
+
+def estimate_noise(particles: ParticleSet, window: str) -> FloatArray:
+    """Noise standard deviation per column (:mod:`sph3learn.selection.noise`)."""
+    p = particles
+    if p.dim == 1:
+        return noise_std(p.x1, p.f, window=window)
+    return noise_std_nd(p.tree, p.x, p.f, window=window)
+
+
+def fit_corrected(
+    particles: ParticleSet,
+    h: float | str,
+    degree: int | str,
+    window: str = "triweight",
+    rtol: float = 1e-8,
+    n_jobs: int = 1,
+) -> CorrectedScheme:
+    """Resolve the corrected scheme's setting on ``particles``.
+
+    Parameters
+    ----------
+    particles : ParticleSet
+    h : float or "auto"
+        See the module docstring.  ``"auto"`` balances truncation and rounding
+        on exact data (:func:`sph3learn.selection.exact.select_bandwidth`) and
+        truncation and noise on noisy data (Lepskii,
+        :mod:`sph3learn.selection.lepskii`).
+    degree : int or "auto"
+    window : str
+    rtol : float
+        Accuracy goal of ``h="auto"`` on exact data.
+    n_jobs : int
+        Resolved thread count for evaluations.
+
+    Returns
+    -------
+    CorrectedScheme
+
+    Raises
+    ------
+    ValueError
+        With too few (distinct) particles for the degree.
+    """
+    if particles.dim > 1:
+        return _fit_nd(particles, h, degree, window, n_jobs)
+    p = particles
+    noise = None
+    choice: BandwidthChoice | None = None
+    if h == "auto":
+        noise = estimate_noise(p, window)
+        choice = _select_1d(p, noise, degree, window, rtol)
+        h_used, degree_used = choice.h, choice.degree
+    else:
+        h_used, degree_used = float(h), DEFAULT_DEGREE if degree == "auto" else int(degree)
+    if p.n < min_particles(degree_used):
+        raise ValueError(
+            f"too few particles: a degree-{degree_used} corrected fit needs at least "
+            f"{min_particles(degree_used)} distinct x values, got {p.n}"
+        )
+    cap = exact_data_neighbours(degree_used, p.n)
+    if cap is not None and 2 * TAPER * h_used / p.mean_spacing > cap:
+        if noise is None:
+            noise = estimate_noise(p, window)
+        if np.any(noise > 0):
+            cap = None  # noisy data are never thinned: every sample lowers the variance
+    return CorrectedScheme(
+        p, float(h_used), int(degree_used), window, max_neighbours=cap, choice=choice,
+        noise=noise, n_jobs=n_jobs,
+    )  # fmt: skip
+
+
+def _select_1d(
+    p: ParticleSet, noise: FloatArray, degree: int | str, window: str, rtol: float
+) -> BandwidthChoice:
+    """``h="auto"`` in 1-D: Lepskii on noisy data, truncation against rounding on exact data."""
+    if np.any(noise > 0):
+        degrees = NOISY_DEGREES if degree == "auto" else (int(degree),)
+        return select_bandwidth_lepskii(p.x1, p.f, noise, degrees, window=window)
+    degrees = DEGREES if degree == "auto" else (int(degree),)
+    try:
+        return select_bandwidth(
+            p.x1, p.f, degrees, window=window, fixed_degree=degree != "auto", rtol=rtol
+        )
+    except ValueError:
+        if degree != "auto" or p.n < 4:
+            raise
+        # too few (or too clustered) particles to compare degrees: the lowest
+        # candidate degree that fits, on the widest window
+        fallback = (max(3, min(DEGREES[0], p.n - 1)),)
+        return select_bandwidth(p.x1, p.f, fallback, window=window, fixed_degree=True)
+
+
+def _check_enough(n: int, dim: int, degree: int) -> None:
+    need = basis_size(dim, degree)
+    if n < need:
+        raise ValueError(
+            f"too few particles: a degree-{degree} fit in {dim} dimensions needs at "
+            f"least {need} distinct points, got {n}"
+        )
+
+
+def _fit_nd(
+    p: ParticleSet, h: float | str, degree: int | str, window: str, n_jobs: int
+) -> CorrectedScheme:
+    """N-D: a ball of radius ``h``, or ``K`` nearest (Lepskii's ``K`` on noisy data)."""
+    dim = p.dim
+    noise = estimate_noise(p, window) if h == "auto" else None
+    choice: NeighbourChoice | None = None
+    if noise is not None and np.any(noise > 0):
+        degrees = NOISY_DEGREES_ND if degree == "auto" else (int(degree),)
+        _check_enough(p.n, dim, min(degrees))
+        choice = select_neighbours_lepskii(p.tree, p.x, p.f, noise, degrees, window)
+        degree_used, neighbours = choice.degree, choice.neighbours
+    else:
+        degree_used = int(degree) if degree != "auto" else auto_degree_nd(dim, p.n)
+        _check_enough(p.n, dim, degree_used)
+        neighbours = min(p.n, default_neighbours(dim, degree_used))
+    if h != "auto":
+        return CorrectedScheme(
+            p, float(h), degree_used, window, radius=float(h), noise=noise, n_jobs=n_jobs
+        )
+    sample = p.x[np.linspace(0, p.n - 1, min(p.n, 256)).astype(np.intp)]
+    radius, _ = p.tree.query(sample, k=[neighbours])
+    typical = float(np.median(radius))
+    return CorrectedScheme(
+        p, typical, degree_used, window, neighbours=neighbours,
+        anchored=lattice_pays(p.x, typical), choice=choice, noise=noise, n_jobs=n_jobs,
+    )  # fmt: skip
