@@ -88,6 +88,7 @@ def test_cubics_exact_in_95_percent_of_returns(run):
     """>= 95% of returned cubic estimates are within 1e-4 of the scale; the rest are explained
     by the rounding floor ``eps |x| / spacing`` (huge offsets relative to the spacing)."""
     unexplained = [c for c in run["inexact"] if c[-1] < 1e-6]
+    assert run["returned"] >= 100, run["returned"]  # else 95% of the returns proves little
     assert run["exact"] >= 0.95 * run["returned"] and not unexplained, unexplained[:5]
 
 
@@ -153,7 +154,7 @@ def test_clustered_wide_windows_are_exact_on_cubics():
     """40 clustered particles, degrees 4 and 6, h = half the span (the moment path's wide
     windows, rcond down to ~1e-9): cubic f''' to 1e-4.  Before the direct-path fallback of
     low-rcond moment fits, 15 of these 80 fits were off by more than 1e-6, up to 0.22."""
-    worst = 0.0
+    worst, fitted = 0.0, 0
     for seed in range(40):
         u = np.sort(layout("clusters", 40, np.random.default_rng(seed)))
         f = 2.0 - u + 0.5 * u**2 + 3.0 * u**3
@@ -163,7 +164,8 @@ def test_clustered_wide_windows_are_exact_on_cubics():
             except ValueError as exc:
                 assert re.search(r"singular|too few", str(exc)), str(exc)
                 continue
-            worst = max(worst, float(np.max(np.abs(out / 18.0 - 1.0))))
+            worst, fitted = max(worst, float(np.max(np.abs(out / 18.0 - 1.0)))), fitted + 1
+    assert fitted >= 40, f"only {fitted} of 80 fits returned: worst={worst} says little"
     assert worst <= 1e-4, worst
 
 

@@ -54,10 +54,11 @@ def test_refit_is_deterministic(params):
     est = ThirdDerivativeEstimator(**params)
     a = est.fit(x, y).predict(x[20:-20]), est.h_, est.degree_
     b = est.fit(x, y).predict(x[20:-20]), est.h_, est.degree_
-    c = ThirdDerivativeEstimator(**params).fit(x, y).predict(x[20:-20])
-    np.testing.assert_array_equal(a[0], b[0])
-    np.testing.assert_array_equal(a[0], c)
-    assert a[1:] == b[1:]
+    fresh = ThirdDerivativeEstimator(**params).fit(x, y)
+    c = fresh.predict(x[20:-20]), fresh.h_, fresh.degree_
+    for other in (b, c):
+        np.testing.assert_array_equal(a[0], other[0])
+        assert a[1:] == other[1:], (a[1:], other[1:])
 
 
 def test_inputs_are_never_modified():
@@ -124,5 +125,4 @@ def test_auto_h_lands_near_the_error_minimum(name):
     degree, scored the max over the probes and refined h by half ladder steps."""
     h_grid, errors, h_auto, err_auto = sweep_module().auto_vs_sweep(name, rtol=0.0)
     assert np.isfinite(err_auto) and h_grid.min() <= h_auto <= h_grid.max()
-    assert err_auto <= 10.0 * np.nanmin(errors)  # what holds today, checked strictly
     assert err_auto <= 3.0 * np.nanmin(errors), (err_auto, np.nanmin(errors), h_auto)

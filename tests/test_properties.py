@@ -284,7 +284,7 @@ def test_constant_and_float32_samples(x, seed):
     for f, eps in ((np.full(len(x), 3.7e12), EPS), (t**3, np.finfo(np.float32).eps)):
         out = fit_or_problem(dict(h=h, degree=4), x, f, q)
         if out is None:
-            return
+            continue  # a refused constant must not skip the float32 case
         exact = 0.0 if f[0] == 3.7e12 else 6.0 / span**3
         W = np.abs(weights(x, q, h, 4))
         slope = 4 * EPS * np.abs(xs).max() * (W @ np.full(len(x), 3.0 / span))
@@ -311,13 +311,15 @@ def test_ill_conditioned_windows_are_refused_or_exact():
 
 
 def test_translation_with_near_duplicates():
-    """Translating x by 1e6 may cost ~1e-9 relative, not a different answer."""
+    """Translating x by 1e6 may cost ~1e-8 relative, not a different answer: 59 sets of 30
+    particles, each doubled by a near duplicate 1e-15..1e-9 away (measured: at most 4e-8)."""
     rng = np.random.default_rng(0)
-    for _ in range(59):
+    q = np.array([0.0, 0.5, 1.0])
+    for case in range(59):
         base = np.sort(rng.random(30))
         base[[0, -1]] = 0.0, 1.0
         x = np.concatenate([base, base + 10.0 ** rng.uniform(-15, -9, 30)])
-    est = ThirdDerivativeEstimator(h=0.5, degree=3)
-    a = est.fit(x, np.sin(3 * x)).predict([0.0])
-    b = est.fit(x + 1e6, np.sin(3 * x)).predict([1e6])
-    np.testing.assert_allclose(a, b, rtol=1e-6)
+        est = ThirdDerivativeEstimator(h=0.5, degree=3)
+        a = est.fit(x, np.sin(3 * x)).predict(q)
+        b = est.fit(x + 1e6, np.sin(3 * x)).predict(q + 1e6)
+        np.testing.assert_allclose(a, b, rtol=1e-6, err_msg=f"case {case}")
