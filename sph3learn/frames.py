@@ -25,11 +25,11 @@ from ._params import check_params
 from .estimator import ThirdDerivativeEstimator
 from .local.window1d import TAPER, THIN_MIN_PARTICLES
 from .particles import ParticleSet
-from .schemes import fit_corrected, rows_weight_matrix
+from .schemes import SparseWeights, fit_corrected, rows_weight_matrix
 
 FloatArray = NDArray[np.float64]
 
-_CACHE: OrderedDict[tuple[Any, ...], sparse.csr_array] = OrderedDict()
+_CACHE: OrderedDict[tuple[Any, ...], SparseWeights] = OrderedDict()
 CACHE_SIZE = 8
 """Weight matrices kept for reuse (about ``n * width`` floats each)."""
 PREDICT_CHUNK = 20_000
@@ -58,15 +58,22 @@ def weight_matrix(
     >>> W.shape, np.round(W @ x**3, 8) + 0.0
     ((2, 11), array([6., 6.]))
     """
+    return weight_map(x, queries, h, degree, window).matrix()
+
+
+def weight_map(
+    x: FloatArray, queries: FloatArray, h: float, degree: int, window: str = "triweight"
+) -> SparseWeights:
+    """:func:`weight_matrix` as its factors, applied in ``predict``'s order."""
     particles = ParticleSet(x[:, None], np.zeros(len(x)))
     return rows_weight_matrix(fit_corrected(particles, h, degree, window), queries)
 
 
-def _cached_weights(x: FloatArray, h: float, degree: int, window: str) -> sparse.csr_array:
+def _cached_weights(x: FloatArray, h: float, degree: int, window: str) -> SparseWeights:
     key = (x.tobytes(), h, degree, window)
     W = _CACHE.get(key)
     if W is None:
-        W = weight_matrix(x, x, h, degree, window)
+        W = weight_map(x, x, h, degree, window)
         _CACHE[key] = W
         while len(_CACHE) > CACHE_SIZE:
             _CACHE.popitem(last=False)
@@ -188,7 +195,7 @@ def derivative_columns(
         if _fast_path(params, xj):
             h, degree = float(params["h"]), int(params["degree"])
             W = _cached_weights(xj, h, degree, params["window"])
-            out[keep, j] = W @ yj
+            out[keep, j] = W.apply(yj)
             info.append({"h": h, "degree": degree, "noise_std": None})
         else:
             est.fit(xj, yj)

@@ -66,7 +66,10 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
     Attributes
     ----------
     weights_ : scipy.sparse.csr_array of shape (n_out, n_features)
-        ``transform(X) = X @ weights_.T``.
+        ``transform(X) = X @ weights_.T`` (to rounding).
+    weight_map_ : SparseWeights
+        The same map as its factors, applied by ``transform`` in the order
+        ``predict`` computes (so the two agree far below the estimate's rounding).
     x_, x_out_ : ndarray
         Coordinates used.
     h_ : float
@@ -167,7 +170,8 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         est = ThirdDerivativeEstimator(**{**params, "nan_policy": "raise"})
         est.fit(x, X[complete].mean(axis=0))
         self.h_, self.degree_ = float(est.h_), est.degree_
-        self.weights_ = rows_weight_matrix(est.scheme_, x_out)
+        self.weight_map_ = rows_weight_matrix(est.scheme_, x_out)
+        self.weights_ = self.weight_map_.matrix()
         self.x_, self.x_out_ = x, x_out
         return self
 
@@ -184,12 +188,12 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         """
         check_is_fitted(self, "weights_")
         X = self._check_X(X, reset=False)
-        W = self.weights_
+        W = self.weight_map_
         nan = np.isnan(X)
         if not nan.any():
-            return np.ascontiguousarray((W @ X.T).T)
-        out = np.ascontiguousarray((W @ np.where(nan, 0.0, X).T).T)
-        touched = (abs(W) @ nan.T.astype(np.float64)).T > 0
+            return np.ascontiguousarray(W.apply(X.T).T)
+        out = np.ascontiguousarray(W.apply(np.where(nan, 0.0, X).T).T)
+        touched = (abs(self.weights_) @ nan.T.astype(np.float64)).T > 0
         out[touched] = np.nan
         return out
 

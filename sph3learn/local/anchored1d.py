@@ -48,6 +48,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from math import factorial
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -282,7 +283,8 @@ def anchored_weight_matrix(
     window: str = "triweight",
     max_neighbours: int | None = None,
     counts: FloatArray | None = None,
-) -> sparse.csr_array:
+    factors: bool = False,
+) -> Any:
     """The linear map of :func:`anchored_1d` as a sparse ``(Q, n)`` matrix: ``W @ f``.
 
     ``W = C A``: ``A`` holds the anchors' weight vectors, one row per (anchor,
@@ -323,6 +325,8 @@ def anchored_weight_matrix(
     C = sparse.csr_array(
         (np.concatenate(data), (np.concatenate(rows_c), np.concatenate(cols_c))), shape
     )
+    if factors:
+        return C, A
     out = sparse.csr_array(C @ A)
     out.eliminate_zeros()
     return out

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..particles import ParticleSet
-from .base import Estimate, Scheme, rows_weight_matrix
+from .base import Estimate, Scheme, SparseWeights, rows_weight_matrix
 from .corrected import CorrectedScheme, fit_corrected
 from .cspm import CSPMScheme, fit_cspm
 from .gridded import GriddedScheme, fit_gridded
@@ -34,6 +34,7 @@ __all__ = [
     "Estimate",
     "GriddedScheme",
     "Scheme",
+    "SparseWeights",
     "fit_scheme",
     "rows_weight_matrix",
 ]

@@ -59,8 +59,8 @@ class Scheme(Protocol):
         """Estimates at ``queries (Q, d)`` of the multi-indices ``orders (T, d)``."""
         ...
 
-    def weights(self, queries: FloatArray, order: IntArray) -> sparse.csr_array:
-        """Sparse ``W (Q, n)`` over the particles: ``W @ particles.f`` is ``evaluate``'s values."""
+    def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
+        """``W (Q, n)`` over the particles: ``W.apply(particles.f)`` is ``evaluate``'s values."""
         ...
 
     def noise_std(self) -> FloatArray:
@@ -72,14 +72,51 @@ class Scheme(Protocol):
         ...
 
 
-def rows_weight_matrix(scheme: Scheme, queries: FloatArray) -> sparse.csr_array:
-    """``W (Q, n_rows)`` with ``W @ y_rows`` equal to the fitted ``scheme``'s f''' at ``queries``.
+@dataclass(frozen=True)
+class SparseWeights:
+    """A linear map ``W = F_0 @ F_1 @ ... @ F_m`` kept as its sparse factors.
 
-    The scheme's own weights over its (sorted, merged) particles, composed
-    with the particles' row map, so duplicates count as the estimator counts them.
+    :meth:`apply` multiplies right to left, ``F_0 @ (F_1 @ (... @ y))``, which is
+    the order in which ``evaluate`` computes (anchored fits: the Taylor blend
+    after the anchors' coefficients), so the faces agree with ``predict`` far
+    below the estimate's own rounding.  :meth:`matrix` is the product (one
+    sparse matrix, equal to the map up to the rounding of forming it).
     """
-    W = scheme.weights(queries[:, None], np.array([3], dtype=np.intp))
-    rows = scheme.particles.row_matrix()
-    out = sparse.csr_array(W if rows is None else W @ rows)
-    out.eliminate_zeros()
-    return out
+
+    factors: tuple[sparse.csr_array, ...]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(n_queries, n_inputs)``."""
+        return (self.factors[0].shape[0], self.factors[-1].shape[1])
+
+    def apply(self, values: Any) -> Any:
+        """``W @ values`` for ``values`` of shape ``(n_inputs,)`` or ``(n_inputs, k)``."""
+        out = values
+        for factor in reversed(self.factors):
+            out = factor @ out
+        return out
+
+    def then(self, inner: sparse.csr_array | None) -> SparseWeights:
+        """The map ``W @ inner`` (``inner`` applied first); ``None`` changes nothing."""
+        return self if inner is None else SparseWeights((*self.factors, inner))
+
+    def matrix(self) -> sparse.csr_array:
+        """The product of the factors as one CSR matrix."""
+        out = self.factors[-1]
+        for factor in reversed(self.factors[:-1]):
+            out = factor @ out
+        out = sparse.csr_array(out)
+        out.eliminate_zeros()
+        return out
+
+
+def rows_weight_matrix(scheme: Scheme, queries: FloatArray) -> SparseWeights:
+    """``W (Q, n_rows)``: ``W.apply(y_rows)`` is the fitted ``scheme``'s f''' at ``queries``.
+
+    The scheme's own weights over its (sorted, merged) particles, after the
+    particles' row map, so duplicates count as the estimator counts them.
+    """
+    return scheme.weights(queries[:, None], np.array([3], dtype=np.intp)).then(
+        scheme.particles.row_matrix()
+    )

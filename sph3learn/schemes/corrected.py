@@ -25,7 +25,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import sparse
 
 from ..local.anchored1d import anchored_1d, anchored_weight_matrix
 from ..local.anchorednd import anchored_nd, lattice_pays
@@ -37,7 +36,7 @@ from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
 from ..selection.noise import noise_std, noise_std_nd
-from .base import Estimate
+from .base import Estimate, SparseWeights
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -152,15 +151,19 @@ class CorrectedScheme:
 
         return map_queries(run_nd, queries, self.n_jobs)
 
-    def weights(self, queries: FloatArray, order: IntArray) -> sparse.csr_array:
-        """Sparse ``W (Q, n)`` with ``W @ particles.f`` equal to :meth:`evaluate` (1-D)."""
+    def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
+        """``W (Q, n)`` with ``W.apply(particles.f)`` equal to :meth:`evaluate` (1-D).
+
+        Anchored: the Taylor blend ``C`` after the anchors' weights ``A``.
+        """
         p = self.particles
         if p.dim != 1:
             raise ValueError("weight matrices of the corrected scheme are 1-D only")
-        return anchored_weight_matrix(
+        out = anchored_weight_matrix(
             p.x1, queries[:, 0], self.h, self.degree, int(order[0]), self.window,
-            self.max_neighbours, p.counts,
+            self.max_neighbours, p.counts, factors=True,
         )  # fmt: skip
+        return SparseWeights(out if isinstance(out, tuple) else (out,))
 
 
 def estimate_noise(particles: ParticleSet, window: str) -> FloatArray:

@@ -41,7 +41,7 @@ from ..local.neighbourhoods import (
     padded_windows,
 )
 from ..particles import GRID_RTOL, ParticleSet
-from .base import Estimate
+from .base import Estimate, SparseWeights
 from .corrected import CorrectedScheme, estimate_noise, fit_corrected
 
 FloatArray = NDArray[np.float64]
@@ -206,7 +206,7 @@ class CSPMScheme:
                     d2f = cspm_derivative(2, k2, hd, x, p.f, p.volumes, q, [f0, df])
         return f0, df, d2f
 
-    def weights(self, queries: FloatArray, order: IntArray) -> sparse.csr_array:
+    def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
         """``W`` from unit vectors: CSPM is linear in f, but its weights chain local fits.
 
         ``O(n^2)`` work and memory: fine for the transformer's spectra, not for
@@ -221,7 +221,7 @@ class CSPMScheme:
         est = replace(self, particles=unit, local=local).evaluate(queries, order[None, :], False)
         W = sparse.csr_array(est.values[:, 0, :])
         W.eliminate_zeros()
-        return W
+        return SparseWeights((W,))
 
 
 def derivative_kernels(name: str, h: float) -> tuple[Kernel, Kernel, float]:

@@ -27,7 +27,7 @@ from scipy import sparse
 
 from ..local.neighbourhoods import nearest_index
 from ..particles import GRID_RTOL, ParticleSet, UniformGrid, grid_deviation
-from .base import Estimate
+from .base import Estimate, SparseWeights
 from .corrected import CorrectedScheme, estimate_noise, fit_corrected
 
 FloatArray = NDArray[np.float64]
@@ -219,7 +219,7 @@ class GriddedScheme:
                 norm[~ok] = est.weight_norm
         return Estimate(out[:, None, :], norm if need_norm else None)
 
-    def weights(self, queries: FloatArray, order: IntArray) -> sparse.csr_array:
+    def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
         """The stencils as a sparse ``(Q, n)`` matrix (fallback rows from the corrected fit)."""
         _check_third(order[None, :], self.rule)
         p, q = self.particles, queries[:, 0]
@@ -231,13 +231,13 @@ class GriddedScheme:
         )
         if not ok.all():
             assert self.fallback is not None
-            fill = sparse.csr_array(self.fallback.weights(queries[~ok], order))
+            fill = self.fallback.weights(queries[~ok], order).matrix()
             lift = sparse.csr_array(
                 (np.ones(len(fill.indptr) - 1), (np.flatnonzero(~ok), np.arange(fill.shape[0]))),
                 shape=(len(q), fill.shape[0]),
             )
             W = sparse.csr_array(W + lift @ fill)
-        return W
+        return SparseWeights((W,))
 
     def _check_found(self, q: FloatArray, found: NDArray[np.bool_]) -> NDArray[np.bool_]:
         ok = found.all(axis=1)
