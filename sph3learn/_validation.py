@@ -19,6 +19,10 @@ SCHEMES = ("corrected", "trapezoid", "simpson", "cspm")
 NAN_POLICIES = ("raise", "omit")
 
 
+MASKED_AS_NAN = ("y", "df", "d2f")
+"""Arguments whose masked entries are missing samples (NaN, so ``nan_policy`` applies)."""
+
+
 def _to_float_array(values: Any, name: str) -> FloatArray:
     if values is None:
         raise ValueError(f"{name} is None: requires y to be passed, but the target y is None")
@@ -26,6 +30,8 @@ def _to_float_array(values: Any, name: str) -> FloatArray:
         raise TypeError(
             f"Sparse data was passed for {name}, but dense data is required; use .toarray()"
         )
+    if isinstance(values, np.ma.MaskedArray):
+        return _masked_to_float(values, name)
     if hasattr(values, "to_numpy") and not isinstance(values, np.ndarray):
         values = values.to_numpy()
     arr = np.asarray(values)
@@ -38,7 +44,96 @@ def _to_float_array(values: Any, name: str) -> FloatArray:
             raise ValueError(f"{name} must be numeric; it holds non-numeric values") from None
     if arr.dtype.kind == "c":
         raise ValueError(f"Complex data not supported: {name} must be real")
-    return np.asarray(arr, dtype=np.float64)
+    out = np.asarray(arr, dtype=np.float64)
+    if arr.dtype.kind in "iu" and name not in MASKED_AS_NAN:
+        check_int_precision(arr, out, name)
+    return out
+
+
+def _masked_to_float(values: np.ma.MaskedArray, name: str) -> FloatArray:
+    """A masked array: masked samples become NaN; masked positions are refused."""
+    mask = np.ma.getmaskarray(values)
+    data = _to_float_array(np.ma.getdata(values), name)
+    if not mask.any():
+        return data
+    if name not in MASKED_AS_NAN:
+        first = int(np.argwhere(mask)[0][0])
+        raise ValueError(
+            f"{name} is a masked array with {int(mask.sum())} masked entries (first at row "
+            f"{first}); positions cannot be missing: drop those rows (e.g. {name}[~mask])"
+        )
+    out = np.array(data, dtype=np.float64, copy=True)
+    out[mask] = np.nan
+    return out
+
+
+def _offset_hint(name: str) -> str:
+    return f", e.g. {name} - {name}.min()" if name.isidentifier() else " (e.g. the smallest value)"
+
+
+def check_int_precision(ints: NDArray[Any], floats: FloatArray, name: str) -> None:
+    """Refuse integer positions that collapse to fewer distinct values in float64.
+
+    Only integers beyond ``2**53`` can collapse; below that the check is one
+    reduction.
+
+    Examples
+    --------
+    >>> check_int_precision(np.arange(3), np.arange(3.0), "x")
+    >>> big = 2**62 + np.arange(3)
+    >>> check_int_precision(big, big.astype(float), "x")
+    Traceback (most recent call last):
+    ...
+    ValueError: float64 loses the precision of x: its 3 distinct integers become 1 distinct \
+float64 values (integers beyond 2**53 = 9.0e+15 are rounded); subtract an offset first, \
+e.g. x - x.min()
+    """
+    if ints.size == 0 or float(np.max(np.abs(floats))) <= 2.0**53:
+        return
+    exact, rounded = len(np.unique(ints)), len(np.unique(floats))
+    if rounded < exact:
+        raise ValueError(
+            f"float64 loses the precision of {name}: its {exact} distinct integers become "
+            f"{rounded} distinct float64 values (integers beyond 2**53 = {2.0**53:.1e} are "
+            f"rounded); subtract an offset first{_offset_hint(name)}"
+        )
+
+
+def time_array(values: Any) -> NDArray[Any] | None:
+    """``values`` as a datetime64 or timedelta64 array, or ``None`` when not temporal.
+
+    pandas datetimes with a time zone become UTC (``datetime64[ns]``).
+    """
+    kind = getattr(getattr(values, "dtype", None), "kind", None)
+    if kind is None and isinstance(values, (list, tuple)):
+        kind = np.asarray(values).dtype.kind
+    if kind not in ("M", "m"):
+        return None
+    arr = np.asarray(values.to_numpy() if hasattr(values, "to_numpy") else values)
+    if arr.dtype.kind not in "Mm":  # tz-aware pandas datetimes come as Timestamp objects
+        arr = np.asarray(values, dtype="datetime64[ns]")
+    return arr
+
+
+def time_origin(times: NDArray[Any]) -> Any:
+    """The earliest non-NaT datetime (``None`` for timedeltas, or when every entry is NaT)."""
+    if times.dtype.kind != "M":
+        return None
+    valid = times[~np.isnat(times)]
+    return valid.min() if valid.size else None
+
+
+def time_to_seconds(times: NDArray[Any], origin: Any) -> FloatArray:
+    """Datetimes as seconds since ``origin``, timedeltas as their length in seconds; NaT is NaN.
+
+    Examples
+    --------
+    >>> t = np.array(["2024-01-01T00:00", "2024-01-01T00:02"], dtype="datetime64[s]")
+    >>> time_to_seconds(t, time_origin(t))
+    array([  0., 120.])
+    """
+    delta = times - origin if times.dtype.kind == "M" else times
+    return np.asarray(delta / np.timedelta64(1, "s"), dtype=np.float64)
 
 
 def check_finite(arr: FloatArray, name: str) -> None:
@@ -174,6 +269,33 @@ def check_in_range(
             f"{count} query point(s) lie outside the fitted data range; first is {name}[{row}] "
             f"= {queries[row, col]!r} on feature {col}, range [{lower[col]!r}, {upper[col]!r}]. "
             "sph3learn does not extrapolate"
+        )
+
+
+def check_near_particles(distances: FloatArray, radius: float, name: str = "X") -> None:
+    """Refuse N-D queries farther from every particle than the neighbourhood ``radius``.
+
+    The bounding box of a cloud can hold large empty regions (a ring, an L-shape);
+    a query there is an extrapolation from particles at least ``distances`` away.
+    A relative slack of ``1e-9`` absorbs round-off.
+
+    Examples
+    --------
+    >>> check_near_particles(np.array([0.01, 0.02]), 0.1)
+    >>> check_near_particles(np.array([0.01, 0.4]), 0.1)
+    Traceback (most recent call last):
+    ...
+    ValueError: 1 query point(s) lie farther from every fitted particle than the \
+neighbourhood radius 0.1; first is X[1], 0.4 from the nearest particle. sph3learn does not \
+extrapolate
+    """
+    far = distances > radius * (1 + 1e-9)
+    if far.any():
+        row = int(np.flatnonzero(far)[0])
+        raise ValueError(
+            f"{int(far.sum())} query point(s) lie farther from every fitted particle than the "
+            f"neighbourhood radius {radius:.6g}; first is {name}[{row}], "
+            f"{distances[row]:.6g} from the nearest particle. sph3learn does not extrapolate"
         )
 
 

@@ -176,9 +176,16 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n,) or (n, d)
-            Particle positions.
+            Particle positions.  One-dimensional datetimes (``datetime64``,
+            ``DatetimeIndex``, time-zone aware ones in UTC) become seconds since
+            the earliest sample, timedeltas their length in seconds, as
+            :func:`sph3learn.third_derivative` reads them; f''' is then per
+            second cubed, ``particles_`` and ``h_`` are in seconds, and
+            ``predict`` takes datetimes (converted with the same origin) or
+            seconds.  A masked array with masked entries is refused.
         y : array-like of shape (n,) or (n, k)
-            Samples of f (``k`` signals at once are allowed).
+            Samples of f (``k`` signals at once are allowed).  Masked entries
+            of a masked array are missing samples: NaN, handled by ``nan_policy``.
         df, d2f : array-like like ``y``, optional
             f' and f'' at the particles, used as given by ``scheme="cspm"``
             (never re-estimated).
@@ -190,7 +197,13 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         """
         params = check_params(self.get_params())
         n_jobs = resolve_n_jobs(params["n_jobs"])
-        x = V.check_points(X, "X")
+        times = V.time_array(X)
+        origin = None if times is None else V.time_origin(times)
+        if times is not None and times.ndim != 1:
+            raise ValueError(
+                f"datetime or timedelta X must be one-dimensional, got shape {times.shape}"
+            )
+        x = V.check_points(X if times is None else V.time_to_seconds(times, origin), "X")
         if len(x) == 1:
             raise ValueError("too few particles: n_samples=1; a third derivative needs several")
         x, y, df, d2f = V.apply_nan_policy(x, y, df, d2f, params["nan_policy"])
@@ -208,6 +221,8 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         alpha = _default_order(params["derivative"], dim)
         scheme = fit_scheme(ParticleSet(x, values, *extras), params, n_jobs)
         scheme.derivative = alpha  # type: ignore[attr-defined]
+        scheme.time_kind = None if times is None else times.dtype.kind  # type: ignore[attr-defined]
+        scheme.time_origin = origin  # type: ignore[attr-defined]
         validate_data(self, X, reset=True, skip_check_array=True)
         self.scheme_ = scheme  # the one swap of fitted state
         return self
@@ -259,10 +274,29 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
 
     # -------------------------------------------------------------- predict
     def _queries(self, X: Any) -> FloatArray:
-        p = self._fitted().particles
-        q = V.check_points(X, "X", n_features=p.dim)
+        """Validated query points: inside the bounding box and, in N-D, near a particle."""
+        scheme = self._fitted()
+        p = scheme.particles
+        q = V.check_points(self._time_queries(X), "X", n_features=p.dim)
         V.check_in_range(q, p.lower, p.upper)
+        if p.dim > 1:
+            distances, _ = p.tree.query(q, k=1)
+            V.check_near_particles(np.asarray(distances, dtype=np.float64), float(scheme.h))
         return q
+
+    def _time_queries(self, X: Any) -> Any:
+        """Datetime or timedelta queries in the fit's seconds; other queries unchanged."""
+        times = V.time_array(X)
+        if times is None:
+            return X
+        fitted = getattr(self._fitted(), "time_kind", None)
+        if times.dtype.kind != fitted:
+            kinds = {"M": "datetimes", "m": "timedeltas", None: "numbers"}
+            raise ValueError(
+                f"X holds {kinds[times.dtype.kind]} but the estimator was fitted on "
+                f"{kinds[fitted]}; pass queries of the same kind"
+            )
+        return V.time_to_seconds(times, self.scheme_.time_origin)  # type: ignore[attr-defined]
 
     def _out(self, values: FloatArray) -> FloatArray:
         return values[..., 0] if self._fitted().particles.single_output else values
@@ -325,8 +359,9 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n, d)
-            Held-out positions; those outside the fitted bounding box are left
-            out of the score, never extrapolated.
+            Held-out positions; those outside the fitted bounding box (in N-D,
+            also those farther than ``h_`` from every particle) are left out of
+            the score, never extrapolated.
         y : array-like of shape (n,) or (n, k)
             Held-out samples of f.
 
@@ -335,10 +370,13 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         float
             ``1 - SS_res / SS_tot`` (``-SS_res`` when ``y`` is constant).
         """
-        p = self._fitted().particles
-        q = V.check_points(X, "X", n_features=p.dim)
+        scheme = self._fitted()
+        p = scheme.particles
+        q = V.check_points(self._time_queries(X), "X", n_features=p.dim)
         target = V.check_values(y, len(q), "y").reshape(len(q), -1)
         inside = np.all((q >= p.lower) & (q <= p.upper), axis=1)
+        if p.dim > 1:
+            inside &= p.tree.query(q, k=1)[0] <= float(scheme.h) * (1 + 1e-9)
         if not inside.any():
             raise ValueError("score: no point of X lies inside the fitted data range")
         q, target = q[inside], target[inside]

@@ -22,8 +22,9 @@ from scipy import sparse
 
 from . import _validation as V
 from ._params import check_params
-from .estimator import ThirdDerivativeEstimator
-from .local.window1d import TAPER, THIN_MIN_PARTICLES
+from .estimator import ThirdDerivativeEstimator, _default_order
+from .local.window1d import THIN_MIN_PARTICLES
+from .local.windows import TAPER
 from .particles import ParticleSet
 from .schemes import SparseWeights, fit_corrected, rows_weight_matrix
 
@@ -99,6 +100,11 @@ def coordinates(values: Any, unit: str | None = None, name: str = "the index") -
     elif isinstance(values, pd.Series):
         idx = pd.Index(values.array)
     else:
+        if isinstance(values, np.ma.MaskedArray) and np.ma.is_masked(values):
+            raise ValueError(
+                f"{name} is a masked array with masked entries; coordinates cannot be missing "
+                "(drop those rows, or pass the mask as NaN in the samples)"
+            )
         arr = np.asarray(values)
         if arr.ndim != 1:
             raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}")
@@ -126,6 +132,8 @@ def coordinates(values: Any, unit: str | None = None, name: str = "the index") -
                 f"it has dtype {idx.dtype}" + (" (pass x=...)" if name == "the index" else "")
             )
         x = idx.to_numpy(dtype=np.float64, na_value=np.nan)
+        if kind in "iu":
+            V.check_int_precision(idx.to_numpy(), x, name)
     bad = ~np.isfinite(x)
     if bad.any():
         raise ValueError(f"{name} contains NaN, NaT or inf (first at row {np.flatnonzero(bad)[0]})")
@@ -176,6 +184,7 @@ def derivative_columns(
     """
     V.check_choice(nan_policy, "nan_policy", V.NAN_POLICIES)
     params = check_params(estimator_params, where="third_derivative")
+    _default_order(params["derivative"], 1)  # 1-D: None or (3,), on the fast path too
     params["nan_policy"] = "raise"
     est = ThirdDerivativeEstimator(**params)
     n, k = Y.shape
@@ -276,25 +285,68 @@ def third_derivative(
     """
     if not isinstance(obj, (pd.Series, pd.DataFrame)):
         raise TypeError(f"obj must be a pandas Series or DataFrame, got {type(obj).__name__}")
+    if len(obj) == 0:
+        raise ValueError(f"obj has no rows: a third derivative needs samples (shape {obj.shape})")
     frame = obj.to_frame() if isinstance(obj, pd.Series) else obj
     if x is None:
         coord = coordinates(obj.index, unit, "the index")
-    elif isinstance(obj, pd.DataFrame) and isinstance(x, Hashable) and x in obj.columns:
-        coord = coordinates(obj[x], unit, f"column {x!r}")
-        frame = obj.drop(columns=[x])
+    elif np.ndim(x) == 0 or _is_column(obj, x):
+        coord, frame = _column_coordinates(obj, x, unit)
     else:
         coord = coordinates(x, unit, "x")
         if len(coord) != len(obj):
             raise ValueError(f"length mismatch: obj has {len(obj)} rows but x has {len(coord)}")
     labels = list(frame.columns)
-    for label in labels:
-        if not pd.api.types.is_numeric_dtype(frame[label].dtype):
-            raise ValueError(f"column {label!r} must be numeric; it has dtype {frame[label].dtype}")
+    for j, label in enumerate(labels):
+        dtype = frame.dtypes.iloc[j]
+        if pd.api.types.is_complex_dtype(dtype):
+            raise ValueError(f"Complex data not supported: column {label!r} must be real")
+        if not pd.api.types.is_numeric_dtype(dtype):
+            raise ValueError(f"column {label!r} must be numeric; it has dtype {dtype}")
     Y = frame.to_numpy(dtype=np.float64, na_value=np.nan)
     values, _ = derivative_columns(coord, Y, labels, nan_policy, **estimator_params)
     if isinstance(obj, pd.Series):
         return pd.Series(values[:, 0], index=obj.index, name=obj.name)
     return pd.DataFrame(values, index=frame.index, columns=frame.columns)
+
+
+def _same_label(label: Any, x: Any) -> bool:
+    try:
+        return bool(label == x)
+    except (TypeError, ValueError):
+        return False
+
+
+def _is_column(obj: pd.Series | pd.DataFrame, x: Any) -> bool:
+    """Whether ``x`` is a column label of a DataFrame ``obj`` (a tuple label included)."""
+    if not isinstance(obj, pd.DataFrame) or not isinstance(x, Hashable):
+        return False
+    try:
+        return x in obj.columns
+    except (TypeError, ValueError):
+        return False
+
+
+def _column_coordinates(
+    obj: pd.Series | pd.DataFrame, x: Any, unit: str | None
+) -> tuple[FloatArray, pd.DataFrame]:
+    """``x`` a column label: that column's coordinates and the frame without it."""
+    if not isinstance(obj, pd.DataFrame):
+        raise ValueError(
+            f"x={x!r} is a single value: pass coordinates (one per row), or a column label "
+            "with a DataFrame obj"
+        )
+    hits = [j for j, label in enumerate(obj.columns) if _same_label(label, x)]
+    if len(hits) == 0:
+        shown = ", ".join(map(str, obj.columns[:10])) + (", ..." if obj.shape[1] > 10 else "")
+        raise ValueError(f"no column {x!r} in obj to use as x; columns are {shown}")
+    if len(hits) > 1:
+        raise ValueError(
+            f"column {x!r} appears {len(hits)} times in obj; rename the copies to use it as x"
+        )
+    rest = np.ones(obj.shape[1], dtype=bool)
+    rest[hits[0]] = False
+    return coordinates(obj.iloc[:, hits[0]], unit, f"column {x!r}"), obj.iloc[:, rest]
 
 
 __all__ = ["third_derivative"]

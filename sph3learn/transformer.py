@@ -1,9 +1,10 @@
 """``ThirdDerivativeTransformer``: f''' of every row of a matrix of signals.
 
 Rows are signals (spectra, curves) sampled at the shared coordinates ``x``.
-The scheme is linear in the samples, so ``fit`` builds the weights once as a
-sparse ``(n_out, n_features)`` matrix ``W`` and ``transform`` is one sparse
-product ``X @ W.T``.
+The scheme is linear in the samples, so ``fit`` builds the weights once as the
+fitted scheme's sparse factors of the ``(n_out, n_features)`` map ``W``
+(``weight_map_``), and ``transform`` applies them: ``X @ W.T`` without ever
+forming ``W``, which a wide ``h`` on many features makes dense in effect.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
@@ -35,8 +37,10 @@ def _as_coordinates(values: Any, name: str) -> FloatArray:
     arr = V._to_float_array(values, name)
     if arr.ndim != 1:
         raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"{name} is empty: pass at least one coordinate")
     V.check_finite(arr, name)
-    return arr
+    return np.array(arr, copy=True)  # the fitted state owns its coordinates
 
 
 class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
@@ -65,11 +69,15 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
 
     Attributes
     ----------
-    weights_ : scipy.sparse.csr_array of shape (n_out, n_features)
-        ``transform(X) = X @ weights_.T`` (to rounding).
     weight_map_ : SparseWeights
-        The same map as its factors, applied by ``transform`` in the order
-        ``predict`` computes (so the two agree far below the estimate's rounding).
+        The fitted map as its sparse factors, applied by ``transform`` in the
+        order ``predict`` computes (so the two agree far below the estimate's
+        rounding).  The only weights kept after ``fit``.
+    weights_ : scipy.sparse.csr_array of shape (n_out, n_features)
+        ``transform(X) = X @ weights_.T`` (to rounding): the product of
+        ``weight_map_``'s factors, formed anew on each access and not kept.
+        Possibly large: with a wide ``h`` it holds up to ``n_out * n_features``
+        non-zeros, which ``fit`` and ``transform`` never form.
     x_, x_out_ : ndarray
         Coordinates used.
     h_ : float
@@ -124,6 +132,8 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
 
     def _check_X(self, X: Any, reset: bool) -> FloatArray:
         V.check_choice(self.nan_policy, "nan_policy", V.NAN_POLICIES)
+        if isinstance(X, np.ma.MaskedArray):  # masked entries are missing samples
+            X = np.ma.filled(np.ma.asarray(X, dtype=np.float64), np.nan)
         X = validate_data(self, X, reset=reset, dtype=np.float64, ensure_all_finite="allow-nan")
         if np.isinf(X).any():
             r, c = np.argwhere(np.isinf(X))[0]
@@ -137,7 +147,7 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         return X
 
     def fit(self, X: Any, y: Any = None) -> ThirdDerivativeTransformer:
-        """Choose ``h`` and ``degree`` if needed and build ``weights_``.
+        """Choose ``h`` and ``degree`` if needed and build ``weight_map_``.
 
         Parameters
         ----------
@@ -171,7 +181,6 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         est.fit(x, X[complete].mean(axis=0))
         self.h_, self.degree_ = float(est.h_), est.degree_
         self.weight_map_ = rows_weight_matrix(est.scheme_, x_out)
-        self.weights_ = self.weight_map_.matrix()
         self.x_, self.x_out_ = x, x_out
         return self
 
@@ -186,16 +195,30 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         -------
         ndarray of shape (n_samples, n_out)
         """
-        check_is_fitted(self, "weights_")
+        check_is_fitted(self, "weight_map_")
         X = self._check_X(X, reset=False)
         W = self.weight_map_
         nan = np.isnan(X)
         if not nan.any():
             return np.ascontiguousarray(W.apply(X.T).T)
         out = np.ascontiguousarray(W.apply(np.where(nan, 0.0, X).T).T)
-        touched = (abs(self.weights_) @ nan.T.astype(np.float64)).T > 0
-        out[touched] = np.nan
+        touched = nan.T.astype(np.float64)  # paths from a NaN sample through the factors
+        for factor in reversed(W.factors):
+            pattern = sparse.csr_array(factor, copy=True)
+            pattern.data = (pattern.data != 0).astype(np.float64)
+            touched = pattern @ touched
+        out[touched.T > 0] = np.nan
         return out
+
+    @property
+    def weights_(self) -> sparse.csr_array:
+        """``W (n_out, n_features)`` with ``transform(X) = X @ W.T``, formed on each access.
+
+        The product of :attr:`weight_map_`'s factors; not kept by ``fit``.
+        Possibly large (up to ``n_out * n_features`` non-zeros for a wide ``h``).
+        """
+        check_is_fitted(self, "weight_map_")
+        return self.weight_map_.matrix()
 
     def get_feature_names_out(self, input_features: Any = None) -> NDArray[np.object_]:
         """Output names: ``"<input>_d3"``, or ``"d3_at_<x_out>"`` when ``x_out`` is given.
@@ -209,7 +232,7 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         -------
         ndarray of str objects
         """
-        check_is_fitted(self, "weights_")
+        check_is_fitted(self, "weight_map_")
         names_in = getattr(self, "feature_names_in_", None)
         if input_features is None:
             input_features = (

@@ -60,6 +60,11 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator param", "unknown nan_policy", "E(nan_policy='drop').fit(x, y)", "ValueError", r"unknown nan_policy 'drop'; choose one of raise, omit"),  # noqa: E501
     ("estimator param", "n_jobs = 0", "E(n_jobs=0).fit(x, y)", "ValueError", r"n_jobs must be None or a non-zero integer, got 0"),  # noqa: E501
     ("estimator param", "n_jobs a float", "E(n_jobs=2.5).fit(x, y)", "ValueError", r"n_jobs must be None or a non-zero integer, got 2.5"),  # noqa: E501
+    ("estimator param", "rtol < 0", "E(rtol=-1).fit(x, y)", "ValueError", r"rtol must be a finite number >= 0, got -1"),  # noqa: E501
+    ("estimator param", "rtol NaN", "E(rtol=float('nan')).fit(x, y)", "ValueError", r"rtol must be a finite number >= 0, got nan"),  # noqa: E501
+    ("estimator param", "rtol a string", "E(rtol='a').fit(x, y)", "TypeError", r"rtol must be a number, got str 'a'"),  # noqa: E501
+    ("estimator param", "derivative not integers", "E(derivative=(3.7, 0)).fit(x, y)", "ValueError", r"derivative must be a tuple of non-negative integers summing to 3 \(a third partial\), got \(3.7, 0\)"),  # noqa: E501
+    ("estimator param", "derivative (1, 2) on 1-D data", "E(derivative=(1, 2)).fit(x, y)", "ValueError", r"derivative=\(1, 2\): 1-D data have only d3/dx3, \(3,\)"),  # noqa: E501
     ("estimator fit", "X a scalar", "E().fit(1.0, y)", "ValueError", r"X must be an array of points, got a scalar"),  # noqa: E501
     ("estimator fit", "X 3-D", "E().fit(np.zeros((20, 1, 1)), y)", "ValueError", r"X must have shape \(n,\) or \(n, d\), got shape \(20, 1, 1\)"),  # noqa: E501
     ("estimator fit", "X empty", "E().fit([], [])", "ValueError", r"X is empty: at least one point is needed"),  # noqa: E501
@@ -69,6 +74,9 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator fit", "X holds inf", "E().fit(np.where(x > 0.5, np.inf, x), y)", "ValueError", r"X contains inf \(first at row 10\)"),  # noqa: E501
     ("estimator fit", "X non-numeric", "E().fit(['a'] * 20, y)", "ValueError", r"X must be numeric; it holds non-numeric values"),  # noqa: E501
     ("estimator fit", "X complex", "E().fit(x + 1j, y)", "ValueError", r"X must be real"),  # noqa: E501
+    ("estimator fit", "X masked", "E().fit(np.ma.array(x, mask=x > 0.5), y)", "ValueError", r"X is a masked array with 10 masked entries \(first at row 10\); positions cannot be missing"),  # noqa: E501
+    ("estimator fit", "X datetimes of shape (n, 2)", "E().fit(np.stack([pd.date_range('2024', periods=20).to_numpy()] * 2, axis=1), y)", "ValueError", r"datetime or timedelta X must be one-dimensional, got shape \(20, 2\)"),  # noqa: E501
+    ("estimator fit", "X integers beyond 2**53 collapse", "E().fit(2**62 + np.arange(20), y)", "ValueError", r"float64 loses the precision of X: its 20 distinct integers become 1 distinct float64 values"),  # noqa: E501
     ("estimator fit", "y a scalar", "E().fit(x, 1.0)", "ValueError", r"y must be an array of length 20, got a scalar"),  # noqa: E501
     ("estimator fit", "y of another length", "E().fit(x, y[:-1])", "ValueError", r"length mismatch: X has 20 points but y has 19 values"),  # noqa: E501
     ("estimator fit", "y 3-D", "E().fit(x, np.zeros((20, 1, 1)))", "ValueError", r"y must have shape \(n,\) or \(n, k\), got shape \(20, 1, 1\)"),  # noqa: E501
@@ -77,6 +85,7 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator fit", "y holds inf", "E().fit(x, np.where(x > 0.5, np.inf, y))", "ValueError", r"y contains inf \(first at row 10\)"),  # noqa: E501
     ("estimator fit", "y non-numeric", "E().fit(x, ['a'] * 20)", "ValueError", r"y must be numeric; it holds non-numeric values"),  # noqa: E501
     ("estimator fit", "y complex", "E().fit(x, y + 1j)", "ValueError", r"y must be real"),  # noqa: E501
+    ("estimator fit", "y masked (masked = NaN), nan_policy='raise'", "E().fit(x, np.ma.array(y, mask=x > 0.5))", "ValueError", r"y contains NaN \(first at row 10\).*nan_policy='omit'"),  # noqa: E501
     ("estimator fit", "y all NaN, nan_policy='omit'", "E(nan_policy='omit').fit(x, np.full(20, np.nan))", "ValueError", r"y is NaN at every row: nothing left to fit"),  # noqa: E501
     ("estimator fit", "df not shaped like y", "E(scheme='cspm').fit(x, y, df=np.zeros((20, 2)))", "ValueError", r"df must have the shape of y, \(20,\), got \(20, 2\)"),  # noqa: E501
     ("estimator fit", "d2f of another length", "E(scheme='cspm').fit(x, y, d2f=np.zeros(19))", "ValueError", r"length mismatch: X has 20 points but d2f has 19 values"),  # noqa: E501
@@ -89,6 +98,8 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator predict", "query outside [min x, max x]", "fitted.predict([1.5])", "ValueError", r"1 query point\(s\) lie outside the fitted data range.*does not extrapolate"),  # noqa: E501
     ("estimator predict", "1-D X after a 2-D fit", "fitted2.predict([0.5, 0.5])", "ValueError", r"X is 1-D \(shape \(2,\)\) but the estimator was fitted with 2 features. Reshape your data"),  # noqa: E501
     ("estimator predict", "2-D query outside the bounding box", "fitted2.predict([[0.5, 1.5]])", "ValueError", r"outside the fitted data range"),  # noqa: E501
+    ("estimator predict", "2-D query in a hole of the cloud", "E(h=0.2, degree=3).fit(np.c_[np.cos(np.arange(200) / 32), np.sin(np.arange(200) / 32)], np.zeros(200)).predict([[0.0, 0.0]])", "ValueError", r"1 query point\(s\) lie farther from every fitted particle than the neighbourhood radius 0.2; first is X\[0\], 1 from the nearest particle. sph3learn does not extrapolate"),  # noqa: E501
+    ("estimator predict", "datetime query after a numeric fit", "fitted.predict(pd.date_range('2024', periods=2))", "ValueError", r"X holds datetimes but the estimator was fitted on numbers; pass queries of the same kind"),  # noqa: E501
     ("estimator fit", "2-D X, derivative not a third partial", "E(derivative=(2, 2)).fit(np.random.default_rng(0).uniform(size=(50, 2)), np.zeros(50))", "ValueError", r"derivative must be 2 non-negative integers summing to 3"),  # noqa: E501
     ("estimator predict", "query NaN", "fitted.predict([np.nan])", "ValueError", r"X contains NaN \(first at row 0\)"),  # noqa: E501
     ("estimator predict", "query with 2 features", "fitted.predict(np.zeros((3, 2)))", "ValueError", r"X has 2 features, but the estimator was fitted with 1 features"),  # noqa: E501
@@ -100,9 +111,19 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator predict", "stencil node not a particle", "E(scheme='trapezoid').fit(x, y).predict([0.5013])", "ValueError", r"scheme='trapezoid' needs f at the stencil nodes of query 0 .* not fitted particles"),  # noqa: E501
     ("estimator predict", "stencil off the data, boundary='raise'", "E(scheme='simpson').fit(x, y).predict([0.0])", "ValueError", r"boundary='corrected' to fall back"),  # noqa: E501
     ("estimator predict", "order above degree", "fitted.predict_derivatives(x, orders=(5,))", "ValueError", r"derivative order 5 exceeds degree 4"),  # noqa: E501
+    ("estimator predict", "orders not integers", "fitted.predict_derivatives(x, orders=(1.5,))", "ValueError", r"orders must be non-negative integers, got \(1.5,\)"),  # noqa: E501
+    ("estimator predict", "orders negative", "fitted.predict_derivatives(x, orders=(-1,))", "ValueError", r"orders must be non-negative integers, got \(-1,\)"),  # noqa: E501
+    ("estimator predict", "orders empty", "fitted.predict_derivatives(x, orders=())", "ValueError", r"orders is empty: pass at least one derivative order"),  # noqa: E501
     ("estimator predict", "predict_derivatives of CSPM", "E(scheme='cspm', h=0.2).fit(x, y, df=3 * x**2, d2f=6 * x).predict_derivatives(x)", "ValueError", r"predict_derivatives needs scheme='corrected'"),  # noqa: E501
     ("estimator score", "no test point inside the range", "fitted.score([2.0], [1.0])", "ValueError", r"score: no point of X lies inside the fitted data range"),  # noqa: E501
     ("third_derivative", "not a Series/DataFrame", "third_derivative(np.zeros(5))", "TypeError", r"obj must be a pandas Series or DataFrame, got ndarray"),  # noqa: E501
+    ("third_derivative", "no rows", "third_derivative(pd.Series([], dtype=float))", "ValueError", r"obj has no rows"),  # noqa: E501
+    ("third_derivative", "complex samples", "third_derivative(pd.Series(y + 1j, index=x))", "ValueError", r"Complex data not supported: column 0 must be real"),  # noqa: E501
+    ("third_derivative", "x names no column", "third_derivative(pd.DataFrame({'a': y}), x='t')", "ValueError", r"no column 't' in obj to use as x; columns are a"),  # noqa: E501
+    ("third_derivative", "x a label with a Series", "third_derivative(pd.Series(y), x='t')", "ValueError", r"x='t' is a single value: pass coordinates \(one per row\), or a column label"),  # noqa: E501
+    ("third_derivative", "x column name twice", "third_derivative(pd.DataFrame(np.c_[x, x, y], columns=['t', 't', 'f']), x='t')", "ValueError", r"column 't' appears 2 times in obj; rename the copies"),  # noqa: E501
+    ("third_derivative", "x masked", "third_derivative(pd.Series(y), x=np.ma.array(x, mask=x > 0.5))", "ValueError", r"x is a masked array with masked entries"),  # noqa: E501
+    ("third_derivative", "integer index beyond 2**53", "third_derivative(pd.Series(y, index=2**62 + np.arange(20)))", "ValueError", r"float64 loses the precision of the index: its 20 distinct integers become 1"),  # noqa: E501
     ("third_derivative", "string index", "third_derivative(pd.Series(y, index=[str(i) for i in range(20)]))", "ValueError", r"the index must be numeric, datetime or timedelta to serve as x; .*\(pass x=...\)"),  # noqa: E501
     ("third_derivative", "bool index", "third_derivative(pd.Series([1.0, 2.0], index=[True, False]))", "ValueError", r"the index must be numeric, datetime or timedelta"),  # noqa: E501
     ("third_derivative", "x of another length", "third_derivative(pd.Series(y), x=x[:5])", "ValueError", r"length mismatch: obj has 20 rows but x has 5"),  # noqa: E501
@@ -119,6 +140,10 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("third_derivative", "bad degree", "third_derivative(pd.Series(y, index=x), degree=2)", "ValueError", r"degree must be between 3 and 15"),  # noqa: E501
     ("third_derivative", "bad window", "third_derivative(pd.Series(y, index=x), window='box')", "ValueError", r"unknown window 'box'"),  # noqa: E501
     ("third_derivative", "bad scheme (fixed h, degree)", "third_derivative(pd.Series(y, index=x), scheme='box', h=0.3, degree=4)", "ValueError", r"unknown scheme 'box'"),  # noqa: E501
+    ("third_derivative", "bad boundary (fixed h, degree)", "third_derivative(pd.Series(y, index=x), boundary='bogus', h=0.3, degree=4)", "ValueError", r"unknown boundary 'bogus'"),  # noqa: E501
+    ("third_derivative", "n_jobs = 0 (fixed h, degree)", "third_derivative(pd.Series(y, index=x), n_jobs=0, h=0.3, degree=4)", "ValueError", r"n_jobs must be None or a non-zero integer, got 0"),  # noqa: E501
+    ("third_derivative", "derivative (1, 2) (fixed h, degree)", "third_derivative(pd.Series(y, index=x), derivative=(1, 2), h=0.3, degree=4)", "ValueError", r"derivative=\(1, 2\): 1-D data have only d3/dx3"),  # noqa: E501
+    ("third_derivative", "rtol a string", "third_derivative(pd.Series(y, index=x), rtol='a')", "TypeError", r"rtol must be a number, got str 'a'"),  # noqa: E501
     ("third_derivative", "too few rows", "third_derivative(pd.Series(y[:3], index=x[:3]), h=0.3, degree=4)", "ValueError", r"too few particles: a degree-4 corrected fit needs at least 5 distinct x values, got 3"),  # noqa: E501
     ("third_derivative", "unknown estimator keyword", "third_derivative(pd.Series(y, index=x), hh=1)", "TypeError", r"unexpected keyword argument 'hh'"),  # noqa: E501
     ("transformer", "X 1-D", "T().fit(y)", "ValueError", r"Expected 2D array, got 1D array"),  # noqa: E501
@@ -127,6 +152,8 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("transformer", "x 2-D", "T(x=np.zeros((20, 2))).fit(np.zeros((2, 20)))", "ValueError", r"x must be one-dimensional, got shape \(20, 2\)"),  # noqa: E501
     ("transformer", "x holds NaN", "T(x=np.where(x > 0.5, np.nan, x)).fit(np.zeros((2, 20)))", "ValueError", r"x contains NaN \(first at row 10\)"),  # noqa: E501
     ("transformer", "x_out outside x", "T(x=x, x_out=[2.0]).fit(np.zeros((2, 20)))", "ValueError", r"1 query point\(s\) lie outside .* x_out\[0\]"),  # noqa: E501
+    ("transformer", "x_out empty", "T(x=x, x_out=[]).fit(np.zeros((2, 20)))", "ValueError", r"x_out is empty: pass at least one coordinate"),  # noqa: E501
+    ("transformer", "X masked (masked = NaN), nan_policy='raise'", "T().fit(np.ma.array(np.zeros((2, 20)), mask=np.eye(2, 20, dtype=bool)))", "ValueError", r"X contains NaN \(first at row 0, column 0\)"),  # noqa: E501
     ("transformer", "X holds inf", "T().fit(np.where(x > 0.5, np.inf, y)[None, :])", "ValueError", r"(Input X contains infinity|X contains inf)"),  # noqa: E501
     ("transformer", "X holds NaN, nan_policy='raise'", "T().fit(np.where(x > 0.5, np.nan, y)[None, :])", "ValueError", r"X contains NaN \(first at row 0, column 10\).*nan_policy='omit'"),  # noqa: E501
     ("transformer", "every row NaN, 'omit'", "T(nan_policy='omit').fit(np.where(x > 0.5, np.nan, y)[None, :])", "ValueError", r"every row of X contains NaN: no complete row to fit h from"),  # noqa: E501
