@@ -82,8 +82,7 @@ def map_queries(
     evaluate : callable
         Maps an array of queries (first axis) to an array or a dataclass of
         arrays (or ``None`` fields) whose first axis follows the queries, such
-        as :class:`~sph3learn.schemes.anchored1d.AnchoredEstimate` or
-        :class:`~sph3learn.schemes.localnd.LocalEstimateND`.
+        as :class:`~sph3learn.local.estimate.LocalEstimate`.
     queries : ndarray (Q,) or (Q, d)
     n_jobs : int
         Resolved thread count (:func:`resolve_n_jobs`).

@@ -4,13 +4,27 @@ import numpy as np
 import pytest
 
 from sph3learn import ThirdDerivativeEstimator
-from sph3learn.local.anchored1d import (
-    AnchorGrid,
-    anchored_1d,
-    anchored_weight_matrix,
-    needed_anchors,
-)
+from sph3learn.local.anchored import Lattice, anchored_estimate, anchored_weights, needed_nodes
+from sph3learn.local.estimate import FitSettings
+from sph3learn.local.neighbourhoods import SortedWindows
 from sph3learn.local.window1d import corrected_1d
+from sph3learn.schemes import SparseWeights
+
+
+def anchored_1d(x, f, q, h, degree, orders, need_norm=False):
+    nb = SortedWindows(x, h, FitSettings(degree))
+    orders = np.array(orders, dtype=np.intp)[:, None]
+    return anchored_estimate(nb, f, np.asarray(q)[:, None], orders, need_norm)
+
+
+def anchored_weight_matrix(x, q, h, degree, order):
+    nb = SortedWindows(x, h, FitSettings(degree))
+    factors = anchored_weights(nb, np.asarray(q)[:, None], np.array([order]), len(x))
+    return SparseWeights(factors).matrix()
+
+
+def lattice_1d(x, h):
+    return Lattice.for_box(x[:1], x[-1:], SortedWindows(x, h, FitSettings(4)).scale)
 
 
 @pytest.fixture
@@ -78,10 +92,11 @@ def test_reflection_and_grid_symmetry():
     fwd = anchored_1d(x, f, x, 0.1, 8, (3,)).values[:, 0, 0]
     back = anchored_1d(-x[::-1], f[::-1], -x[::-1], 0.1, 8, (3,)).values[::-1, 0, 0]
     np.testing.assert_allclose(back, -fwd, rtol=1e-7)
-    grid = AnchorGrid.for_data(x, 0.1)
-    assert grid.step <= 0.01 + 1e-15 and grid.position(np.array([grid.count]))[0] == x[-1]
-    assert needed_anchors(grid, x[:1]).tolist() == [0]  # the first particle: one anchor
-    assert needed_anchors(grid, x[-1:]).tolist() == [grid.count]
+    grid = lattice_1d(x, 0.1)
+    last = int(grid.count[0])
+    assert grid.step[0] <= 0.01 + 1e-15 and grid.position(np.array([last]))[0, 0] == x[-1]
+    assert needed_nodes(grid, x[:1, None]).tolist() == [0]  # the first particle: one anchor
+    assert needed_nodes(grid, x[-1:, None]).tolist() == [last]
 
 
 def test_estimator_predicts_few_points_like_many():
@@ -101,7 +116,7 @@ def test_narrow_h_fits_at_the_queries(scattered):
     # is fitted where it is, by the centred scheme, and the weight map agrees with it
     x, rng = scattered
     h = 3 * (x[-1] - x[0]) / len(x)
-    assert AnchorGrid.for_data(x, h).finer_than_data(len(x))
+    assert not SortedWindows(x, h, FitSettings(4)).anchors_pay(lattice_1d(x, h).nodes)
     f = np.cos(3 * x) + 1e-3 * rng.normal(size=len(x))
     q = x[::7]
     est = anchored_1d(x, f[:, None], q, h, 4, (3,), need_norm=True)

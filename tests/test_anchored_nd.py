@@ -5,8 +5,20 @@ import pytest
 from scipy.spatial import cKDTree
 
 from sph3learn import ThirdDerivativeEstimator
-from sph3learn.local.anchorednd import Lattice, anchored_nd, lattice_pays, taylor_indices
+from sph3learn.local.anchored import Lattice, anchored_estimate, taylor_indices
+from sph3learn.local.estimate import FitSettings
 from sph3learn.local.knn import corrected_nd, third_order_indices
+from sph3learn.local.neighbourhoods import NearestNeighbours
+
+
+def anchored_nd(tree, X, f, q, degree, orders, k, radius, need_norm=False):
+    nb = NearestNeighbours(tree, X, k, radius, FitSettings(degree))
+    return anchored_estimate(nb, f, q, orders, need_norm)
+
+
+def lattice_pays(X, radius):
+    nb = NearestNeighbours(None, X, 0, radius, FitSettings(4))
+    return nb.anchors_pay(Lattice.for_box(X.min(axis=0), X.max(axis=0), radius).nodes)
 
 
 @pytest.fixture
@@ -47,7 +59,8 @@ def test_close_to_per_query_fits_and_norm_is_an_upper_bound(cloud):
 def test_lattice_is_used_only_for_wide_neighbourhoods(cloud):
     X, _ = cloud
     assert taylor_indices(4, np.array([[3, 0]])).tolist() == [[3, 0], [4, 0], [3, 1]]
-    assert Lattice.for_data(X, 0.3).nodes <= 0.25 * len(X) and lattice_pays(X, 0.3)
+    lattice = Lattice.for_box(X.min(axis=0), X.max(axis=0), 0.3)
+    assert lattice.nodes <= 0.25 * len(X) and lattice_pays(X, 0.3)
     assert not lattice_pays(X, 0.05)  # exact-data K: one fit per query
     exact = ThirdDerivativeEstimator().fit(X, X[:, 0] ** 3)
     assert not exact.scheme_.anchored

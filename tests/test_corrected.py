@@ -102,7 +102,7 @@ def test_degenerate_windows_are_widened(rng):
     # a gap wider than the window: queries next to it need more particles
     x = np.concatenate([np.linspace(0, 0.3, 40), np.linspace(0.7, 1, 40)])
     r = corrected_1d(x, np.exp(x)[:, None], np.array([0.35, 0.5, 0.1]), 0.05, 4)
-    assert r.h[0] > 0.05 and r.h[1] > 0.05 and r.h[2] == pytest.approx(0.05)
+    assert r.reach[0] > 0.05 and r.reach[1] > 0.05 and r.reach[2] == pytest.approx(0.05)
     np.testing.assert_allclose(r.values[:, 0, 0], np.exp([0.35, 0.5, 0.1]), rtol=1e-2)
 
 

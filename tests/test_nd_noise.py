@@ -5,9 +5,9 @@ import pytest
 from scipy.spatial import cKDTree
 
 from sph3learn import ThirdDerivativeEstimator
+from sph3learn.local.knn import corrected_nd
 from sph3learn.selection.lepskii_nd import k_ladder, select_neighbours_lepskii
 from sph3learn.selection.noise import noise_std_nd
-from sph3learn.local.knn import corrected_nd
 
 
 def field(X):
@@ -38,8 +38,10 @@ def test_fixed_radius_is_exact_on_polynomials_and_uses_the_ball():
     r = corrected_nd(est.particles_.tree, X, f[:, None], q, 6, np.array([[3, 0]]), radius=0.1)
     balls = est.particles_.tree.query_ball_point(q, 0.1, return_length=True)
     widened = balls < 28  # fewer particles than the 28 basis functions: widened
-    assert np.array_equal(r.neighbours[~widened], balls[~widened])
-    assert np.all(r.neighbours[widened] >= 28)
+    assert widened.any() and np.all(r.reach[~widened] == 0.1)
+    assert np.all(r.reach[widened] > 0.1)
+    final = est.particles_.tree.query_ball_point(q[widened], r.reach[widened], return_length=True)
+    assert np.all(final >= 28)
 
 
 def test_fixed_radius_widens_then_refuses_a_line():
@@ -48,7 +50,7 @@ def test_fixed_radius_widens_then_refuses_a_line():
     est = ThirdDerivativeEstimator(h=1e-3).fit(X, f)  # every ball is empty: widened
     assert np.allclose(est.predict(X[:20]), 6.0, atol=1e-6)
     line = np.column_stack([np.linspace(0, 1, 100)] * 2)
-    with pytest.raises(ValueError, match="singular even with a radius .* wider than the data"):
+    with pytest.raises(ValueError, match="singular even with a radius as wide as the data"):
         ThirdDerivativeEstimator(h=0.1, degree=3).fit(line, line[:, 0] ** 3).predict(line[:3])
 
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from sph3learn import ThirdDerivativeEstimator
+from sph3learn.local.estimate import LocalEstimate
 from sph3learn.parallel import MIN_QUERIES_PER_JOB, map_queries, resolve_n_jobs
-from sph3learn.local.anchored1d import AnchoredEstimate
 
 
 def test_resolve_n_jobs():
@@ -22,7 +22,7 @@ def test_map_queries_restores_the_order_and_joins_fields():
     def evaluate(chunk):
         seen.append(len(chunk))
         assert np.all(np.diff(chunk) >= 0)  # 1-D chunks are sorted stretches
-        return AnchoredEstimate(chunk * 2.0, None)
+        return LocalEstimate(chunk * 2.0, None)
 
     out = map_queries(evaluate, q, 2)
     assert sorted(seen) == [MIN_QUERIES_PER_JOB + 3, MIN_QUERIES_PER_JOB + 4]

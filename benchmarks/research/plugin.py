@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from sph3learn.local.estimate import FitSettings
 from sph3learn.local.window1d import corrected_1d, min_particles
 from sph3learn.selection.exact import (
     N_PROBES,
@@ -163,14 +164,14 @@ def select_bandwidth_plugin(
             ),
         )
         h_pilot = max(h_pilot, (min_particles(q) + 2) * span / max(n - 1, 1))
-        pilot = corrected_1d(x, f, probes, h_pilot, q, orders=(p + 1,), window=window)
+        pilot = corrected_1d(x, f, probes, h_pilot, FitSettings(q, window), (p + 1,))
         m_p1 = pilot.values[:, 0, :]  # (P, k)
         bias_c = bias_constant(p, 3, window)
         hs = h_ladder(x, p, ratio=1.15)
         amse = np.full(len(hs), np.inf)
         for i, h in enumerate(hs):
             try:
-                r = corrected_1d(x, f, probes, h, p, window=window)
+                r = corrected_1d(x, f, probes, h, FitSettings(p, window))
             except ValueError:
                 continue
             if np.any(r.h > h * (1 + 1e-12)):

@@ -28,6 +28,8 @@ from numpy.typing import NDArray
 
 from ..kernels import window_weight
 from .basis import basis_derivatives, batched_cholesky, cholesky_solve
+from .estimate import FitSettings
+from .windows import WindowFrame
 
 FloatArray = NDArray[np.float64]
 
@@ -53,15 +55,10 @@ def legendre_monomial_matrix(degree: int) -> FloatArray:
 def moment_fit(
     x: FloatArray,
     f: FloatArray,
-    index: NDArray[np.intp],
-    valid: NDArray[np.bool_],
-    window_frame: tuple[FloatArray, FloatArray],
-    basis_frame: tuple[FloatArray, FloatArray],
+    frame: WindowFrame,
     queries: FloatArray,
-    degree: int,
+    fit: FitSettings,
     orders: tuple[int, ...],
-    window: str,
-    counts: FloatArray | None = None,
     need_norm: bool = True,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Values ``(Q, T, k)``, weight norms ``(Q, T)``, rounding ``(Q, T, k)`` and ``rcond``.
@@ -70,28 +67,22 @@ def moment_fit(
     ----------
     x, f : ndarray (n,), (n, k)
         Sorted particles and samples.
-    index, valid : ndarray (Q, m)
-        Padded neighbour indices and their mask.
-    window_frame : (ndarray (Q,), ndarray (Q,))
-        Window centres ``c`` and support radii ``s``: weights ``W(|x_j - c|/s)``.
-    basis_frame : (ndarray (Q,), ndarray (Q,))
-        Basis centres and radii: ``v = (x_j - mid)/rad`` lies in ``[-1, 1]``.
+    frame : WindowFrame
+        The block's padded windows, window frame ``(centre, scale)`` and basis
+        frame ``(mid, rad)``: weights ``W(|x_j - c|/s)``, ``v = (x_j - mid)/rad``.
     queries : ndarray (Q,)
         Query positions.
-    degree : int
-        Local polynomial degree ``p``.
+    fit : FitSettings
+        Degree, window and particle counts (the fit weight is ``W_j c_j`` and
+        the sample variance ``sigma^2 / c_j``).
     orders : tuple of int
         Derivative orders.
-    window : str
-        Window weight name.
-    counts : ndarray (n,), optional
-        Multiplicity of each particle (binned data: the fit weight is
-        ``W_j c_j`` and the sample variance ``sigma^2 / c_j``).
     need_norm : bool
         Compute the weight norms (else they are NaN and so is ``rounding``).
     """
-    centre, scale = window_frame
-    mid, rad = basis_frame
+    index, valid = frame.index, frame.valid
+    degree, window, counts = fit.degree, fit.window, fit.counts
+    centre, scale, mid, rad = frame.centre, frame.scale, frame.mid, frame.rad
     xn = x[index]
     W = window_weight(np.abs(xn - centre[:, None]) / scale[:, None], window) * valid
     V = (xn - mid[:, None]) / rad[:, None]

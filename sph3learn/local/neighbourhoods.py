@@ -1,75 +1,165 @@
-"""Neighbour windows, padded into rectangular blocks, and query chunking.
+"""Neighbourhoods behind one interface: the 1-D window, ``K`` nearest, and the ball.
 
-In 1-D the particles are sorted, so the neighbours of any interval are a
-contiguous index range found with two ``searchsorted`` calls; no tree and no
-Python lists are involved.  A block of queries becomes a rectangular
-``(n_queries, width)`` index array with a validity mask, which the schemes
-reduce with vectorised NumPy.  Memory is bounded by :func:`chunks`.
+Each neighbourhood knows how to fit at points (:meth:`Neighbourhood.estimate`
+for values, :meth:`Neighbourhood.fit_weights` for the weights themselves), the
+length ``scale`` that sets the anchor lattice, and whether anchoring pays
+(:mod:`sph3learn.local.anchored`).  All three widen a singular neighbourhood
+with :func:`sph3learn.local.windows.widen_until_solvable`.  The 1-D window on
+sorted particles is the fast special case (``searchsorted``, no tree).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from .estimate import FitSettings, LocalEstimate
+from .knn import Store, ball_fits, corrected_nd, knn_fits
+from .window1d import corrected_1d, corrected_weights_1d
+from .windows import TAPER
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-DEFAULT_BLOCK = 1 << 21
-"""Target number of (query, neighbour) pairs per chunk: ~16 MiB per float array."""
+MAX_ANCHOR_SHARE_ND = 0.25
+"""N-D: the anchor lattice is used only with at most this many nodes per particle
+(exact data, whose ``K`` is a few dozen, keep one fit per query)."""
 
 
-def interval_bounds(
-    x_sorted: FloatArray, left: FloatArray, right: FloatArray
-) -> tuple[IntArray, IntArray]:
-    """Index range ``[lo, hi)`` of the sorted particles inside each ``[left, right]``."""
-    lo = np.searchsorted(x_sorted, left, side="left")
-    hi = np.searchsorted(x_sorted, right, side="right")
-    return lo, hi
+class Neighbourhood(Protocol):
+    """What the anchored evaluation and the schemes ask of a neighbourhood."""
+
+    fit: FitSettings
+    scale: float
+    lower: FloatArray
+    upper: FloatArray
+
+    def estimate(
+        self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
+    ) -> LocalEstimate:
+        """Fits at ``queries (Q, d)`` for the multi-indices ``orders (T, d)``."""
+        ...
+
+    def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
+        """Fit at ``points`` in chunks; ``store(rows, index, weights)`` gets x-unit weights.
+
+        A point may be stored more than once (widened); the last store wins.
+        """
+        ...
+
+    def anchors_pay(self, nodes: int) -> bool:
+        """Whether a lattice of ``nodes`` anchors costs less than fitting at each query."""
+        ...
 
 
-def padded_windows(
-    lo: IntArray, hi: IntArray, n: int, stride: IntArray | None = None
-) -> tuple[IntArray, NDArray[np.bool_]]:
-    """Rectangular ``(Q, width)`` particle indices for the ranges ``[lo, hi)``.
+@dataclass(frozen=True)
+class SortedWindows:
+    """1-D windows of half-width ``h`` on sorted ``x`` (support ``TAPER h``)."""
 
-    Parameters
-    ----------
-    lo, hi : ndarray of int
-        Half-open index ranges, one per query.
-    n : int
-        Number of particles (indices are clipped to ``n - 1``).
-    stride : ndarray of int, optional
-        Take every ``stride``-th particle of each range (thinning).
+    x: FloatArray
+    h: float
+    fit: FitSettings
 
-    Returns
-    -------
-    index : ndarray of shape (Q, width)
-        Particle indices, padded with valid indices.
-    valid : ndarray of bool, shape (Q, width)
-        True where the index belongs to the range.
-    """
-    step = np.ones_like(lo) if stride is None else stride
-    count = (hi - lo + step - 1) // step
-    width = max(int(count.max()) if len(count) else 0, 1)
-    col = np.arange(width)
-    index = lo[:, None] + col[None, :] * step[:, None]
-    valid = col[None, :] < count[:, None]
-    np.minimum(index, n - 1, out=index)
-    return index, valid
+    @property
+    def scale(self) -> float:
+        """``h`` capped at half the span, as the fits cap it."""
+        return min(float(self.h), 0.5 * float(self.x[-1] - self.x[0]))
+
+    @property
+    def lower(self) -> FloatArray:
+        return self.x[:1]
+
+    @property
+    def upper(self) -> FloatArray:
+        return self.x[-1:]
+
+    def estimate(
+        self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
+    ) -> LocalEstimate:
+        orders_1d = tuple(int(o) for o in orders[:, 0])
+        return corrected_1d(self.x, f, queries[:, 0], self.h, self.fit, orders_1d, need_norm)
+
+    def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
+        x, h, p = self.x, self.scale, points[:, 0]
+        lo = np.searchsorted(x, p - TAPER * h)
+        hi = np.searchsorted(x, p + TAPER * h, "right")
+        width = int((hi - lo).max()) + 1
+        if self.fit.max_neighbours is not None:
+            width = min(width, self.fit.max_neighbours + 1)
+        per = max(1, self.fit.block // (width * (len(orders) + columns)))
+        orders_1d = tuple(int(o) for o in orders[:, 0])
+        for start in range(0, len(p), per):
+            rows = np.arange(start, min(start + per, len(p)))
+            ww = corrected_weights_1d(x, p[rows], h, self.fit, orders_1d)
+            store(rows, ww.index, ww.weights)
+
+    def anchors_pay(self, nodes: int) -> bool:
+        # anchors outnumbering the particles (h under ~10 spacings) save nothing
+        return nodes <= len(self.x)
 
 
-def chunks(n_items: int, per_item: int, block: int = DEFAULT_BLOCK) -> Iterator[slice]:
-    """Slices of ``range(n_items)`` holding about ``block / per_item`` items each."""
-    size = max(1, block // max(1, per_item))
-    for start in range(0, n_items, size):
-        yield slice(start, min(start + size, n_items))
+@dataclass(frozen=True)
+class NearestNeighbours:
+    """The ``k`` nearest particles of each point; ``scale`` is their typical radius."""
+
+    tree: cKDTree
+    x: FloatArray
+    k: int
+    scale: float
+    fit: FitSettings
+
+    @property
+    def lower(self) -> FloatArray:
+        return self.x.min(axis=0)
+
+    @property
+    def upper(self) -> FloatArray:
+        return self.x.max(axis=0)
+
+    def estimate(
+        self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
+    ) -> LocalEstimate:
+        return corrected_nd(self.tree, self.x, f, queries, self.fit, orders, neighbours=self.k)
+
+    def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
+        knn_fits(self.tree, self.x, points, self.k, self.fit, orders, columns, store, "anchor")
+
+    def anchors_pay(self, nodes: int) -> bool:
+        return nodes <= MAX_ANCHOR_SHARE_ND * len(self.x)
 
 
-def nearest_index(x_sorted: FloatArray, points: FloatArray) -> IntArray:
-    """Index of the sorted particle nearest to each point."""
-    j = np.clip(np.searchsorted(x_sorted, points), 1, len(x_sorted) - 1)
-    left_closer = (points - x_sorted[j - 1]) <= (x_sorted[j] - points)
-    return np.where(left_closer, j - 1, j)
+@dataclass(frozen=True)
+class Ball:
+    """Every particle within ``radius`` of each point."""
+
+    tree: cKDTree
+    x: FloatArray
+    radius: float
+    fit: FitSettings
+
+    @property
+    def scale(self) -> float:
+        return self.radius
+
+    @property
+    def lower(self) -> FloatArray:
+        return self.x.min(axis=0)
+
+    @property
+    def upper(self) -> FloatArray:
+        return self.x.max(axis=0)
+
+    def estimate(
+        self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
+    ) -> LocalEstimate:
+        return corrected_nd(self.tree, self.x, f, queries, self.fit, orders, radius=self.radius)
+
+    def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
+        ball_fits(self.tree, self.x, points, self.radius, self.fit, orders, columns, store)
+
+    def anchors_pay(self, nodes: int) -> bool:
+        return False  # a fixed radius keeps one fit per query

@@ -9,18 +9,20 @@ about the same number of particles and no stencil runs off the data.  The
 weights vanish continuously at the support's edge (a particle on the edge is
 not in or out by round-off) but not at the data's ends, where ``|x_j - c| <= h``
 keeps the end particle's weight at ``W(1/TAPER)``.  The local fit of
-:mod:`sph3learn.schemes.corrected` is evaluated at ``v_0 = (x - c)/s``.
+:mod:`sph3learn.local.basis` is evaluated at ``v_0 = (x - c)/s``.
 
 Windows come from ``searchsorted`` on the sorted positions.  A window holding
 more than ``max_neighbours`` particles is thinned to every ``k``-th one (exact
 data lose nothing measurable: the rounding floor still falls as ``h`` grows).
-Wide windows use the moment form of :mod:`sph3learn.schemes.moments1d`.
+Wide windows use the moment form of :mod:`sph3learn.local.moments1d`.
 Queries are processed in chunks of at most
-:data:`sph3learn.neighbours.DEFAULT_BLOCK` (query, neighbour) pairs.
+``FitSettings.block`` (query, neighbour) pairs; degenerate windows are widened
+by :func:`sph3learn.local.windows.widen_until_solvable`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,21 +30,19 @@ from numpy.typing import NDArray
 
 from ..kernels import window_weight
 from . import moments1d
-from .basis import RCOND_MIN, local_polynomial_weights
-from .neighbourhoods import DEFAULT_BLOCK, chunks, interval_bounds, padded_windows
+from .basis import local_polynomial_weights
+from .estimate import FitSettings, LocalEstimate
+from .windows import (
+    TAPER,
+    WindowFrame,
+    chunks,
+    interval_bounds,
+    padded_windows,
+    widen_until_solvable,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
-
-TAPER = 1.5
-"""Support radius over ``h``.  Measured on 51 i.i.d. particles (exp, sin,
-degree 11): a window that vanishes at the data's end loses about 10x there;
-with ``|x_0 - c| <= h = s / TAPER`` the end particle keeps ``W(2/3)``."""
-
-WIDEN_FACTOR = 1.5
-"""A degenerate neighbourhood (too few particles, ``rcond < RCOND_MIN``, or
-neighbours filling less than :data:`FILL_MIN` of the support) is retried with
-its ``h`` multiplied by this factor, up to half the data span."""
 
 FILL_MIN = 0.1
 """Smallest acceptable ratio ``rad / s`` of the neighbours' half-span to the
@@ -56,39 +56,13 @@ Filled windows have ``rad/s >= 0.8`` (``2/3`` at the cap, where every
 particle is inside), so this never widens a window of regular data."""
 
 MOMENT_RCOND_MIN = 1e-3
-"""Queries of the moment path (:mod:`sph3learn.schemes.moments1d`) whose
+"""Queries of the moment path (:mod:`sph3learn.local.moments1d`) whose
 ``rcond`` falls below this are recomputed by the direct path.  The moment
 path forms ``G`` from monomial moments, without iterative refinement: its
 error is about ``5e-11 / rcond`` relative (measured on clustered and geometric
 layouts, degrees 4-6, ``rcond`` 5e-7..2e-9: errors 1.5e-4..7e-3, the direct
 path 1e-10..4e-7 on the same windows).  Regular data have ``rcond >= 2e-2``
 (uniform and i.i.d., n = 201 and 2001, degrees 3-6), so they keep the fast path."""
-
-
-@dataclass(frozen=True)
-class LocalEstimate:
-    """Derivative estimates of a batch of queries.
-
-    Attributes
-    ----------
-    values : ndarray (Q, T, k)
-        ``d^r f / dx^r`` for each requested order ``r`` and output column.
-    weight_norm : ndarray (Q, T)
-        ``sqrt(sum_j w_j^2)`` in x units: the standard error per unit noise.
-    rounding : ndarray (Q, T, k)
-        ``eps * ||w||_2 * ||f_window||_2``, a bound on ``eps * sum_j |w_j f_j|``:
-        the size of the rounding error of the sum (the rounding floor).
-    h : ndarray (Q,)
-        Smoothing length actually used (after any widening).
-    rcond : ndarray (Q,)
-        Pivot ratio of each local Gram matrix.
-    """
-
-    values: FloatArray
-    weight_norm: FloatArray
-    rounding: FloatArray
-    h: FloatArray
-    rcond: FloatArray
 
 
 def min_particles(degree: int) -> int:
@@ -116,22 +90,14 @@ def exact_data_neighbours(degree: int, n: int | None = None) -> int | None:
     return max(24, 4 * (degree + 1))
 
 
-def _windows(
-    x: FloatArray, queries: FloatArray, h: FloatArray, max_neighbours: int | None
-) -> tuple[IntArray, NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Padded neighbour indices and mask, window centres and radii, basis centres and radii.
-
-    The window weight of particle ``j`` is ``W(|x_j - c| / s)``.  The polynomial
-    basis uses ``xi = (x_j - mid) / rad`` with ``[mid - rad, mid + rad]`` the span
-    of the neighbours actually present, so that ``|xi| <= 1`` fills the Legendre
-    interval at the ends of the data as well as inside (best conditioning).
-    """
+def _windows(x: FloatArray, queries: FloatArray, h: FloatArray, fit: FitSettings) -> WindowFrame:
+    """The block's windows: centres clipped ``h`` inside the ends, support ``TAPER h``."""
     centre = np.clip(queries, x[0] + h, x[-1] - h)
     scale = TAPER * h
     lo, hi = interval_bounds(x, centre - scale, centre + scale)
     stride = None
-    if max_neighbours is not None:
-        stride = np.maximum(1, -(-(hi - lo) // max_neighbours))
+    if fit.max_neighbours is not None:
+        stride = np.maximum(1, -(-(hi - lo) // fit.max_neighbours))
     index, valid = padded_windows(lo, hi, len(x), stride)
     count = valid.sum(axis=1)
     first = x[index[:, 0]]
@@ -139,37 +105,33 @@ def _windows(
     mid = 0.5 * (first + last)
     rad = 0.5 * (last - first)
     rad = np.where(rad > 0, rad, scale)
-    return index, valid, centre, scale, mid, rad
+    return WindowFrame(index, valid, centre, scale, mid, rad)
+
+
+def _usable(frame: WindowFrame, support: IntArray, degree: int) -> NDArray[np.bool_]:
+    """Windows with enough particles that fill at least :data:`FILL_MIN` of the support."""
+    return (support >= min_particles(degree)) & (frame.rad >= FILL_MIN * frame.scale)
 
 
 def _block_weights(
-    x: FloatArray,
-    queries: FloatArray,
-    h: FloatArray,
-    degree: int,
-    orders: tuple[int, ...],
-    window: str,
-    max_neighbours: int | None,
-    counts: FloatArray | None = None,
+    x: FloatArray, queries: FloatArray, h: FloatArray, fit: FitSettings, orders: tuple[int, ...]
 ) -> tuple[IntArray, FloatArray, FloatArray]:
     """Neighbour indices ``(Q, m)``, x-unit weights ``(Q, m, T)`` and ``rcond`` of a block.
 
     Padding entries carry zero weight.
     """
-    index, valid, centre, scale, mid, rad = _windows(x, queries, h, max_neighbours)
-    xn = x[index]
-    W = window_weight(np.abs(xn - centre[:, None]) / scale[:, None], window) * valid
-    if counts is not None:
-        W = W * counts[index]
+    fr = _windows(x, queries, h, fit)
+    xn = x[fr.index]
+    W = window_weight(np.abs(xn - fr.centre[:, None]) / fr.scale[:, None], fit.window) * fr.valid
+    if fit.counts is not None:
+        W = W * fit.counts[fr.index]
     order_idx = np.array(orders, dtype=np.intp)[:, None]
-    xi = (xn - mid[:, None]) / rad[:, None]
-    xi0 = ((queries - mid) / rad)[:, None]
-    lw = local_polynomial_weights(xi[:, :, None], W, xi0, degree, order_idx)
-    per_x = rad[:, None] ** -order_idx[:, 0][None, :].astype(float)  # (Q, T)
-    support = np.count_nonzero(W > 0, axis=1)
-    ok = (support >= min_particles(degree)) & (rad >= FILL_MIN * scale)
-    rcond = np.where(ok, lw.rcond, 0.0)
-    return index, lw.weights * per_x[:, None, :], rcond
+    xi = (xn - fr.mid[:, None]) / fr.rad[:, None]
+    xi0 = ((queries - fr.mid) / fr.rad)[:, None]
+    lw = local_polynomial_weights(xi[:, :, None], W, xi0, fit.degree, order_idx)
+    per_x = fr.rad[:, None] ** -order_idx[:, 0][None, :].astype(float)  # (Q, T)
+    ok = _usable(fr, np.count_nonzero(W > 0, axis=1), fit.degree)
+    return fr.index, lw.weights * per_x[:, None, :], np.where(ok, lw.rcond, 0.0)
 
 
 def _fit_block(
@@ -177,11 +139,8 @@ def _fit_block(
     f: FloatArray,
     queries: FloatArray,
     h: FloatArray,
-    degree: int,
+    fit: FitSettings,
     orders: tuple[int, ...],
-    window: str,
-    max_neighbours: int | None,
-    counts: FloatArray | None,
     need_norm: bool,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Values ``(Q, T, k)``, weight norms ``(Q, T)``, rounding ``(Q, T, k)`` and ``rcond``.
@@ -189,33 +148,18 @@ def _fit_block(
     Wide windows take the moment path; its queries with ``rcond <``
     :data:`MOMENT_RCOND_MIN` are redone by the direct path (iterative
     refinement).  A window whose neighbours fill less than :data:`FILL_MIN` of
-    the support gets ``rcond = 0`` (degenerate: the driver widens it).
+    the support gets ``rcond = 0`` (degenerate: the caller widens it).
     """
-    index, valid, centre, scale, mid, rad = _windows(x, queries, h, max_neighbours)
-    wide = index.shape[1] > moments1d.MIN_WIDTH_FACTOR * (degree + 1)
-    args = (degree, orders, window, max_neighbours, counts, need_norm)
-    if not (wide and degree <= moments1d.MAX_DEGREE):
-        return _direct_fit(x, f, queries, h, *args)
-    values, norm, rounding, rcond = moments1d.moment_fit(
-        x,
-        f,
-        index,
-        valid,
-        (centre, scale),
-        (mid, rad),
-        queries,
-        degree,
-        orders,
-        window,
-        counts,
-        need_norm,
-    )
-    support = np.count_nonzero(valid, axis=1)
-    ok = (support >= min_particles(degree)) & (rad >= FILL_MIN * scale)
+    fr = _windows(x, queries, h, fit)
+    wide = fr.index.shape[1] > moments1d.MIN_WIDTH_FACTOR * (fit.degree + 1)
+    if not (wide and fit.degree <= moments1d.MAX_DEGREE):
+        return _direct_fit(x, f, queries, h, fit, orders, need_norm)
+    values, norm, rounding, rcond = moments1d.moment_fit(x, f, fr, queries, fit, orders, need_norm)
+    ok = _usable(fr, np.count_nonzero(fr.valid, axis=1), fit.degree)
     rcond = np.where(ok, rcond, 0.0)
     redo = np.flatnonzero(ok & (rcond < MOMENT_RCOND_MIN))
     if len(redo):
-        out = _direct_fit(x, f, queries[redo], h[redo], *args)
+        out = _direct_fit(x, f, queries[redo], h[redo], fit, orders, need_norm)
         values[redo], norm[redo], rounding[redo], rcond[redo] = out
     return values, norm, rounding, rcond
 
@@ -225,46 +169,20 @@ def _direct_fit(
     f: FloatArray,
     queries: FloatArray,
     h: FloatArray,
-    degree: int,
+    fit: FitSettings,
     orders: tuple[int, ...],
-    window: str,
-    max_neighbours: int | None,
-    counts: FloatArray | None,
     need_norm: bool,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """:func:`_fit_block` from explicit per-neighbour weights (:func:`_block_weights`)."""
-    index, w, rcond = _block_weights(x, queries, h, degree, orders, window, max_neighbours, counts)
+    index, w, rcond = _block_weights(x, queries, h, fit, orders)
     fn = f[index]  # (Q, m, k)
     values = np.einsum("qmt,qmk->qtk", w, fn)
-    inv_count = 1.0 if counts is None else 1.0 / counts[index][:, :, None]
+    inv_count = 1.0 if fit.counts is None else 1.0 / fit.counts[index][:, :, None]
     norm = np.sqrt(np.einsum("qmt,qmt->qt", w, w * inv_count))
     used = np.any(w != 0, axis=2)  # padding carries zero weight
     f_norm = np.sqrt(np.einsum("qm,qmk,qmk->qk", used.astype(float), fn, fn))
     rounding = np.finfo(float).eps * norm[:, :, None] * f_norm[:, None, :]
     return values, norm, rounding, rcond
-
-
-def _widen(
-    queries: FloatArray,
-    hq: FloatArray,
-    rcond: FloatArray,
-    todo: IntArray,
-    cap: float,
-    degree: int,
-    n: int,
-) -> IntArray:
-    """Queries of ``todo`` to retry wider (``hq`` updated in place); raise if at the cap."""
-    bad = todo[rcond[todo] < RCOND_MIN]
-    stuck = bad[hq[bad] >= cap]
-    if len(stuck):
-        q = int(stuck[0])
-        raise ValueError(
-            f"the degree-{degree} local fit at query {q} (x={queries[q]!r}) is singular even "
-            f"with all {n} particles (rcond={rcond[q]:.1e}); use a lower degree or more "
-            "distinct particles"
-        )
-    hq[bad] = np.minimum(hq[bad] * WIDEN_FACTOR, cap)
-    return bad
 
 
 def _prepare(
@@ -278,6 +196,17 @@ def _prepare(
     cap = 0.5 * float(x[-1] - x[0])
     hq = np.minimum(np.broadcast_to(np.asarray(h, dtype=np.float64), (len(queries),)), cap)
     return hq.copy(), cap
+
+
+def _singular(x: FloatArray, queries: FloatArray, degree: int) -> Callable[[int, float], str]:
+    def describe(q: int, rcond: float) -> str:
+        return (
+            f"the degree-{degree} local fit at query {q} (x={queries[q]!r}) is singular even "
+            f"with all {len(x)} particles (rcond={rcond:.1e}); use a lower degree or more "
+            "distinct particles"
+        )
+
+    return describe
 
 
 @dataclass(frozen=True)
@@ -294,31 +223,27 @@ def corrected_weights_1d(
     x: FloatArray,
     queries: FloatArray,
     h: float | FloatArray,
-    degree: int,
+    fit: FitSettings | int,
     orders: tuple[int, ...] = (3,),
-    window: str = "triweight",
-    max_neighbours: int | None = None,
-    counts: FloatArray | None = None,
 ) -> WindowWeights:
-    """The corrected scheme's weights themselves, for reuse across many signals.
+    """The corrected fit's weights themselves, for reuse across many signals.
 
     Same neighbourhoods, widening and errors as :func:`corrected_1d`, but the
     weights are returned (unchunked: ``Q * width * len(orders)`` floats) so
     that they can be applied to many ``f`` sampled at the same ``x``, e.g. as a
-    sparse matrix.  ``counts`` (multiplicities of merged particles) weight the
-    fit as in :func:`corrected_1d`.
+    sparse matrix.
     """
-    hq, cap = _prepare(x, queries, h, degree)
+    fit = FitSettings.of(fit)
+    hq, cap = _prepare(x, queries, h, fit.degree)
     Q = len(queries)
-    rcond = np.empty(Q)
     passes: list[tuple[IntArray, IntArray, FloatArray]] = []
-    todo = np.arange(Q)
-    while len(todo):
-        index, w, rcond[todo] = _block_weights(
-            x, queries[todo], hq[todo], degree, orders, window, max_neighbours, counts
-        )
+
+    def run(todo: IntArray) -> FloatArray:
+        index, w, rcond = _block_weights(x, queries[todo], hq[todo], fit, orders)
         passes.append((todo, index, w))
-        todo = _widen(queries, hq, rcond, todo, cap, degree, len(x))
+        return rcond
+
+    rcond = widen_until_solvable(hq, cap, run, _singular(x, queries, fit.degree))
     width = max(p[1].shape[1] for p in passes)
     index = np.zeros((Q, width), dtype=np.intp)
     weights = np.zeros((Q, width, len(orders)))
@@ -335,12 +260,8 @@ def corrected_1d(
     f: FloatArray,
     queries: FloatArray,
     h: float | FloatArray,
-    degree: int,
+    fit: FitSettings | int,
     orders: tuple[int, ...] = (3,),
-    window: str = "triweight",
-    max_neighbours: int | None = None,
-    block: int = DEFAULT_BLOCK,
-    counts: FloatArray | None = None,
     need_norm: bool = True,
 ) -> LocalEstimate:
     """Moment-corrected derivative estimates at 1-D query points.
@@ -355,20 +276,11 @@ def corrected_1d(
         Query positions inside ``[x[0], x[-1]]``.
     h : float or ndarray (Q,)
         Smoothing length (support radius ``TAPER * h``); capped at half the span.
-    degree : int
-        Local polynomial degree ``p >= max(orders)``.
+    fit : FitSettings or int
+        Degree ``p >= max(orders)``, window, thinning cap, counts, block size
+        (an int is the degree with default settings).
     orders : tuple of int
         Derivative orders to return (3 for f''').
-    window : str
-        Window weight, see :data:`sph3learn.kernels.WINDOWS`.
-    max_neighbours : int, optional
-        Thin windows holding more particles than this to every ``k``-th one.
-    block : int
-        Target ``(query, neighbour)`` pairs per chunk.
-    counts : ndarray (n,), optional
-        Multiplicity of each particle, for binned data (see
-        :func:`sph3learn.particles.bin_consecutive`): each sample counts
-        ``c_j`` times in the fit and has variance ``sigma^2 / c_j``.
     need_norm : bool
         Whether ``weight_norm`` (and ``rounding``) are needed; skipping them
         saves about a third of the work of wide windows.
@@ -376,36 +288,32 @@ def corrected_1d(
     Returns
     -------
     LocalEstimate
+        With ``reach`` the ``h`` used per query (after any widening).
 
     Raises
     ------
     ValueError
         If a window stays degenerate even when widened to the whole data.
     """
-    hq, cap = _prepare(x, queries, h, degree)
-    Q = len(queries)
-    k = f.shape[1]
-    T = len(orders)
+    fit = FitSettings.of(fit)
+    hq, cap = _prepare(x, queries, h, fit.degree)
+    Q, T, k = len(queries), len(orders), f.shape[1]
     values = np.empty((Q, T, k))
     norm = np.empty((Q, T))
     rounding = np.empty((Q, T, k))
-    rcond = np.empty(Q)
-    todo = np.arange(Q)
-    while len(todo):
+    rcond_all = np.empty(Q)
+
+    def run(todo: IntArray) -> FloatArray:
         s = TAPER * hq[todo]
         lo, hi = interval_bounds(x, queries[todo] - s, queries[todo] + s)
         width = int((hi - lo).max()) + 1
-        if max_neighbours is not None:
-            width = min(width, max_neighbours + 1)
-        per_item = width * (degree + 1 + T + k)
-
-        def run(part: slice, todo: IntArray = todo) -> None:
+        if fit.max_neighbours is not None:
+            width = min(width, fit.max_neighbours + 1)
+        for part in chunks(len(todo), width * (fit.degree + 1 + T + k), fit.block):
             sel = todo[part]
-            args = (degree, orders, window, max_neighbours, counts, need_norm)
-            out = _fit_block(x, f, queries[sel], hq[sel], *args)
-            values[sel], norm[sel], rounding[sel], rcond[sel] = out
+            out = _fit_block(x, f, queries[sel], hq[sel], fit, orders, need_norm)
+            values[sel], norm[sel], rounding[sel], rcond_all[sel] = out
+        return rcond_all[todo]
 
-        for part in chunks(len(todo), per_item, block):
-            run(part)
-        todo = _widen(queries, hq, rcond, todo, cap, degree, len(x))
+    rcond = widen_until_solvable(hq, cap, run, _singular(x, queries, fit.degree))
     return LocalEstimate(values, norm, rounding, hq, rcond)

@@ -26,10 +26,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..local.anchored1d import anchored_1d, anchored_weight_matrix
-from ..local.anchorednd import anchored_nd, lattice_pays
-from ..local.knn import basis_size, corrected_nd, default_neighbours
-from ..local.window1d import TAPER, exact_data_neighbours, min_particles
+from ..local.anchored import Lattice, anchored_estimate, anchored_weights
+from ..local.estimate import FitSettings
+from ..local.knn import basis_size, default_neighbours
+from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
+from ..local.window1d import exact_data_neighbours, min_particles
+from ..local.windows import TAPER
 from ..parallel import map_queries
 from ..particles import ParticleSet
 from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
@@ -85,7 +87,8 @@ class CorrectedScheme:
     max_neighbours : int or None
         1-D thinning cap of exact data (``None``: every particle counts).
     anchored : bool
-        N-D: whether fits run on the anchor lattice (1-D decides per ``h``).
+        N-D ``K`` nearest: whether fits run on the anchor lattice (reported; the
+        neighbourhood decides it the same way at every evaluation).
     choice : BandwidthChoice or NeighbourChoice or None
         Diagnostics of the automatic choice.
     noise : ndarray (k,) or None
@@ -116,54 +119,38 @@ class CorrectedScheme:
         """``h``, ``degree``, ``neighbours`` and the choice's diagnostics."""
         return {"h": self.h, "degree": self.degree, "neighbours": self.neighbours}
 
-    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
-        """Estimates of the multi-indices ``orders (T, d)`` at ``queries (Q, d)``."""
+    def neighbourhood(self) -> Neighbourhood:
+        """The engine's neighbourhood of this setting (1-D window, ``K`` nearest or ball)."""
         p = self.particles
-        if int(orders.sum(axis=1).max()) > self.degree:
-            raise ValueError(
-                f"derivative order {int(orders.sum(axis=1).max())} exceeds degree {self.degree}"
-            )
+        fit = FitSettings(self.degree, self.window, self.max_neighbours, p.counts)
         if p.dim == 1:
-            order_1d = tuple(int(o) for o in orders[:, 0])
+            return SortedWindows(p.x1, self.h, fit)
+        if self.radius is not None:
+            return Ball(p.tree, p.x, self.radius, fit)
+        assert self.neighbours is not None
+        return NearestNeighbours(p.tree, p.x, self.neighbours, self.h, fit)
 
-            def run(chunk: FloatArray) -> Estimate:
-                est = anchored_1d(
-                    p.x1, p.f, chunk, self.h, self.degree, order_1d, self.window,
-                    self.max_neighbours, p.counts, need_norm,
-                )  # fmt: skip
-                return Estimate(est.values, est.weight_norm)
+    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+        """Estimates of the multi-indices ``orders (T, d)`` at ``queries (Q, d)``.
 
-            return map_queries(run, queries[:, 0], self.n_jobs)
-
-        def run_nd(chunk: FloatArray) -> Estimate:
-            if self.anchored:
-                assert self.neighbours is not None
-                est = anchored_nd(
-                    p.tree, p.x, p.f, chunk, self.degree, orders, self.neighbours, self.h,
-                    window=self.window, need_norm=need_norm,
-                )  # fmt: skip
-            else:
-                est = corrected_nd(
-                    p.tree, p.x, p.f, chunk, self.degree, orders, self.neighbours,
-                    window=self.window, radius=self.radius,
-                )  # fmt: skip
-            return Estimate(est.values, est.weight_norm if need_norm else None)
-
-        return map_queries(run_nd, queries, self.n_jobs)
+        Anchored fits where they pay (:mod:`sph3learn.local.anchored`), else one
+        fit per query; split over ``n_jobs`` threads.
+        """
+        top = int(orders.sum(axis=1).max())
+        if top > self.degree:
+            raise ValueError(f"derivative order {top} exceeds degree {self.degree}")
+        nb, f = self.neighbourhood(), self.particles.f
+        return map_queries(
+            lambda chunk: anchored_estimate(nb, f, chunk, orders, need_norm), queries, self.n_jobs
+        )
 
     def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
-        """``W (Q, n)`` with ``W.apply(particles.f)`` equal to :meth:`evaluate` (1-D).
+        """``W (Q, n)`` with ``W.apply(particles.f)`` equal to :meth:`evaluate`.
 
         Anchored: the Taylor blend ``C`` after the anchors' weights ``A``.
         """
-        p = self.particles
-        if p.dim != 1:
-            raise ValueError("weight matrices of the corrected scheme are 1-D only")
-        out = anchored_weight_matrix(
-            p.x1, queries[:, 0], self.h, self.degree, int(order[0]), self.window,
-            self.max_neighbours, p.counts, factors=True,
-        )  # fmt: skip
-        return SparseWeights(out if isinstance(out, tuple) else (out,))
+        factors = anchored_weights(self.neighbourhood(), queries, order, self.particles.n)
+        return SparseWeights(factors)
 
 
 def estimate_noise(particles: ParticleSet, window: str) -> FloatArray:
@@ -289,7 +276,10 @@ def _fit_nd(
     sample = p.x[np.linspace(0, p.n - 1, min(p.n, 256)).astype(np.intp)]
     radius, _ = p.tree.query(sample, k=[neighbours])
     typical = float(np.median(radius))
-    return CorrectedScheme(
-        p, typical, degree_used, window, neighbours=neighbours,
-        anchored=lattice_pays(p.x, typical), choice=choice, noise=noise, n_jobs=n_jobs,
+    scheme = CorrectedScheme(
+        p, typical, degree_used, window, neighbours=neighbours, choice=choice, noise=noise,
+        n_jobs=n_jobs,
     )  # fmt: skip
+    lattice = Lattice.for_box(p.lower, p.upper, typical)
+    scheme.anchored = scheme.neighbourhood().anchors_pay(lattice.nodes)
+    return scheme

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from scipy import sparse
 
 from ..kernels import KERNELS, Kernel
-from ..local.neighbourhoods import (
+from ..local.windows import (
     DEFAULT_BLOCK,
     chunks,
     interval_bounds,

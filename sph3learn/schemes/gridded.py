@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
 
-from ..local.neighbourhoods import nearest_index
+from ..local.windows import nearest_index
 from ..particles import GRID_RTOL, ParticleSet, UniformGrid, grid_deviation
 from .base import Estimate, SparseWeights
 from .corrected import CorrectedScheme, estimate_noise, fit_corrected

@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ..local.neighbourhoods import interval_bounds
-from ..local.window1d import TAPER, corrected_1d, exact_data_neighbours, min_particles
+from ..local.estimate import FitSettings
+from ..local.window1d import corrected_1d, exact_data_neighbours, min_particles
+from ..local.windows import TAPER, interval_bounds
 
 FloatArray = NDArray[np.float64]
 
@@ -154,14 +155,13 @@ def ladder_estimates(
     cap = exact_data_neighbours(degree, len(x)) if max_neighbours == "auto" else max_neighbours
     P = len(probes)
     h_all = np.repeat(hs[levels], P)
+    fit = FitSettings(degree, window, cap)
     try:  # every (level, probe) pair in one batched call
-        r = corrected_1d(
-            x, f, np.tile(probes, len(levels)), h_all, degree, window=window, max_neighbours=cap
-        )
+        r = corrected_1d(x, f, np.tile(probes, len(levels)), h_all, fit)
     except ValueError:  # some level is singular even when widened: score level by level
         for i in levels:
             try:
-                one = corrected_1d(x, f, probes, hs[i], degree, window=window, max_neighbours=cap)
+                one = corrected_1d(x, f, probes, hs[i], fit)
             except ValueError:
                 continue
             shrink = (
@@ -204,7 +204,7 @@ def _store(est, stoch, levels, r, h_asked, sigma, shrink=1.0, tolerate=False) ->
     ``shrink`` (scalar or per query) multiplies the rounding bound; with
     ``tolerate``, levels with at most :data:`WIDENED_SHARE` widened probes keep them."""
     P = est.shape[1]
-    widened = (r.h > h_asked * (1 + 1e-12)).reshape(len(levels), P)
+    widened = (r.reach > h_asked * (1 + 1e-12)).reshape(len(levels), P)
     if tolerate:
         widened &= widened.mean(axis=1, keepdims=True) > WIDENED_SHARE
     values = r.values[:, 0, :].reshape(len(levels), P, -1)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ..local.estimate import FitSettings
 from ..local.window1d import corrected_1d, min_particles
 from .exact import (
     N_PROBES,
@@ -143,7 +144,7 @@ def select_bandwidth_lepskii(
         if degree_shift and k < len(hs) - 1 and len(x) >= 2 * min_particles(p + degree_shift):
             # undersmooth by degree: keep h, raise the degree, so the bias that
             # Lepskii allows (up to kappa * s) drops below the noise
-            lifted = corrected_1d(x, f, probes, hs[k], p + degree_shift, window=window)
+            lifted = corrected_1d(x, f, probes, hs[k], FitSettings(p + degree_shift, window))
             noise = sig[None, :] * lifted.weight_norm[:, 0, None]
             s_lift = np.sqrt(noise**2 + lifted.rounding[:, 0, :] ** 2).max(axis=1)
             degree, err = p + degree_shift, float(np.median(s_lift)) * (1 + lift_bias)

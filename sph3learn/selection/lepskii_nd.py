@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from ..local.estimate import FitSettings
 from ..local.knn import basis_size, corrected_nd, default_neighbours, third_order_indices
 from .lepskii import lepskii_levels
 
@@ -160,7 +161,7 @@ def select_neighbours_lepskii(
         resolved: list[bool] = []
         levels = np.zeros(P, dtype=np.intp)
         for i, k in enumerate(ks):
-            r = corrected_nd(tree, x, f, probes, p, orders, int(k), window=window)
+            r = corrected_nd(tree, x, f, probes, FitSettings(p, window), orders, int(k))
             norm = r.weight_norm[:, :, None]
             est.append(r.values.reshape(P, -1))
             s = np.sqrt((sigma * norm) ** 2 + (eps_f * norm * np.sqrt(k)) ** 2)

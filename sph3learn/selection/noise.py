@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ..local.basis import RCOND_MIN
+from ..local.estimate import FitSettings
 from ..local.knn import basis_size, knn_weights
 from ..local.window1d import corrected_weights_1d, min_particles
 
@@ -85,7 +86,7 @@ def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatA
                 continue
             h = 0.5 * max(neighbours, 2 * min_particles(degree)) * spacing
             try:
-                w = corrected_weights_1d(x, x[rows], h, degree, orders=(0,), window=window)
+                w = corrected_weights_1d(x, x[rows], h, FitSettings(degree, window), (0,))
             except ValueError:
                 continue
             sigma = pilot_sigma(f, rows, w.index, w.weights[:, :, 0])
@@ -158,7 +159,7 @@ def noise_std_nd(
         k = min(n, int(np.ceil(1.3 * basis_size(dim, degree))) + 2 * dim)
         if n < k + 2:
             break
-        index, w, rcond = knn_weights(tree, x, x[rows], k, degree, zero, window)
+        index, w, rcond = knn_weights(tree, x, x[rows], k, FitSettings(degree, window), zero)
         sigma = pilot_sigma(f, rows, index, w[:, :, 0], rcond >= RCOND_MIN)
         if sigma is not None:
             estimates.append(sigma)
