@@ -12,9 +12,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sph3learn.local.window1d import min_particles
-from sph3learn.selection.exact import (
+from sph3learn.selection.ladder import (
     N_PROBES,
     BandwidthChoice,
+    LadderSpec,
     h_ladder,
     ladder_estimates,
     probe_indices,
@@ -154,7 +155,7 @@ def select_bandwidth_mse(
     fits: dict[int, tuple[FloatArray, FloatArray]] = {}
     for p in sorted(set(degrees) | {p + 2 for p in degrees}):
         if n >= 2 * min_particles(p):
-            fits[p] = ladder_estimates(x, data, probes, hs, p, scale, window, None)
+            fits[p] = ladder_estimates(x, data, probes, hs, p, LadderSpec(scale, window))
     P = len(probes)
     cut = int(np.floor(trim * P)) if P > 2 * int(np.floor(trim * P)) + 2 else 0
     inner = slice(cut, P - cut)

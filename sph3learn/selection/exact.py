@@ -19,14 +19,20 @@ disagree early, so ``"auto"`` picks a smaller ``h`` and a lower degree there.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 from numpy.typing import NDArray
 
-from ..local.estimate import FitSettings
-from ..local.window1d import corrected_1d, exact_data_neighbours, min_particles
-from ..local.windows import TAPER, interval_bounds
+from ..local.window1d import min_particles
+from ..local.windows import TAPER
+from .ladder import (
+    LADDER_RATIO,
+    N_PROBES,
+    BandwidthChoice,
+    LadderSpec,
+    h_ladder,
+    ladder_estimates,
+    probe_indices,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -35,18 +41,8 @@ DEGREES = (4, 6, 8, 10, 12)
 polynomial theory favours for a third derivative (same interior order as
 ``p + 1``, better behaved at the ends)."""
 
-LADDER_RATIO = 1.3
 KAPPA = 2.0
 ERROR_QUANTILE = 0.9
-N_PROBES = 48
-ROUNDING_RMS = 0.6
-"""Max rounding error over the particles per ``eps ||w||_2 ||f||_2 / sqrt(m)``
-(:func:`window_counts`), as :func:`select_bandwidth` scores it.  Scanned on 201
-i.i.d. particles (exp, sin 4x, sin 2 pi x, Gaussian bump; seeds 0-3): with
-1/sqrt(12) (the standard deviation) ``h="auto"`` lands up to 2.5x the error
-minimum (exp), with 1.2 up to 13x (sin 2 pi x); 0.6 stays within 1.7x except
-for sin 2 pi x (4.3x)."""
-
 FIRST_STAGE_WINDOW = 2048
 """The ladder is first climbed to windows of about this many particles, then in
 stages of 4x wider windows while some degree's error has not clearly risen
@@ -61,158 +57,6 @@ RISE_LEVELS = 3
 
 RISE_FACTOR = 10.0
 """How far above its minimum a degree's error must be at the widest computed level."""
-
-WIDENED_SHARE = 0.125
-"""Largest share of probes whose window ``predict`` widens, for a level still to be scored."""
-
-
-@dataclass(frozen=True)
-class BandwidthChoice:
-    """The outcome of :func:`select_bandwidth`.
-
-    Attributes
-    ----------
-    h : float
-        Chosen half-width.
-    degree : int
-        Chosen polynomial degree.
-    expected_error : float
-        Estimated absolute error of f''' at the chosen setting (largest over
-        the probes; their 90th percentile with a fixed degree).
-    ladders : dict
-        Per scored degree: the ``h`` ladder and the estimated error on it.
-
-    Examples
-    --------
-    >>> BandwidthChoice(h=0.2, degree=8, expected_error=1e-9)
-    BandwidthChoice(h=0.2, degree=8, expected_error=1e-09)
-    """
-
-    h: float
-    degree: int
-    expected_error: float
-    ladders: dict[int, dict[str, FloatArray]] = field(repr=False, default_factory=dict)
-
-
-def probe_indices(n: int, n_probes: int = N_PROBES) -> NDArray[np.intp]:
-    """Evenly spaced particle ranks, both ends included."""
-    return np.unique(np.linspace(0, n - 1, min(n, n_probes)).round().astype(np.intp))
-
-
-def h_ladder(
-    x: FloatArray, degree: int, ratio: float = LADDER_RATIO, support: float = 1.0
-) -> FloatArray:
-    """Half-widths from about ``(p + 2) / (2 support)`` mean spacings up to half the span.
-
-    With ``support=TAPER`` the first window's support ``2 TAPER h`` spans just
-    ``p + 2`` mean spacings, the smallest that holds a degree-``p`` fit on a
-    grid: an under-resolved signal is most accurate there (KdV soliton, 301
-    points on [-20, 20]: degree 12 there errs 3.4e-7 of the largest f''',
-    at the former start, 1.5x wider, 3e-4).  The noisy selectors keep
-    ``support=1``.
-    """
-    span = float(x[-1] - x[0])
-    spacing = span / max(len(x) - 1, 1)
-    h0 = 0.5 * (min_particles(degree) + 1) * spacing
-    top = 0.5 * span
-    if h0 >= top:
-        return np.array([top])
-    # rungs below h0 continue the same geometric grid (the rungs above are unchanged)
-    below = int(np.floor(np.log(support * (1 + 1e-9)) / np.log(ratio)))
-    count = int(np.ceil(np.log(top / h0) / np.log(ratio))) + 1
-    return np.minimum(h0 * ratio ** np.arange(-below, count), top)
-
-
-def ladder_estimates(
-    x: FloatArray,
-    f: FloatArray,
-    probes: FloatArray,
-    hs: FloatArray,
-    degree: int,
-    sigma: FloatArray,
-    window: str,
-    max_neighbours: int | None | str,
-    as_predicted: bool = False,
-) -> tuple[FloatArray, FloatArray]:
-    """Estimates and stochastic errors, each ``(L, P, k)``, of one degree on a ladder.
-
-    Entries whose window is too small for the degree (it had to be widened)
-    are ``inf``, so they never win.  The stochastic error is
-    ``sqrt(sigma^2 ||w||^2 + r^2)`` with ``r`` the rounding bound
-    ``eps ||w||_2 ||f||_2``.  With ``as_predicted`` the ladder scores what
-    ``predict`` returns at each fixed ``h``: ``r`` is replaced by its typical
-    size ``ROUNDING_RMS r / sqrt(m)`` (:func:`window_counts`), and a level
-    keeps the widened estimates of up to :data:`WIDENED_SHARE` of its probes
-    (only the rest of a level is then ``inf``).
-    """
-    est = np.full((len(hs), len(probes), f.shape[1]), np.inf)
-    stoch = np.full_like(est, np.inf)
-    spacing = float(x[-1] - x[0]) / max(len(x) - 1, 1)
-    needs = (min_particles(degree) + 1) * spacing * (1 - 1e-9)
-    levels = np.flatnonzero(2 * TAPER * hs >= needs)
-    if len(levels) == 0:
-        return est, stoch
-    cap = exact_data_neighbours(degree, len(x)) if max_neighbours == "auto" else max_neighbours
-    P = len(probes)
-    h_all = np.repeat(hs[levels], P)
-    fit = FitSettings(degree, window, cap)
-    try:  # every (level, probe) pair in one batched call
-        r = corrected_1d(x, f, np.tile(probes, len(levels)), h_all, fit)
-    except ValueError:  # some level is singular even when widened: score level by level
-        for i in levels:
-            try:
-                one = corrected_1d(x, f, probes, hs[i], fit)
-            except ValueError:
-                continue
-            shrink = (
-                ROUNDING_RMS / np.sqrt(window_counts(x, probes, hs[i], cap)) if as_predicted else 1
-            )
-            _store(est, stoch, np.array([i]), one, hs[i] * np.ones(P), sigma, shrink, as_predicted)
-        return est, stoch
-    shrink = 1.0
-    if as_predicted:
-        shrink = ROUNDING_RMS / np.sqrt(window_counts(x, np.tile(probes, len(levels)), h_all, cap))
-    _store(est, stoch, levels, r, h_all, sigma, shrink, as_predicted)
-    return est, stoch
-
-
-def window_counts(
-    x: FloatArray, queries: FloatArray, h: float | FloatArray, cap: int | None
-) -> FloatArray:
-    """Particles ``m`` in each query's window (after thinning to ``cap``), at least 1.
-
-    The rounding bound ``r = eps ||w||_2 ||f||_2`` assumes every rounding error
-    at its largest and aligned with ``w``.  Independent errors of at most
-    ``eps/2`` relative (standard deviation ``eps / sqrt(12)``) in the ``f_j``
-    give an error of standard deviation ``eps sqrt(sum_j w_j^2 f_j^2) / sqrt(12)``,
-    about ``r / sqrt(12 m)`` for slowly varying ``f``.  Measured (sin 4x, 1000
-    i.i.d. particles, degree 10, ``m`` ~ 100): the max error over the particles
-    at small ``h`` is 1/30 of the largest ``r``; ``sqrt(12 m)`` = 35.
-    """
-    h = np.broadcast_to(np.asarray(h, dtype=np.float64), np.shape(queries))
-    centre = np.clip(queries, x[0] + h, x[-1] - h)
-    lo, hi = interval_bounds(x, centre - TAPER * h, centre + TAPER * h)
-    m = (hi - lo).astype(np.float64)
-    if cap is not None:
-        m = np.ceil(m / np.maximum(1.0, np.ceil(m / cap)))
-    return np.maximum(m, 1.0)
-
-
-def _store(est, stoch, levels, r, h_asked, sigma, shrink=1.0, tolerate=False) -> None:  # type: ignore[no-untyped-def]
-    """Write a batched ladder result into ``est``/``stoch``; widened windows stay ``inf``.
-
-    ``shrink`` (scalar or per query) multiplies the rounding bound; with
-    ``tolerate``, levels with at most :data:`WIDENED_SHARE` widened probes keep them."""
-    P = est.shape[1]
-    widened = (r.reach > h_asked * (1 + 1e-12)).reshape(len(levels), P)
-    if tolerate:
-        widened &= widened.mean(axis=1, keepdims=True) > WIDENED_SHARE
-    values = r.values[:, 0, :].reshape(len(levels), P, -1)
-    noise = sigma[None, :] * r.weight_norm[:, 0, None]
-    rounding = r.rounding[:, 0, :] * np.reshape(shrink, (-1, 1))
-    s = np.sqrt(noise**2 + rounding**2).reshape(len(levels), P, -1)
-    est[levels] = np.where(widened[:, :, None], np.inf, values)
-    stoch[levels] = np.where(widened[:, :, None], np.inf, s)
 
 
 def _degree_errors(
@@ -267,7 +111,7 @@ def _refine(
     probes: FloatArray,
     best: BandwidthChoice,
     degrees: list[int],
-    args: tuple[FloatArray, str, int | None | str, bool],
+    spec: LadderSpec,
     cache: dict[int, tuple[FloatArray, FloatArray]],
     hs: FloatArray,
 ) -> BandwidthChoice:
@@ -288,7 +132,7 @@ def _refine(
         return best
     local = {}
     for d in used:
-        est, stoch = ladder_estimates(x, f, probes, trial, d, *args)
+        est, stoch = ladder_estimates(x, f, probes, trial, d, spec)
         local[d] = (np.concatenate([cache[d][0][k : k + 1], est]),
                     np.concatenate([cache[d][1][k : k + 1], stoch]))  # fmt: skip
     err = _degree_errors(local, used)[-1][1]
@@ -407,7 +251,7 @@ def select_bandwidth(
     sigma = np.broadcast_to(np.asarray(noise_std, dtype=np.float64), (f.shape[1],))
     needed = [degrees[0], degrees[0] + 2] if fixed_degree else list(degrees)
     ladder = h_ladder(x, needed[0], support=TAPER)
-    args = (sigma, window, max_neighbours, not fixed_degree)
+    spec = LadderSpec(sigma, window, max_neighbours, as_predicted=not fixed_degree)
     spacing = float(x[-1] - x[0]) / max(len(x) - 1, 1)
     # typical window size per level (all levels at once if the data have no span)
     particles = 2 * TAPER * ladder / spacing if spacing > 0 else np.zeros_like(ladder)
@@ -417,7 +261,7 @@ def select_bandwidth(
     while True:  # climb the ladder in stages until every degree's error has clearly risen
         hs = ladder[:count]
         for d in needed:
-            est, stoch = ladder_estimates(x, f, probes, hs[done:], d, *args)
+            est, stoch = ladder_estimates(x, f, probes, hs[done:], d, spec)
             old = cache.get(d, (est[:0], stoch[:0]))
             cache[d] = (np.concatenate([old[0], est]), np.concatenate([old[1], stoch]))
         done = count
@@ -445,7 +289,7 @@ def select_bandwidth(
         goal = max(2.0 * best.expected_error, rtol * typical)
         best = min((c for c in per_degree if c.expected_error <= goal), key=lambda c: c.degree)
     if best is not None and not fixed_degree:
-        best = _refine(x, f, probes, best, needed, args, cache, hs)
+        best = _refine(x, f, probes, best, needed, spec, cache, hs)
     if best is None and fixed_degree and len(x) >= min_particles(degrees[0]):
         # too few particles to score against degree p + 2: use the widest window
         return BandwidthChoice(float(hs[-1]), degrees[0], float("inf"), ladders)

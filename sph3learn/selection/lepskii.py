@@ -16,13 +16,15 @@ from numpy.typing import NDArray
 
 from ..local.estimate import FitSettings
 from ..local.window1d import corrected_1d, min_particles
-from .exact import (
+from .exact import select_bandwidth
+from .ladder import (
     N_PROBES,
     BandwidthChoice,
+    LadderSpec,
     h_ladder,
     ladder_estimates,
     probe_indices,
-    select_bandwidth,
+    stochastic_error,
 )
 
 FloatArray = NDArray[np.float64]
@@ -132,7 +134,7 @@ def select_bandwidth_lepskii(
         if len(x) < 2 * min_particles(p):
             continue
         hs = h_ladder(x, p, ratio=1.2)
-        est, stoch = ladder_estimates(x, f, probes, hs, p, sig, window, None)
+        est, stoch = ladder_estimates(x, f, probes, hs, p, LadderSpec(sig, window))
         valid = np.all(np.isfinite(est), axis=(1, 2))
         if not valid.any():
             continue
@@ -145,8 +147,9 @@ def select_bandwidth_lepskii(
             # undersmooth by degree: keep h, raise the degree, so the bias that
             # Lepskii allows (up to kappa * s) drops below the noise
             lifted = corrected_1d(x, f, probes, hs[k], FitSettings(p + degree_shift, window))
-            noise = sig[None, :] * lifted.weight_norm[:, 0, None]
-            s_lift = np.sqrt(noise**2 + lifted.rounding[:, 0, :] ** 2).max(axis=1)
+            s_lift = stochastic_error(
+                sig[None, :], lifted.weight_norm[:, 0, None], lifted.rounding[:, 0, :]
+            ).max(axis=1)
             degree, err = p + degree_shift, float(np.median(s_lift)) * (1 + lift_bias)
         if best is None or err < best.expected_error:
             best = BandwidthChoice(float(hs[k]), degree, err)

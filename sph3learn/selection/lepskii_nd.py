@@ -30,7 +30,8 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ..local.estimate import FitSettings
-from ..local.knn import basis_size, corrected_nd, default_neighbours, third_order_indices
+from ..local.knn import basis_size, corrected_nd, third_order_indices
+from .ladder import k_ladder, probe_indices, stochastic_error
 from .lepskii import lepskii_levels
 
 FloatArray = NDArray[np.float64]
@@ -38,7 +39,6 @@ FloatArray = NDArray[np.float64]
 NOISY_DEGREES_ND = (4, 6)
 """Candidate total degrees for noisy N-D data (``p - 3`` odd)."""
 
-K_LADDER_RATIO = 1.3
 N_PROBES_ND = 64
 RESOLVED_SHARE = 0.25
 """Lepskii's level is raised to the first ``K`` whose noise is at most this share of
@@ -69,24 +69,6 @@ class NeighbourChoice:
     degree: int
     expected_error: float
     ladders: dict[int, dict[str, FloatArray]]
-
-
-def k_ladder(n: int, dim: int, degree: int, ratio: float = K_LADDER_RATIO) -> NDArray[np.intp]:
-    """``K_0 r^i`` from :func:`default_neighbours` up to ``n``, distinct integers.
-
-    Examples
-    --------
-    >>> k_ladder(100, 2, 4).tolist()
-    [34, 44, 57, 75, 97, 100]
-    """
-    k0 = min(n, default_neighbours(dim, degree))
-    count = int(np.ceil(np.log(n / k0) / np.log(ratio))) + 1 if n > k0 else 1
-    return np.unique(np.minimum(np.round(k0 * ratio ** np.arange(count)), n).astype(np.intp))
-
-
-def probe_rows(n: int, n_probes: int = N_PROBES_ND) -> NDArray[np.intp]:
-    """Evenly spaced particle indices (the fitted order is deterministic)."""
-    return np.unique(np.linspace(0, n - 1, min(n, n_probes)).round().astype(np.intp))
 
 
 def _resolved(est: FloatArray, stoch: FloatArray) -> bool:
@@ -147,7 +129,7 @@ def select_neighbours_lepskii(
     """
     n, dim = x.shape
     orders = third_order_indices(dim)
-    probes = x[probe_rows(n, n_probes)]
+    probes = x[probe_indices(n, n_probes)]
     P = len(probes)
     settled = int(np.floor(quantile * (P - 1))) + 1  # dead probes that fix the quantile
     eps_f = np.finfo(float).eps * np.max(np.abs(f), axis=0)
@@ -164,7 +146,7 @@ def select_neighbours_lepskii(
             r = corrected_nd(tree, x, f, probes, FitSettings(p, window), orders, int(k))
             norm = r.weight_norm[:, :, None]
             est.append(r.values.reshape(P, -1))
-            s = np.sqrt((sigma * norm) ** 2 + (eps_f * norm * np.sqrt(k)) ** 2)
+            s = stochastic_error(sigma, norm, eps_f * norm * np.sqrt(k))
             stoch.append(s.reshape(P, -1))
             levels = lepskii_levels(np.array(est), np.array(stoch), kappa)
             resolved.append(_resolved(est[-1], stoch[-1]))

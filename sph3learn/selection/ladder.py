@@ -1,0 +1,255 @@
+"""The skeleton every selector shares: probes, ladders, ladder estimates, the stochastic error.
+
+A selector (:mod:`.exact`, :mod:`.lepskii`, :mod:`.lepskii_nd`) evaluates the
+corrected fit at a few probe points on a ladder of neighbourhood sizes (1-D
+half-widths ``h``, N-D neighbour counts ``K``) and chooses one rung.  This
+module holds what they share:
+
+* :func:`probe_indices` -- evenly spaced probe ranks, both ends included;
+* :func:`h_ladder` and :func:`k_ladder` -- geometric ladders;
+* :func:`stochastic_error` -- ``s = sqrt((sigma ||w||)^2 + r^2)``, the one
+  formula for the noise and rounding error of an estimate;
+* :func:`ladder_estimates` -- one degree's estimates and stochastic errors on a
+  1-D ladder, under a :class:`LadderSpec`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..local.estimate import FitSettings, LocalEstimate
+from ..local.knn import default_neighbours
+from ..local.window1d import corrected_1d, exact_data_neighbours, min_particles
+from ..local.windows import TAPER, interval_bounds
+
+FloatArray = NDArray[np.float64]
+
+LADDER_RATIO = 1.3
+K_LADDER_RATIO = 1.3
+N_PROBES = 48
+ROUNDING_RMS = 0.6
+"""Max rounding error over the particles per ``eps ||w||_2 ||f||_2 / sqrt(m)``
+(:func:`window_counts`), as :func:`select_bandwidth` scores it.  Scanned on 201
+i.i.d. particles (exp, sin 4x, sin 2 pi x, Gaussian bump; seeds 0-3): with
+1/sqrt(12) (the standard deviation) ``h="auto"`` lands up to 2.5x the error
+minimum (exp), with 1.2 up to 13x (sin 2 pi x); 0.6 stays within 1.7x except
+for sin 2 pi x (4.3x)."""
+
+WIDENED_SHARE = 0.125
+"""Largest share of probes whose window ``predict`` widens, for a level still to be scored."""
+
+
+@dataclass(frozen=True)
+class BandwidthChoice:
+    """The outcome of :func:`select_bandwidth`.
+
+    Attributes
+    ----------
+    h : float
+        Chosen half-width.
+    degree : int
+        Chosen polynomial degree.
+    expected_error : float
+        Estimated absolute error of f''' at the chosen setting (largest over
+        the probes; their 90th percentile with a fixed degree).
+    ladders : dict
+        Per scored degree: the ``h`` ladder and the estimated error on it.
+
+    Examples
+    --------
+    >>> BandwidthChoice(h=0.2, degree=8, expected_error=1e-9)
+    BandwidthChoice(h=0.2, degree=8, expected_error=1e-09)
+    """
+
+    h: float
+    degree: int
+    expected_error: float
+    ladders: dict[int, dict[str, FloatArray]] = field(repr=False, default_factory=dict)
+
+
+@dataclass(frozen=True)
+class LadderSpec:
+    """How a 1-D ladder is scored (what the old positional ``args`` tuple carried).
+
+    Attributes
+    ----------
+    sigma : ndarray (k,)
+        Noise standard deviation per column (0 for exact data).
+    window : str
+        Window weight of the fits.
+    max_neighbours : int, None or "auto"
+        Thinning cap; ``"auto"`` thins each degree to
+        :func:`~sph3learn.local.window1d.exact_data_neighbours`.
+    as_predicted : bool
+        Score what ``predict`` returns at each fixed ``h``: the rounding bound is
+        replaced by its typical size ``ROUNDING_RMS r / sqrt(m)``
+        (:func:`window_counts`), and a level keeps the widened estimates of up
+        to :data:`WIDENED_SHARE` of its probes.
+    """
+
+    sigma: FloatArray
+    window: str = "triweight"
+    max_neighbours: int | None | str = None
+    as_predicted: bool = False
+
+
+def stochastic_error(
+    sigma: FloatArray, weight_norm: FloatArray, rounding: FloatArray
+) -> FloatArray:
+    """``sqrt((sigma ||w||)^2 + r^2)``: noise and rounding of an estimate, per column.
+
+    ``sigma (k,)``, ``weight_norm (..., 1)`` broadcast against ``rounding (..., k)``.
+
+    Examples
+    --------
+    >>> float(stochastic_error(np.array([3.0]), np.array([1.0]), np.array([4.0]))[0])
+    5.0
+    """
+    return np.sqrt((sigma * weight_norm) ** 2 + rounding**2)
+
+
+def k_ladder(n: int, dim: int, degree: int, ratio: float = K_LADDER_RATIO) -> NDArray[np.intp]:
+    """``K_0 r^i`` from :func:`~sph3learn.local.knn.default_neighbours` up to ``n``, distinct.
+
+    Examples
+    --------
+    >>> k_ladder(100, 2, 4).tolist()
+    [34, 44, 57, 75, 97, 100]
+    """
+    k0 = min(n, default_neighbours(dim, degree))
+    count = int(np.ceil(np.log(n / k0) / np.log(ratio))) + 1 if n > k0 else 1
+    return np.unique(np.minimum(np.round(k0 * ratio ** np.arange(count)), n).astype(np.intp))
+
+
+def probe_indices(n: int, n_probes: int = N_PROBES) -> NDArray[np.intp]:
+    """Evenly spaced particle ranks, both ends included."""
+    return np.unique(np.linspace(0, n - 1, min(n, n_probes)).round().astype(np.intp))
+
+
+def h_ladder(
+    x: FloatArray, degree: int, ratio: float = LADDER_RATIO, support: float = 1.0
+) -> FloatArray:
+    """Half-widths from about ``(p + 2) / (2 support)`` mean spacings up to half the span.
+
+    With ``support=TAPER`` the first window's support ``2 TAPER h`` spans just
+    ``p + 2`` mean spacings, the smallest that holds a degree-``p`` fit on a
+    grid: an under-resolved signal is most accurate there (KdV soliton, 301
+    points on [-20, 20]: degree 12 there errs 3.4e-7 of the largest f''',
+    at the former start, 1.5x wider, 3e-4).  The noisy selectors keep
+    ``support=1``.
+    """
+    span = float(x[-1] - x[0])
+    spacing = span / max(len(x) - 1, 1)
+    h0 = 0.5 * (min_particles(degree) + 1) * spacing
+    top = 0.5 * span
+    if h0 >= top:
+        return np.array([top])
+    # rungs below h0 continue the same geometric grid (the rungs above are unchanged)
+    below = int(np.floor(np.log(support * (1 + 1e-9)) / np.log(ratio)))
+    count = int(np.ceil(np.log(top / h0) / np.log(ratio))) + 1
+    return np.minimum(h0 * ratio ** np.arange(-below, count), top)
+
+
+def ladder_estimates(
+    x: FloatArray,
+    f: FloatArray,
+    probes: FloatArray,
+    hs: FloatArray,
+    degree: int,
+    spec: LadderSpec,
+) -> tuple[FloatArray, FloatArray]:
+    """Estimates and stochastic errors, each ``(L, P, k)``, of one degree on a ladder.
+
+    Entries whose window is too small for the degree (it had to be widened)
+    are ``inf``, so they never win.  The stochastic error is
+    ``sqrt(sigma^2 ||w||^2 + r^2)`` with ``r`` the rounding bound
+    ``eps ||w||_2 ||f||_2``.  With ``as_predicted`` the ladder scores what
+    ``predict`` returns at each fixed ``h``: ``r`` is replaced by its typical
+    size ``ROUNDING_RMS r / sqrt(m)`` (:func:`window_counts`), and a level
+    keeps the widened estimates of up to :data:`WIDENED_SHARE` of its probes
+    (only the rest of a level is then ``inf``).
+    """
+    est = np.full((len(hs), len(probes), f.shape[1]), np.inf)
+    stoch = np.full_like(est, np.inf)
+    spacing = float(x[-1] - x[0]) / max(len(x) - 1, 1)
+    needs = (min_particles(degree) + 1) * spacing * (1 - 1e-9)
+    levels = np.flatnonzero(2 * TAPER * hs >= needs)
+    if len(levels) == 0:
+        return est, stoch
+    sigma, window, as_predicted = spec.sigma, spec.window, spec.as_predicted
+    cap = exact_data_neighbours(degree, len(x)) if spec.max_neighbours == "auto" else None
+    if spec.max_neighbours != "auto":
+        cap = spec.max_neighbours  # type: ignore[assignment]
+    P = len(probes)
+    h_all = np.repeat(hs[levels], P)
+    fit = FitSettings(degree, window, cap)
+    try:  # every (level, probe) pair in one batched call
+        r = corrected_1d(x, f, np.tile(probes, len(levels)), h_all, fit)
+    except ValueError:  # some level is singular even when widened: score level by level
+        for i in levels:
+            try:
+                one = corrected_1d(x, f, probes, hs[i], fit)
+            except ValueError:
+                continue
+            shrink = (
+                ROUNDING_RMS / np.sqrt(window_counts(x, probes, hs[i], cap)) if as_predicted else 1
+            )
+            _store(est, stoch, np.array([i]), one, hs[i] * np.ones(P), sigma, shrink, as_predicted)
+        return est, stoch
+    shrink = 1.0
+    if as_predicted:
+        shrink = ROUNDING_RMS / np.sqrt(window_counts(x, np.tile(probes, len(levels)), h_all, cap))
+    _store(est, stoch, levels, r, h_all, sigma, shrink, as_predicted)
+    return est, stoch
+
+
+def window_counts(
+    x: FloatArray, queries: FloatArray, h: float | FloatArray, cap: int | None
+) -> FloatArray:
+    """Particles ``m`` in each query's window (after thinning to ``cap``), at least 1.
+
+    The rounding bound ``r = eps ||w||_2 ||f||_2`` assumes every rounding error
+    at its largest and aligned with ``w``.  Independent errors of at most
+    ``eps/2`` relative (standard deviation ``eps / sqrt(12)``) in the ``f_j``
+    give an error of standard deviation ``eps sqrt(sum_j w_j^2 f_j^2) / sqrt(12)``,
+    about ``r / sqrt(12 m)`` for slowly varying ``f``.  Measured (sin 4x, 1000
+    i.i.d. particles, degree 10, ``m`` ~ 100): the max error over the particles
+    at small ``h`` is 1/30 of the largest ``r``; ``sqrt(12 m)`` = 35.
+    """
+    h = np.broadcast_to(np.asarray(h, dtype=np.float64), np.shape(queries))
+    centre = np.clip(queries, x[0] + h, x[-1] - h)
+    lo, hi = interval_bounds(x, centre - TAPER * h, centre + TAPER * h)
+    m = (hi - lo).astype(np.float64)
+    if cap is not None:
+        m = np.ceil(m / np.maximum(1.0, np.ceil(m / cap)))
+    return np.maximum(m, 1.0)
+
+
+def _store(
+    est: FloatArray,
+    stoch: FloatArray,
+    levels: NDArray[np.intp],
+    r: LocalEstimate,
+    h_asked: FloatArray,
+    sigma: FloatArray,
+    shrink: FloatArray | float = 1.0,
+    tolerate: bool = False,
+) -> None:
+    """Write a batched ladder result into ``est``/``stoch``; widened windows stay ``inf``.
+
+    ``shrink`` (scalar or per query) multiplies the rounding bound; with
+    ``tolerate``, levels with at most :data:`WIDENED_SHARE` widened probes keep them.
+    """
+    assert r.reach is not None and r.weight_norm is not None and r.rounding is not None
+    P = est.shape[1]
+    widened = (r.reach > h_asked * (1 + 1e-12)).reshape(len(levels), P)
+    if tolerate:
+        widened &= widened.mean(axis=1, keepdims=True) > WIDENED_SHARE
+    values = r.values[:, 0, :].reshape(len(levels), P, -1)
+    rounding = r.rounding[:, 0, :] * np.reshape(shrink, (-1, 1))
+    s = stochastic_error(sigma[None, :], r.weight_norm[:, 0, None], rounding)
+    est[levels] = np.where(widened[:, :, None], np.inf, values)
+    stoch[levels] = np.where(widened[:, :, None], np.inf, s.reshape(len(levels), P, -1))
