@@ -23,12 +23,12 @@ from numpy.typing import NDArray
 
 from sph3learn.local.estimate import FitSettings
 from sph3learn.local.window1d import corrected_1d, min_particles
+from sph3learn.selection.exact import select_bandwidth
 from sph3learn.selection.ladder import (
     N_PROBES,
     BandwidthChoice,
     h_ladder,
     probe_indices,
-    select_bandwidth,
 )
 from sph3learn.selection.lepskii import NOISY_DEGREES
 
