@@ -42,9 +42,6 @@ EXPECTED_FAILED = {
 AUTO_TOO_FEW = "sklearn's check data has 4-5 features; h='auto' needs >= 14 coordinates"
 EXPECTED_FAILED_AUTO = {
     **EXPECTED_FAILED,
-    "check_n_features_in_after_fitting": AUTO_TOO_FEW,
-    "check_estimators_dtypes": AUTO_TOO_FEW,
-    "check_positive_only_tag_during_fit": AUTO_TOO_FEW,
 }
 
 
