@@ -64,3 +64,8 @@ def test_no_layer_imports_upward(layer):
 def test_the_checker_sees_relative_imports():
     names = imports(PACKAGE / "local" / "anchored.py")
     assert "sph3learn.local.windows" in names and "sph3learn.local.basis" in names
+
+
+def test_the_transformer_does_not_import_the_pandas_face():
+    names = imports(PACKAGE / "transformer.py")
+    assert not {n for n in names if n.startswith("sph3learn.frames")}, names
