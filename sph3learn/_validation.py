@@ -299,6 +299,91 @@ extrapolate
         )
 
 
+SPAN_RANGE = (1e-40, 1e40)
+"""Spans of the positions (per feature) the schemes keep in float64's range."""
+VALUE_RANGE = (1e-150, 1e150)
+"""Largest ``|y|`` allowed (squares of residuals must not over- or underflow); ``y``
+identically 0 is allowed."""
+POWER_DIGITS = 280
+"""A fixed degree ``p`` needs ``|log10 w| * p`` at most this, ``w = min(h, span)`` the
+window's scale: the local fits form powers of the offsets up to the degree, which must
+stay inside float64's ``1e+-308`` (measured: degree 12 failed at spans 1e-25 and 1e30,
+degree 15 at 1e-20 and 1e25)."""
+
+
+def check_scales(
+    x: FloatArray, y: FloatArray | None, h: Any, degree: Any = "auto", name: str = "X"
+) -> None:
+    """Refuse positions, samples or a fixed ``h`` at scales float64 cannot carry through a fit.
+
+    Measured (issue 18): beyond these limits the estimates were NaN, an
+    ``OverflowError``, or silently wrong (``|y| > 1e154`` lost 10 %; tiny noisy
+    ``y`` lost its noise estimate to underflow).  The remedy is a rescaling:
+    the third derivative scales as ``y_scale / x_scale**3``.
+
+    Parameters
+    ----------
+    x : ndarray of shape (n, d)
+    y : ndarray or None
+        Finite samples (not checked when ``None``).
+    h : float or str
+        A fixed smoothing length must be at least ``SPAN_RANGE[0]`` (``h = 5e-324``
+        was a ``ZeroDivisionError``, ``1e-320`` an ``OverflowError``).  An ``h``
+        below the spacing of ``x`` is widened to enough particles by the schemes.
+    degree : int or str
+        A fixed degree is checked with :data:`POWER_DIGITS`.
+    name : str
+        How ``x`` is named in the message.
+
+    Examples
+    --------
+    >>> check_scales(np.linspace(0, 1, 5)[:, None], np.ones(5), 0.5)
+    >>> check_scales(np.linspace(0, 1e60, 5)[:, None], None, "auto")
+    Traceback (most recent call last):
+    ...
+    ValueError: the span of X, 1e+60, is outside [1e-40, 1e+40], where the kernel powers \
+stay in float64's range; rescale X (f''' scales as 1 / scale**3)
+    """
+    lower, upper = x.min(axis=0), x.max(axis=0)
+    span = upper - lower
+    lo, hi = SPAN_RANGE
+    bad = (span > 0) & ((span < lo) | (span > hi))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        where = "" if x.shape[1] == 1 else f" (feature {k})"
+        raise ValueError(
+            f"the span of {name}{where}, {span[k]:.3g}, is outside [{lo:g}, {hi:g}], where the "
+            f"kernel powers stay in float64's range; rescale {name} (f''' scales as "
+            "1 / scale**3)"
+        )
+    if not isinstance(h, str) and float(h) < lo:
+        raise ValueError(
+            f"h={h!r} is below {lo:g}, the smallest smoothing length whose kernel powers "
+            f"(h**-3 and beyond) stay in float64's range; rescale {name} (f''' scales as "
+            "1 / scale**3)"
+        )
+    widest = float(span.max())
+    if not isinstance(degree, str) and widest > 0:
+        scale = widest if isinstance(h, str) else min(float(h), widest)
+        digits = abs(float(np.log10(scale))) * int(degree)
+        if digits > POWER_DIGITS:
+            raise ValueError(
+                f"degree={degree} at the scale {scale:.3g} of {name}: the local fit's powers "
+                f"(scale**degree) leave float64's range (|log10 scale| * degree = {digits:.0f} > "
+                f"{POWER_DIGITS}); rescale {name} nearer 1 (f''' scales as 1 / scale**3), or "
+                "pass a lower degree"
+            )
+    if y is not None and y.size:
+        big = float(np.max(np.abs(y)))
+        low, high = VALUE_RANGE
+        if big > high or 0 < big < low:
+            raise ValueError(
+                f"the largest |y| is {big:.3g}, outside [{low:g}, {high:g}] (or 0), where sums "
+                "of squares of the samples stay in float64's range; rescale y (f''' scales "
+                "with it)"
+            )
+
+
 def apply_nan_policy(
     x: FloatArray, y: Any, df: Any, d2f: Any, policy: str
 ) -> tuple[FloatArray, Any, Any, Any]:

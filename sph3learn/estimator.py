@@ -215,6 +215,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         for v, name in zip(extras, ("df", "d2f")):
             if v is not None and v.shape != values.shape:
                 raise ValueError(f"{name} must have the shape of y, {values.shape}, got {v.shape}")
+        V.check_scales(x, values, params["h"], params["degree"])
         dim = x.shape[1]
         if dim > 1 and (df is not None or d2f is not None):
             raise ValueError("df and d2f (for scheme='cspm') are 1-D only")

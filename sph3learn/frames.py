@@ -203,6 +203,7 @@ def derivative_columns(
             raise ValueError(f"column {labels[j]!r} is NaN at every row: nothing left to fit")
         if _fast_path(params, xj):
             h, degree = float(params["h"]), int(params["degree"])
+            V.check_scales(xj[:, None], yj, h, degree, "x")  # as the estimator's fit does
             W = _cached_weights(xj, h, degree, params["window"])
             out[keep, j] = W.apply(yj)
             info.append({"h": h, "degree": degree, "noise_std": None})

@@ -77,6 +77,10 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator fit", "X masked", "E().fit(np.ma.array(x, mask=x > 0.5), y)", "ValueError", r"X is a masked array with 10 masked entries \(first at row 10\); positions cannot be missing"),  # noqa: E501
     ("estimator fit", "X datetimes of shape (n, 2)", "E().fit(np.stack([pd.date_range('2024', periods=20).to_numpy()] * 2, axis=1), y)", "ValueError", r"datetime or timedelta X must be one-dimensional, got shape \(20, 2\)"),  # noqa: E501
     ("estimator fit", "X integers beyond 2**53 collapse", "E().fit(2**62 + np.arange(20), y)", "ValueError", r"float64 loses the precision of X: its 20 distinct integers become 1 distinct float64 values"),  # noqa: E501
+    ("estimator fit", "X span beyond 1e40 (or below 1e-40)", "E().fit(x * 1e60, y)", "ValueError", r"the span of X, 1e\+60, is outside \[1e-40, 1e\+40\]"),  # noqa: E501
+    ("estimator fit", "h below 1e-40", "E(h=5e-324, degree=4).fit(x, y)", "ValueError", r"h=5e-324 is below 1e-40, the smallest smoothing length whose kernel powers"),  # noqa: E501
+    ("estimator fit", "fixed degree whose powers overflow", "E(h=0.5e30, degree=12).fit(x * 1e30, y)", "ValueError", r"degree=12 at the scale 5e\+29 of X: the local fit's powers \(scale\*\*degree\) leave float64's range"),  # noqa: E501
+    ("estimator fit", "y beyond 1e150 (or below 1e-150)", "E().fit(x, y * 1e200)", "ValueError", r"the largest \|y\| is 1e\+200, outside \[1e-150, 1e\+150\] \(or 0\)"),  # noqa: E501
     ("estimator fit", "y a scalar", "E().fit(x, 1.0)", "ValueError", r"y must be an array of length 20, got a scalar"),  # noqa: E501
     ("estimator fit", "y of another length", "E().fit(x, y[:-1])", "ValueError", r"length mismatch: X has 20 points but y has 19 values"),  # noqa: E501
     ("estimator fit", "y 3-D", "E().fit(x, np.zeros((20, 1, 1)))", "ValueError", r"y must have shape \(n,\) or \(n, k\), got shape \(20, 1, 1\)"),  # noqa: E501
@@ -141,6 +145,7 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("third_derivative", "bad window", "third_derivative(pd.Series(y, index=x), window='box')", "ValueError", r"unknown window 'box'"),  # noqa: E501
     ("third_derivative", "bad scheme (fixed h, degree)", "third_derivative(pd.Series(y, index=x), scheme='box', h=0.3, degree=4)", "ValueError", r"unknown scheme 'box'"),  # noqa: E501
     ("third_derivative", "bad boundary (fixed h, degree)", "third_derivative(pd.Series(y, index=x), boundary='bogus', h=0.3, degree=4)", "ValueError", r"unknown boundary 'bogus'"),  # noqa: E501
+    ("third_derivative", "x span beyond 1e40 (fixed h, degree)", "third_derivative(pd.Series(y, index=x * 1e60), h=3e59, degree=4)", "ValueError", r"the span of x, 1e\+60, is outside \[1e-40, 1e\+40\]"),  # noqa: E501
     ("third_derivative", "n_jobs = 0 (fixed h, degree)", "third_derivative(pd.Series(y, index=x), n_jobs=0, h=0.3, degree=4)", "ValueError", r"n_jobs must be None or a non-zero integer, got 0"),  # noqa: E501
     ("third_derivative", "derivative (1, 2) (fixed h, degree)", "third_derivative(pd.Series(y, index=x), derivative=(1, 2), h=0.3, degree=4)", "ValueError", r"derivative=\(1, 2\): 1-D data have only d3/dx3"),  # noqa: E501
     ("third_derivative", "rtol a string", "third_derivative(pd.Series(y, index=x), rtol='a')", "TypeError", r"rtol must be a number, got str 'a'"),  # noqa: E501

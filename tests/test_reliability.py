@@ -296,3 +296,67 @@ def test_transformer_keeps_only_the_factored_weights():
     out = tn.transform(Xn)
     touched = np.asarray(abs(tn.weights_[:, [0]]).todense()).ravel() > 0
     assert np.array_equal(np.isnan(out[1]), touched) and not np.isnan(out[0]).any()
+
+
+# ------------------------------------------------------------- 5. extreme scales
+@pytest.mark.parametrize("scale", [1e-30, 1e-12, 1e12, 1e35])
+def test_scaled_x_inside_the_range_gives_the_scaled_answer(scale):
+    x = np.linspace(0.0, 1.0, 80)
+    truth = -27 * np.cos(1.5) / scale**3
+    for est in (E(), E(h=0.3 * scale, degree=6)):
+        got = est.fit(x * scale, np.sin(3 * x)).predict([0.5 * scale])[0]
+        assert got == pytest.approx(truth, rel=2e-3)
+
+
+@pytest.mark.parametrize("scale", [1e-60, 1e-50, 1e50, 1e60, 1e150, 1e200])
+def test_x_span_outside_the_range_is_refused(scale):
+    x = np.linspace(0.0, 1.0, 50) * scale
+    for est in (E(), E(h=0.3 * scale, degree=6)):
+        with pytest.raises(ValueError, match=r"the span of X, .* is outside \[1e-40, 1e\+40\]"):
+            est.fit(x, np.sin(x / scale))
+    with pytest.raises(ValueError, match=r"the span of x, .* is outside"):
+        third_derivative(pd.Series(np.sin(x / scale), index=x), h=0.3 * scale, degree=6)
+
+
+@pytest.mark.parametrize("h", [5e-324, 1e-320, 1e-100, 1e-41])
+def test_h_below_the_float_range_is_refused(h):
+    x = np.linspace(0.0, 1.0, 20)
+    with pytest.raises(ValueError, match=r"h=.* is below 1e-40, the smallest smoothing"):
+        E(h=h, degree=4).fit(x, x**3)
+    with pytest.raises(ValueError, match=r"is below 1e-40"):
+        third_derivative(pd.Series(x**3, index=x), h=h, degree=4)
+
+
+@pytest.mark.parametrize("h", [1e-14, 1e250])
+def test_narrow_or_wide_h_is_fine(h):
+    """A narrow h is widened to enough particles; a wide one takes them all."""
+    x = np.linspace(0.0, 1.0, 20)
+    assert E(h=h, degree=4).fit(x, x**3).predict([0.5])[0] == pytest.approx(6.0)
+
+
+@pytest.mark.parametrize(("scale", "degree"), [(1e-25, 12), (1e30, 12), (1e-20, 15), (1e25, 15)])
+def test_high_degree_at_extreme_scales_is_refused(scale, degree):
+    """Measured NaN before the check (the local fit's powers overflow)."""
+    x = np.linspace(0.0, 1.0, 60) * scale
+    with pytest.raises(ValueError, match=rf"degree={degree} at the scale .* leave float64's range"):
+        E(h=0.5 * scale, degree=degree).fit(x, np.sin(x / scale))
+
+
+@pytest.mark.parametrize("scale", [1e-200, 1e-160, 1e154, 1e200, 1e300])
+def test_y_outside_the_range_is_refused(scale):
+    x = np.linspace(0.0, 1.0, 50)
+    y = (np.sin(3 * x) + 1e-3 * np.random.default_rng(0).normal(size=50)) * scale
+    with pytest.raises(ValueError, match=r"the largest \|y\| is .* outside \[1e-150, 1e\+150\]"):
+        E().fit(x, y)
+    with pytest.raises(ValueError, match=r"the largest \|y\| is"):
+        third_derivative(pd.Series(y, index=x), h=0.3, degree=6)
+
+
+@pytest.mark.parametrize("scale", [1e-140, 1e140])
+def test_y_inside_the_range_scales(scale):
+    x = np.linspace(0.0, 1.0, 50)
+    y = np.sin(3 * x) + 1e-3 * np.random.default_rng(0).normal(size=50)
+    ref = E().fit(x, y).predict([0.5], return_std=True)
+    got = E().fit(x, y * scale).predict([0.5], return_std=True)
+    np.testing.assert_allclose(np.ravel(got) / scale, np.ravel(ref), rtol=1e-10)
+    assert E().fit(x, np.zeros(50)).predict([0.5])[0] == 0.0
