@@ -1,0 +1,166 @@
+"""The orchestration: :func:`main` parses the command line, :func:`_run` does the rest.
+
+In order: the cheap checks (the file's header, the columns, the output paths),
+then reading, the fit, writing the CSV, the stderr summary and the plot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any, TextIO
+
+from .._params import PARAMETERS
+from .args import PROG, build_parser
+from .cells import _is_bool, _numeric
+from .coords import Coordinates, _x
+from .csvio import _check_targets, _load, _peek, _write
+from .plot import _plot
+from .progress import ProgressBar
+
+
+def _columns(args: argparse.Namespace, header: list[str]) -> list[str]:
+    """The y columns asked for (default: all but x); refuse names not in ``header``."""
+    ys = args.y if args.y else [c for c in header if c != args.x]
+    missing = [c for c in [args.x, *ys] if c not in header]
+    if missing:
+        names = ", ".join(header)
+        raise ValueError(f"no column {missing[0]!r} in {args.input!r}; columns are {names}")
+    twice = [c for c in [args.x, *ys] if header.count(c) > 1]
+    if twice:
+        raise ValueError(
+            f"column {twice[0]!r} appears {header.count(twice[0])} times in {args.input!r}; "
+            "rename the copies"
+        )
+    return ys
+
+
+def _new_columns(args: argparse.Namespace, header: list[str], ys: list[str]) -> list[str]:
+    if not ys:
+        raise ValueError("no y column: pass --y COL")
+    new = [f"{c}{args.suffix}" for c in ys]
+    clash = [c for c in new if c in header]
+    if clash:
+        raise ValueError(f"output column {clash[0]!r} already exists; choose another --suffix")
+    return new
+
+
+def _summary(
+    args: argparse.Namespace,
+    coords: Coordinates,
+    ys: list[str],
+    info: list[dict[str, Any]],
+    rows: int,
+    elapsed: float,
+) -> str:
+    """The stderr report: how x was read, each column's h and degree, rows and time.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> import argparse, pandas as pd
+    >>> args = argparse.Namespace(x="t", unit=None)
+    >>> info = [{"h": 1.2375e6, "degree": 5, "noise_std": None}]
+    >>> dates = pd.Series(pd.to_datetime(["2024-03-01T12:00+01:00"], utc=True))
+    >>> print(_summary(args, Coordinates(None, dates), ["a"], info, 40, 0.5), end="")
+    sph3learn: x 't': dates, in s since 2024-03-01 11:00:00 UTC
+    sph3learn: a: h=1.238e+06 s degree=5 noise_std=n/a
+    sph3learn: 40 rows, 1 column(s) in 0.50 s
+    """
+    import numpy as np
+
+    lines = []
+    unit = ""
+    if coords.dates is not None:
+        unit = f" {args.unit or 's'}"
+        lines.append(
+            f"x {args.x!r}: dates, in{unit} since {coords.dates.min():%Y-%m-%d %H:%M:%S} UTC"
+        )
+        if coords.note:
+            lines.append(f"note: {coords.note}")
+    for col, d in zip(ys, info):
+        noise = "n/a" if d["noise_std"] is None else f"{float(np.max(d['noise_std'])):.3g}"
+        degree = "-" if d["degree"] is None else d["degree"]
+        h = float(np.max(d["h"]))
+        lines.append(f"{col}: h={h:.4g}{unit} degree={degree} noise_std={noise}")
+    lines.append(f"{rows} rows, {len(ys)} column(s) in {elapsed:.2f} s")
+    return "".join(f"{PROG}: {line}\n" for line in lines)
+
+
+def _run(args: argparse.Namespace, stderr: TextIO) -> int:
+    """Execute a parsed command line; raise ``ValueError`` on bad input.
+
+    The cheap checks (the file, its header, the output paths) come before
+    numpy, pandas and the estimator are imported.
+    """
+    start = time.perf_counter()
+    head = _peek(args.input, args.sep)
+    if args.decimal == head.sep:
+        raise ValueError(f"--decimal {args.decimal!r} is also the delimiter; pass another --sep")
+    ys = _columns(args, head.header)
+    if args.y:
+        _new_columns(args, head.header, ys)
+    _check_targets(args)
+
+    import numpy as np
+
+    from ..frames import derivative_columns
+
+    table = _load(args.input, head)
+    columns = table.header
+    ys = _columns(args, columns)  # pandas' reading of the header is the one written back
+    if not args.y:
+        flags = [c for c in ys if _is_bool(table.column(c))]
+        ys = [c for c in ys if c not in flags]
+        if flags and not args.quiet:
+            stderr.write(
+                f"{PROG}: skipping boolean column(s) {', '.join(map(repr, flags))} "
+                "(choose columns with --y)\n"
+            )
+    new = _new_columns(args, columns, ys)
+    coords = _x(table.column(args.x), args)
+    x = coords.x
+    Y = np.column_stack([_numeric(table.column(c), c, args.decimal) for c in ys])
+    bar = ProgressBar(stderr, enabled=not args.quiet and stderr.isatty())
+    params: dict[str, Any] = {name: getattr(args, name) for name in PARAMETERS}
+    nan_policy = params.pop("nan_policy")
+    try:
+        d3, info = derivative_columns(x, Y, ys, nan_policy, progress=bar, **params)
+    finally:
+        bar.close()
+    out = table.cells.copy()
+    for j in range(len(new)):
+        out[len(columns) + j] = d3[:, j]
+    _write(out, [*columns, *new], table, args)
+    if not args.quiet:
+        stderr.write(_summary(args, coords, ys, info, len(out), time.perf_counter() - start))
+    if args.plot:
+        _plot(args.plot, coords, args, Y, ys, d3)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``sph3learn`` command; returns the exit status.
+
+    Examples
+    --------
+    >>> main(["--version"])  # doctest: +ELLIPSIS
+    sph3learn 0...
+    0
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error (already printed)
+        return int(exc.code or 0)
+    try:
+        return _run(args, sys.stderr)
+    except BrokenPipeError:  # e.g. piped into `head`
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the flush at exit
+        return 0
+    except ValueError as exc:
+        sys.stderr.write(f"{PROG}: error: {exc}\n")
+        return 1
