@@ -93,21 +93,6 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
 
     Attributes
     ----------
-    particles_ : ParticleSet
-        Sorted, duplicate-merged particles.
-    h_ : float
-        Smoothing length used.
-    degree_ : int or None
-        Degree used by the corrected scheme (``None`` for the others).
-    bandwidth_ : BandwidthChoice or None
-        Diagnostics of the automatic choice.
-    neighbours_ : int or None
-        N-D with ``h="auto"``: the number ``K`` of nearest particles per fit.
-    n_features_in_ : int
-        Number of input features ``d``.
-
-    Attributes
-    ----------
     scheme_ : Scheme
         The fitted scheme object (:mod:`sph3learn.schemes`): the only fitted state.
     particles_ : ParticleSet
