@@ -409,13 +409,42 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         Columns follow :func:`sph3learn.local.knn.third_order_indices`: for
         2-D ``[f_xxx, f_xxy, f_xyy, f_yyy]``, for 3-D the 10 partials
         ``(3,0,0), (2,1,0), (2,0,1), (1,2,0), (1,1,1), (1,0,2), (0,3,0), ...``.
-        One local solve per query gives them all.
+        One local solve per query gives them all (in 1-D the one column is f''').
+
+        Parameters
+        ----------
+        X : array-like of shape (n_queries, d)
+            Query positions (near the fitted particles).
+
+        Returns
+        -------
+        ndarray of shape (n_queries, C(d+2, 3)) or (n_queries, C(d+2, 3), k)
+
+        Raises
+        ------
+        ValueError
+            Unless ``scheme="corrected"``, or for queries outside the data.
         """
         dim = self._fitted().particles.dim
         return self._out(self._partials(X, third_order_indices(dim))[1])
 
     def predict_gradient_laplacian(self, X: Any) -> FloatArray:
-        """``grad(laplacian f)``, shape ``(n_queries, d)``: ``sum_j d_i d_j^2 f``."""
+        """``grad(laplacian f)``: component ``i`` is ``sum_j d_i d_j^2 f``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_queries, d)
+            Query positions (near the fitted particles).
+
+        Returns
+        -------
+        ndarray of shape (n_queries, d) or (n_queries, d, k)
+
+        Raises
+        ------
+        ValueError
+            Unless ``scheme="corrected"``, or for queries outside the data.
+        """
         dim = self._fitted().particles.dim
         eye = np.eye(dim, dtype=np.intp)
         orders = np.array([eye[i] + 2 * eye[j] for i in range(dim) for j in range(dim)])
@@ -425,7 +454,22 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
     def predict_directional(self, X: Any, direction: Any) -> FloatArray:
         """Third directional derivative ``(v . grad)^3 f = sum_|a|=3 (3!/a!) v^a d^a f``.
 
-        ``direction`` is normalised to a unit vector.
+        Parameters
+        ----------
+        X : array-like of shape (n_queries, d)
+            Query positions (near the fitted particles).
+        direction : array-like of shape (d,)
+            The direction ``v``; normalised to a unit vector.
+
+        Returns
+        -------
+        ndarray of shape (n_queries,) or (n_queries, k)
+
+        Raises
+        ------
+        ValueError
+            For a zero or non-finite direction, a scheme other than
+            ``"corrected"``, or queries outside the data.
         """
         dim = self._fitted().particles.dim
         v = np.asarray(direction, dtype=np.float64).reshape(-1)
