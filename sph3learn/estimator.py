@@ -209,7 +209,8 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         scheme.derivative = alpha  # type: ignore[attr-defined]
         scheme.time_kind = None if times is None else times.dtype.kind  # type: ignore[attr-defined]
         scheme.time_origin = origin  # type: ignore[attr-defined]
-        validate_data(self, X, reset=True, skip_check_array=True)
+        validate_data(self, X, reset=True, skip_check_array=True)  # feature names
+        self.n_features_in_ = dim  # sklearn skips it for 1-D X: never leave a stale one
         self.scheme_ = scheme  # the one swap of fitted state
         return self
 
