@@ -68,8 +68,26 @@ def psi(r: ArrayLike, h: float) -> FloatArray:
              0 & \\text{elsewhere}\\end{cases}
 
     With this kernel, eq. (3) ``<f'''>(x) = \\int f(x') psi(x - x') dx'`` has
-    moments ``M0 = M1 = M2 = M4 = 0``, ``M3 = 6``, ``M5 = 5 h^2`` and bias
+    moments ``M0 = M1 = M2 = M4 = 0``, ``M3 = 6``, ``M5 = 5 h^2`` (eqs. (5)-(6);
+    the constants solve eqs. (7)-(9) with ``a = h/2``) and bias
     ``(h^2/24) f^(5)(x)``.
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
     """
     r, h = _asr(r, h)
     c = 1.0 / h**4
@@ -82,7 +100,25 @@ def psi(r: ArrayLike, h: float) -> FloatArray:
 
 
 def delta(r: ArrayLike, h: float) -> FloatArray:
-    """Box kernel ``1/(2h)`` on ``[-h, h]`` (section 2.1); ``M0 = 1``."""
+    """Box kernel ``1/(2h)`` on ``[-h, h]`` (section 2.1); ``M0 = 1``.
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
+    """
     r, h = _asr(r, h)
     return np.where(np.abs(r) <= h, 0.5 / h, 0.0)
 
@@ -91,6 +127,23 @@ def delta1(r: ArrayLike, h: float) -> FloatArray:
     """Step kernel delta' (section 2.1): ``1/h^2`` on ``[-h, 0]``, ``-1/h^2`` on ``(0, h]``.
 
     Its moments are ``M0 = 0, M1 = 1``, so it estimates f'.
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
     """
     r, h = _asr(r, h)
     out = np.zeros_like(r)
@@ -105,6 +158,23 @@ def delta2(r: ArrayLike, h: float) -> FloatArray:
     Its moments are ``M0 = M1 = 0, M2 = 2``, so it estimates f''.  The paper
     leaves ``|r| = h/2`` and ``|r| = h`` open; here ``|r| = h/2`` belongs to the
     inner step and ``|r| = h`` to the outer one, matching ``psi``'s closed support.
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
     """
     r, h = _asr(r, h)
     a = np.abs(r)
@@ -120,6 +190,23 @@ def cubic_spline(r: ArrayLike, h: float) -> FloatArray:
     .. math::
         W = \\alpha_1 \\begin{cases} 2/3 - R^2 + R^3/2 & 0 \\le R < 1 \\\\
         (2 - R)^3/6 & 1 \\le R < 2 \\\\ 0 & R \\ge 2 \\end{cases}
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
     """
     r, h = _asr(r, h)
     R = np.abs(r) / h
@@ -129,7 +216,25 @@ def cubic_spline(r: ArrayLike, h: float) -> FloatArray:
 
 
 def cubic_spline_d1(r: ArrayLike, h: float) -> FloatArray:
-    """``dW/dr`` of :func:`cubic_spline`; as a derivative kernel ``M1 = 1``."""
+    """``dW/dr`` of :func:`cubic_spline`; as a derivative kernel ``M1 = 1``.
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
+    """
     r, h = _asr(r, h)
     R = np.abs(r) / h
     s = np.sign(r)
@@ -139,7 +244,25 @@ def cubic_spline_d1(r: ArrayLike, h: float) -> FloatArray:
 
 
 def cubic_spline_d2(r: ArrayLike, h: float) -> FloatArray:
-    """``d^2W/dr^2`` of :func:`cubic_spline`; as a derivative kernel ``M2 = 2``."""
+    """``d^2W/dr^2`` of :func:`cubic_spline`; as a derivative kernel ``M2 = 2``.
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
+    """
     r, h = _asr(r, h)
     R = np.abs(r) / h
     inner = -2.0 + 3.0 * R
@@ -152,6 +275,23 @@ def gaussian(r: ArrayLike, h: float) -> FloatArray:
 
     The truncation keeps the paper's support ``2h``; the lost mass is
     ``1 - erf(2) = 4.7e-3``, which the CSPM normalisation absorbs.
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
     """
     r, h = _asr(r, h)
     R = np.abs(r) / h
@@ -159,14 +299,50 @@ def gaussian(r: ArrayLike, h: float) -> FloatArray:
 
 
 def gaussian_d1(r: ArrayLike, h: float) -> FloatArray:
-    """``dW/dr`` of :func:`gaussian` inside its support."""
+    """``dW/dr`` of :func:`gaussian` inside its support.
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
+    """
     r, h = _asr(r, h)
     q = r / h
     return np.where(np.abs(q) <= 2, -2.0 * q * np.exp(-(q**2)), 0.0) / (np.sqrt(np.pi) * h**2)
 
 
 def gaussian_d2(r: ArrayLike, h: float) -> FloatArray:
-    """``d^2W/dr^2`` of :func:`gaussian` inside its support."""
+    """``d^2W/dr^2`` of :func:`gaussian` inside its support.
+
+    Parameters
+    ----------
+    r : array_like
+        Signed separations ``r = x - x'``.
+    h : float
+        Smoothing length, positive and finite.
+
+    Returns
+    -------
+    ndarray
+        The kernel at ``r``, the shape of ``r``.
+
+    Raises
+    ------
+    ValueError
+        If ``h`` is not positive and finite.
+    """
     r, h = _asr(r, h)
     q = r / h
     return np.where(np.abs(q) <= 2, (4.0 * q**2 - 2.0) * np.exp(-(q**2)), 0.0) / (
@@ -238,6 +414,16 @@ def window_weight(q: ArrayLike, window: str = "triweight") -> FloatArray:
         Non-negative scaled distances.
     window : str
         One of :data:`WINDOWS`.
+
+    Returns
+    -------
+    ndarray
+        Weights in ``[0, 1]``, the shape of ``q``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``window``.
     """
     try:
         fn = WINDOWS[window]
@@ -253,6 +439,22 @@ def kernel_moment(kernel: Kernel, i: int, h: float, pieces: int = 64) -> float:
     breakpoints) and each piece into ``pieces`` panels of 12 Gauss nodes, so
     the piecewise-polynomial kernels integrate exactly up to rounding and the
     Gaussian to about 1e-15.
+
+    Parameters
+    ----------
+    kernel : Kernel
+        The kernel and its support.
+    i : int
+        Moment order, as in eq. (6) (first line) and eq. (17).
+    h : float
+        Smoothing length.
+    pieces : int
+        Panels per ``h/2`` piece of the support.
+
+    Returns
+    -------
+    float
+        ``M_i``.
     """
     breaks = np.arange(-2 * kernel.support, 2 * kernel.support + 1) * (h / 2)
     panel = np.linspace(0.0, 1.0, pieces + 1)

@@ -1,15 +1,13 @@
 """Query-parallel evaluation: split the queries over threads, join the results.
 
 Every estimate of the corrected scheme depends on its own query only (the
-anchored 1-D evaluation and the N-D neighbourhood fits are batch-independent),
-so splitting the queries changes nothing beyond rounding: in N-D no digit, in
-1-D the last digits (each chunk pads its anchors' windows to its own width;
-measured 5e-14 of the largest estimate).  NumPy, LAPACK and ``cKDTree``
-release the GIL in the batched work, so threads use both cores without copying
-the particles.  Measured on this 2-core machine (fit once, predict at all
-points): 1e6 i.i.d. 1-D particles 0.51 s -> 0.27 s; 1e5 2-D points 5.7 s ->
-3.2 s.  Below ``MIN_QUERIES_PER_JOB`` queries per thread the split does not pay
-and the call runs serially.
+anchored evaluation on its lattice and the N-D neighbourhood fits are
+batch-independent), so splitting the queries changes nothing beyond rounding:
+in N-D no digit, in 1-D the last digits (each chunk pads its anchors' windows
+to its own width).  NumPy, LAPACK and ``cKDTree`` release the GIL in the
+batched work, so threads share the particles without copying them.  Below
+:data:`MIN_QUERIES_PER_JOB` queries per thread the split does not pay and the
+call runs serially (measured: docs/measurements.md).
 """
 
 from __future__ import annotations
@@ -27,11 +25,27 @@ R = TypeVar("R")
 
 
 MIN_QUERIES_PER_JOB = 20_000
-"""Fewest queries per thread for which splitting pays (measured: 1e5 1-D gains 1.5x)."""
+"""Fewest queries per thread for which splitting pays: thread start-up against the
+shared work (measured: docs/measurements.md)."""
 
 
 def resolve_n_jobs(n_jobs: int | None) -> int:
     """Threads to use, as scikit-learn reads ``n_jobs`` (``None`` -> 1, ``-1`` -> all cores).
+
+    Parameters
+    ----------
+    n_jobs : int or None
+        scikit-learn's ``n_jobs``: ``None`` or a non-zero integer.
+
+    Returns
+    -------
+    int
+        At least 1.
+
+    Raises
+    ------
+    ValueError
+        If ``n_jobs`` is 0 or not an integer.
 
     Examples
     --------
@@ -84,12 +98,14 @@ def map_queries(
         arrays (or ``None`` fields) whose first axis follows the queries, such
         as :class:`~sph3learn.local.estimate.LocalEstimate`.
     queries : ndarray (Q,) or (Q, d)
+        Query positions.
     n_jobs : int
         Resolved thread count (:func:`resolve_n_jobs`).
 
     Returns
     -------
-    The same type as ``evaluate`` returns, rows in the order of ``queries``.
+    object
+        What ``evaluate`` returns, its rows in the order of ``queries``.
     """
     jobs = min(n_jobs, len(queries) // MIN_QUERIES_PER_JOB)
     if jobs <= 1:

@@ -27,19 +27,54 @@ most ``GRID_RTOL * dx`` (plus a few ulps of ``|x|``)."""
 
 @dataclass(frozen=True)
 class UniformGrid:
-    """``x_i = start + i * step`` for ``i = 0 .. size - 1``."""
+    """A uniform 1-D grid, ``x_i = start + i * step`` for ``i = 0 .. size - 1``.
+
+    Parameters
+    ----------
+    start : float
+        First node.
+    step : float
+        Spacing ``dx`` (positive).
+    size : int
+        Number of nodes.
+    """
 
     start: float
     step: float
     size: int
 
     def tolerance(self, at: FloatArray | float) -> FloatArray | float:
-        """Absolute tolerance for matching a coordinate to a node of this grid."""
+        """Absolute tolerance for matching a coordinate to a node of this grid.
+
+        Parameters
+        ----------
+        at : float or ndarray
+            Coordinates to be matched.
+
+        Returns
+        -------
+        float or ndarray
+            ``GRID_RTOL * step + 4 eps |at|``, the shape of ``at``.
+        """
         return GRID_RTOL * self.step + 4 * np.finfo(float).eps * np.abs(at)
 
 
 def grid_deviation(values: FloatArray, start: float, step: float, first: int) -> float:
     """``max_i |values[i] - (start + (first + i) step)|``, in cache-sized blocks.
+
+    Parameters
+    ----------
+    values : ndarray (m,)
+        Coordinates to compare with the grid.
+    start, step : float
+        The grid ``start + i * step``.
+    first : int
+        Grid index of ``values[0]``.
+
+    Returns
+    -------
+    float
+        The largest deviation; NaN if ``values`` holds a NaN.
 
     Examples
     --------
@@ -75,6 +110,22 @@ def _average(values: FloatArray | None, group: IntArray, counts: FloatArray) -> 
 def merge_duplicates(x: FloatArray) -> tuple[IntArray | None, IntArray | None, FloatArray | None]:
     """The one duplicate merge of every face: ``(order, group, counts)`` for points ``x (n, d)``.
 
+    Parameters
+    ----------
+    x : ndarray (n, d)
+        Finite positions.
+
+    Returns
+    -------
+    order : ndarray (n,) of int or None
+        Sorting permutation (1-D only).
+    group : ndarray (n,) of int or None
+        Merged particle of each point after ``order``.
+    counts : ndarray of float or None
+        Multiplicity of each merged particle.
+
+    Notes
+    -----
     ``order`` sorts 1-D points (``None`` when they already are, or in N-D, where
     the input order is kept unless points repeat); ``group[i]`` is the merged
     particle of the ``i``-th point *after* ``order``; ``counts`` the multiplicity
@@ -165,7 +216,10 @@ class ParticleSet:
     def row_matrix(self) -> sparse.csr_array | None:
         """Sparse ``A (n, n_rows)`` with ``A @ f_rows`` the particles' (merged, sorted) samples.
 
-        ``None`` when the particles are the rows in their order (nothing to map).
+        Returns
+        -------
+        scipy.sparse.csr_array or None
+            ``None`` when the particles are the rows in their order (nothing to map).
         """
         if self.order is None and self.group is None:
             return None
@@ -196,11 +250,16 @@ class ParticleSet:
 
     @cached_property
     def volumes(self) -> FloatArray:
-        """1-D Voronoi cell lengths ``dx_j``, used by CSPM eqs. (16)-(17).
+        """1-D Voronoi cell lengths ``dx_j``, the ``Delta x_j`` of CSPM eqs. (16)-(17).
 
         Interior cells span the midpoints to both neighbours,
         ``dx_j = (x_{j+1} - x_{j-1}) / 2``; the end cells stop at the end
         particles, ``dx_0 = (x_1 - x_0)/2``, so the cells tile ``[x_0, x_{n-1}]``.
+
+        Raises
+        ------
+        ValueError
+            For a particle set of more than one dimension.
         """
         if self.dim != 1:
             raise ValueError("particle volumes are defined for 1-D particle sets only")
@@ -216,6 +275,9 @@ class ParticleSet:
 
     @cached_property
     def mean_spacing(self) -> float:
-        """Mean inter-particle spacing ``(volume / n)^(1/d)`` of the bounding box."""
+        """Mean inter-particle spacing ``(volume / (n - 1))^(1/d)`` of the bounding box.
+
+        Axes of zero extent count as length 1; in 1-D this is ``span / (n - 1)``.
+        """
         span = np.where(self.upper > self.lower, self.upper - self.lower, 1.0)
         return float(np.prod(span) ** (1.0 / self.dim) / max(self.n - 1, 1) ** (1.0 / self.dim))

@@ -50,12 +50,23 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 ANCHOR_SPACING = 0.1
-"""Anchor spacing over the neighbourhood's scale (0.5 lost 50% accuracy in 1-D)."""
+"""Anchor spacing over the neighbourhood's scale: denser lattices cost more fits,
+sparser ones lose accuracy to the Taylor steps (measured: docs/measurements.md)."""
 
 
 @dataclass(frozen=True)
 class Lattice:
-    """Nodes ``lower + i * step`` (``0 <= i <= count`` per axis); the last at ``upper``."""
+    """Nodes ``lower + i * step`` (``0 <= i <= count`` per axis); the last at ``upper``.
+
+    Parameters
+    ----------
+    lower, upper : ndarray (d,)
+        The box.
+    step : ndarray (d,)
+        Spacing per axis.
+    count : ndarray (d,) of int
+        Cells per axis.
+    """
 
     lower: FloatArray
     upper: FloatArray
@@ -65,6 +76,17 @@ class Lattice:
     @classmethod
     def for_box(cls, lower: FloatArray, upper: FloatArray, scale: float) -> Lattice:
         """The lattice with spacing at most ``ANCHOR_SPACING * scale`` per axis.
+
+        Parameters
+        ----------
+        lower, upper : ndarray (d,)
+            The data's bounding box.
+        scale : float
+            The neighbourhood's scale ``s``.
+
+        Returns
+        -------
+        Lattice
 
         Examples
         --------
@@ -83,22 +105,64 @@ class Lattice:
         return int(np.prod(self.count + 1))
 
     def cells(self, queries: FloatArray) -> tuple[IntArray, FloatArray]:
-        """Each query's lower cell corner (per axis) and its position ``t`` in ``[0, 1]^d``."""
+        """Each query's lower cell corner (per axis) and its position ``t`` in ``[0, 1]^d``.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Positions (clipped to the box).
+
+        Returns
+        -------
+        corner : ndarray (Q, d) of int
+        t : ndarray (Q, d)
+        """
         pos = np.clip((queries - self.lower) / self.step, 0.0, self.count)
         corner = np.minimum(pos.astype(np.intp), self.count - 1)
         return corner, pos - corner
 
     def flat(self, corner: IntArray) -> IntArray:
-        """Linear node index of per-axis indices ``corner`` (last axis)."""
+        """Linear node index of per-axis indices ``corner`` (last axis).
+
+        Parameters
+        ----------
+        corner : ndarray (Q, d) of int
+            Per-axis node indices.
+
+        Returns
+        -------
+        ndarray (Q,) of int
+        """
         return np.ravel_multi_index(tuple(corner.T), tuple(self.count + 1))
 
     def position(self, flat: IntArray) -> FloatArray:
-        """Coordinates of linear node indices (the last node of each axis exactly at ``upper``)."""
+        """Coordinates of linear node indices (the last node of each axis exactly at ``upper``).
+
+        Parameters
+        ----------
+        flat : ndarray (A,) of int
+            Linear node indices.
+
+        Returns
+        -------
+        ndarray (A, d)
+        """
         idx = np.stack(np.unravel_index(flat, tuple(self.count + 1)), axis=1)
         return np.where(idx == self.count, self.upper, self.lower + idx * self.step)
 
     def corners(self, queries: FloatArray) -> list[tuple[IntArray, FloatArray]]:
-        """Per cell corner: each query's node and multilinear weight ``lambda_c``."""
+        """Per cell corner: each query's node and multilinear weight ``lambda_c``.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Positions.
+
+        Returns
+        -------
+        list of (ndarray (Q,) of int, ndarray (Q,))
+            One ``(node, lambda_c)`` pair per corner, ``2^d`` in all.
+        """
         corner, t = self.cells(queries)
         dim = queries.shape[1]
         offsets = np.array(np.meshgrid(*[[0, 1]] * dim, indexing="ij")).reshape(dim, -1).T
@@ -108,7 +172,20 @@ class Lattice:
 
 
 def needed_nodes(lattice: Lattice, queries: FloatArray) -> IntArray:
-    """Sorted nodes that some query weights positively, built block by block from the queries."""
+    """Sorted nodes that some query weights positively, built block by block from the queries.
+
+    Parameters
+    ----------
+    lattice : Lattice
+        The anchor lattice.
+    queries : ndarray (Q, d)
+        Positions.
+
+    Returns
+    -------
+    ndarray of int
+        Sorted linear node indices.
+    """
     needed = np.zeros(0, dtype=np.intp)
     for start in range(0, len(queries), QUERY_BLOCK):
         for node, lam in lattice.corners(queries[start : start + QUERY_BLOCK]):
@@ -118,6 +195,18 @@ def needed_nodes(lattice: Lattice, queries: FloatArray) -> IntArray:
 
 def taylor_indices(degree: int, orders: IntArray) -> IntArray:
     """Multi-indices ``beta`` with ``|beta| <= p`` and ``beta >= alpha`` for some ``alpha``.
+
+    Parameters
+    ----------
+    degree : int
+        Total degree ``p``.
+    orders : ndarray (T, d) of int
+        The requested ``alpha``.
+
+    Returns
+    -------
+    ndarray (R, d) of int
+        The Taylor coefficients an anchor must supply.
 
     Examples
     --------
@@ -131,6 +220,19 @@ def taylor_indices(degree: int, orders: IntArray) -> IntArray:
 
 def taylor_factors(u: FloatArray, taylor: IntArray, orders: IntArray) -> FloatArray:
     """``c[q, t, r] = u^(beta_r - alpha_t) / (beta_r - alpha_t)!`` (0 unless ``beta_r >= alpha_t``).
+
+    Parameters
+    ----------
+    u : ndarray (Q, d)
+        Scaled Taylor steps ``(x - a_c)/s``.
+    taylor : ndarray (R, d) of int
+        The ``beta`` (:func:`taylor_indices`).
+    orders : ndarray (T, d) of int
+        The ``alpha``.
+
+    Returns
+    -------
+    ndarray (Q, T, R)
 
     Examples
     --------
@@ -247,11 +349,27 @@ def anchored_weights(
 ) -> tuple[sparse.csr_array, ...]:
     """The linear map of :func:`anchored_estimate` for one order, as sparse factors.
 
-    Returns ``(C, A)`` with ``C (Q, A R)`` each query's blend of Taylor factors
-    (at most ``2^d R`` non-zeros per row) and ``A (A R, n)`` the anchors'
-    weight vectors, so ``C @ (A @ f)`` is the estimate in the order
+    Returns ``(C, A)`` with ``C (Q, N_a R)`` each query's blend of Taylor factors
+    (at most ``2^d R`` non-zeros per row) and ``A (N_a R, n)`` the weight vectors
+    of the ``N_a`` anchors, so ``C @ (A @ f)`` is the estimate in the order
     :func:`anchored_estimate` computes it; or ``(W,)`` where each query is
     fitted where it is.
+
+    Parameters
+    ----------
+    nb : Neighbourhood
+        The neighbourhood (and fit settings) of every fit.
+    queries : ndarray (Q, d)
+        Positions inside the data's bounding box.
+    order : ndarray (d,) of int
+        The one multi-index ``alpha``.
+    n : int
+        Number of particles (columns).
+
+    Returns
+    -------
+    tuple of scipy.sparse.csr_array
+        ``(C, A)`` or ``(W,)``.
     """
     orders = order.reshape(1, -1)
     lattice = Lattice.for_box(nb.lower, nb.upper, nb.scale)

@@ -32,14 +32,14 @@ Numerical care
   ``rcond``, is reported for every query; for an equilibrated SPD matrix
   ``1/rcond`` is a lower bound on ``cond(G)``.  One step of iterative
   refinement on the moment conditions follows (residual ``Phi^T w - D`` from
-  the weights themselves): measured at the hull of 2e4 points in 3-D, degree
-  5, it cuts the error on cubics from 1.8e-7 to the rounding level.  The
-  normal equations are sufficient here because the Legendre basis on ``[-1, 1]`` keeps ``cond(G)``
-  moderate (typically ``< 1e6`` for ``p <= 10``), so the weights carry a
-  relative error ``<~ eps * cond(G) <= 1e-10``; a query whose ``rcond`` falls
-  below :data:`RCOND_MIN` is treated as singular.
-* Singular or degenerate neighbourhoods are widened by the drivers (see
-  :mod:`sph3learn.schemes.local1d`) or reported with a ``ValueError``.
+  the weights themselves), which removes the error of squaring the condition
+  in forming ``G`` (measured: docs/measurements.md).  The normal equations
+  suffice because the Legendre basis on ``[-1, 1]`` keeps ``cond(G)``
+  moderate, so the weights carry a relative error ``<~ eps * cond(G)``; a
+  query whose ``rcond`` falls below :data:`RCOND_MIN` is treated as singular.
+* Singular or degenerate neighbourhoods are widened by the drivers
+  (:func:`sph3learn.local.windows.widen_until_solvable`) or reported with a
+  ``ValueError``.
 """
 
 from __future__ import annotations
@@ -54,12 +54,25 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 RCOND_MIN = 1e-10
-"""Smallest acceptable pivot ratio of the equilibrated Gram matrix."""
+"""Smallest acceptable pivot ratio of the equilibrated Gram matrix: below it the
+weights' error bound ``eps * cond(G) >= eps / rcond`` exceeds 2e-6."""
 
 
 @lru_cache(maxsize=64)
 def multi_indices(dim: int, degree: int) -> NDArray[np.intp]:
     """Exponents ``a`` with ``|a| <= degree`` in ``dim`` variables, by total degree.
+
+    Parameters
+    ----------
+    dim : int
+        Number of variables ``d``.
+    degree : int
+        Largest total degree ``p``.
+
+    Returns
+    -------
+    ndarray (C(p + d, d), d) of int
+        One multi-index per row, by total degree, then in reverse lexicographic order.
 
     Examples
     --------
@@ -79,12 +92,27 @@ def multi_indices(dim: int, degree: int) -> NDArray[np.intp]:
 def legendre_table(u: FloatArray, degree: int, max_deriv: int = 0) -> FloatArray:
     """Legendre polynomials and their derivatives at ``u``.
 
-    Returns ``T`` of shape ``(max_deriv + 1,) + u.shape + (degree + 1,)`` with
-    ``T[r, ..., k] = P_k^{(r)}(u)``, from the three-term recurrence
-    ``(k+1) P_{k+1} = (2k+1) u P_k - k P_{k-1}`` differentiated ``r`` times:
+    From the three-term recurrence ``(k+1) P_{k+1} = (2k+1) u P_k - k P_{k-1}``
+    differentiated ``r`` times:
     ``(k+1) P_{k+1}^{(r)} = (2k+1)(u P_k^{(r)} + r P_k^{(r-1)}) - k P_{k-1}^{(r)}``.
     The table is filled degree-major (each ``P_k^{(r)}`` contiguous) and returned
-    as a view with the degree last: strided writes cost 3x on the hot path.
+    as a view with the degree last, which keeps the writes contiguous
+    (measured: docs/measurements.md).
+
+    Parameters
+    ----------
+    u : array_like
+        Evaluation points.
+    degree : int
+        Highest polynomial degree.
+    max_deriv : int
+        Highest derivative order.
+
+    Returns
+    -------
+    ndarray
+        ``T`` of shape ``(max_deriv + 1,) + u.shape + (degree + 1,)`` with
+        ``T[r, ..., k] = P_k^{(r)}(u)``.
     """
     u = np.asarray(u, dtype=np.float64)
     out = np.zeros((max_deriv + 1, degree + 1) + u.shape)
@@ -105,7 +133,20 @@ def legendre_table(u: FloatArray, degree: int, max_deriv: int = 0) -> FloatArray
 
 
 def basis_matrix(U: FloatArray, degree: int) -> FloatArray:
-    """Tensor Legendre basis ``Phi[..., a] = prod_i P_{a_i}(U[..., i])``, ``|a| <= degree``."""
+    """Tensor Legendre basis ``Phi[..., a] = prod_i P_{a_i}(U[..., i])``, ``|a| <= degree``.
+
+    Parameters
+    ----------
+    U : ndarray (..., d)
+        Scaled coordinates.
+    degree : int
+        Total degree ``p``.
+
+    Returns
+    -------
+    ndarray (..., C(p + d, d))
+        The basis, columns in the order of :func:`multi_indices`.
+    """
     exps = multi_indices(U.shape[-1], degree)
     table = legendre_table(U, degree)[0]  # (..., d, degree+1)
     phi = table[..., 0, exps[:, 0]]
@@ -115,7 +156,22 @@ def basis_matrix(U: FloatArray, degree: int) -> FloatArray:
 
 
 def basis_derivatives(u0: FloatArray, degree: int, orders: NDArray[np.intp]) -> FloatArray:
-    """``D[q, a, t] = d^{orders[t]} phi_a (u0[q])`` for multi-indices ``orders`` (T, d)."""
+    """``D[q, a, t] = d^{orders[t]} phi_a (u0[q])`` for multi-indices ``orders`` (T, d).
+
+    Parameters
+    ----------
+    u0 : ndarray (Q, d)
+        Scaled query positions.
+    degree : int
+        Total degree ``p``.
+    orders : ndarray (T, d) of int
+        Derivative multi-indices.
+
+    Returns
+    -------
+    ndarray (Q, C(p + d, d), T)
+        The derivatives of the basis at the queries.
+    """
     exps = multi_indices(u0.shape[-1], degree)
     table = legendre_table(u0, degree, int(orders.max()))  # (R, Q, d, degree+1)
     out = np.ones((u0.shape[0], len(exps), len(orders)))
@@ -128,10 +184,21 @@ def basis_derivatives(u0: FloatArray, degree: int, orders: NDArray[np.intp]) -> 
 def batched_cholesky(G: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Cholesky factors of a stack of SPD matrices, tolerant of singular members.
 
-    Returns ``(L, rcond)`` where ``rcond[q]`` is the smallest pivot ``L_ii^2``
-    over the largest.  A non-positive pivot gives ``rcond = 0``; its factor is
-    continued with a unit pivot so that the other members stay usable, and
-    callers must discard members with ``rcond < RCOND_MIN``.
+    A non-positive pivot gives ``rcond = 0``; its factor is continued with a
+    unit pivot so that the other members stay usable, and callers must discard
+    members with ``rcond < RCOND_MIN``.
+
+    Parameters
+    ----------
+    G : ndarray (Q, nb, nb)
+        Symmetric matrices.
+
+    Returns
+    -------
+    L : ndarray (Q, nb, nb)
+        Lower triangular factors, ``G = L L^T`` where ``rcond > 0``.
+    rcond : ndarray (Q,)
+        Smallest pivot ``L_ii^2`` over the largest.
     """
     Q, nb, _ = G.shape
     L = np.zeros_like(G)
@@ -152,7 +219,20 @@ def batched_cholesky(G: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 def cholesky_solve(L: FloatArray, B: FloatArray) -> FloatArray:
-    """Solve ``L L^T X = B`` for stacks ``L (Q, nb, nb)`` and ``B (Q, nb, T)``."""
+    """Solve ``L L^T X = B`` for stacks ``L (Q, nb, nb)`` and ``B (Q, nb, T)``.
+
+    Parameters
+    ----------
+    L : ndarray (Q, nb, nb)
+        Factors from :func:`batched_cholesky`.
+    B : ndarray (Q, nb, T)
+        Right-hand sides.
+
+    Returns
+    -------
+    ndarray (Q, nb, T)
+        ``X``.
+    """
     nb = L.shape[1]
     Y = np.empty_like(B)
     for i in range(nb):
@@ -190,6 +270,9 @@ def local_polynomial_weights(
     orders: NDArray[np.intp],
 ) -> LocalWeights:
     """Weights of the window-weighted degree-``degree`` local polynomial fit.
+
+    The discrete form of the paper's moment conditions, eqs. (5)-(6), for every
+    order in ``orders`` (module docstring).
 
     Parameters
     ----------

@@ -45,7 +45,17 @@ class FitSettings:
 
     @classmethod
     def of(cls, fit: FitSettings | int) -> FitSettings:
-        """``fit`` itself, or the default settings of degree ``fit``."""
+        """``fit`` itself, or the default settings of degree ``fit``.
+
+        Parameters
+        ----------
+        fit : FitSettings or int
+            Settings, or a degree.
+
+        Returns
+        -------
+        FitSettings
+        """
         return fit if isinstance(fit, FitSettings) else cls(int(fit))
 
 

@@ -37,17 +37,50 @@ IntArray = NDArray[np.intp]
 
 
 def basis_size(dim: int, degree: int) -> int:
-    """Number of polynomials of total degree ``<= p`` in ``d`` variables: ``C(p+d, d)``."""
+    """Number of polynomials of total degree ``<= p`` in ``d`` variables: ``C(p+d, d)``.
+
+    Parameters
+    ----------
+    dim : int
+        Dimension ``d``.
+    degree : int
+        Total degree ``p``.
+
+    Returns
+    -------
+    int
+    """
     return comb(degree + dim, dim)
 
 
 def default_neighbours(dim: int, degree: int) -> int:
-    """Neighbours per query: twice the basis size plus ``2 d`` (a mildly overdetermined fit)."""
+    """Neighbours per query: twice the basis size plus ``2 d`` (a mildly overdetermined fit).
+
+    Parameters
+    ----------
+    dim : int
+        Dimension ``d``.
+    degree : int
+        Total degree ``p``.
+
+    Returns
+    -------
+    int
+    """
     return 2 * basis_size(dim, degree) + 2 * dim
 
 
 def third_order_indices(dim: int) -> IntArray:
     """All multi-indices with ``|alpha| = 3``, in the order of :func:`multi_indices`.
+
+    Parameters
+    ----------
+    dim : int
+        Dimension ``d``.
+
+    Returns
+    -------
+    ndarray (C(d + 2, 3), d) of int
 
     Examples
     --------
@@ -74,6 +107,32 @@ def knn_weights(
     is those of the ``k`` nearest within ``radius`` (the caller makes ``k``
     large enough), ``r = radius``, and the others get weight 0.  Weights are
     ``W(|x_j - x| / (TAPER r))``, times the particles' counts.
+
+    Parameters
+    ----------
+    tree : cKDTree
+        Tree over ``x``.
+    x : ndarray (n, d)
+        Distinct positions.
+    queries : ndarray (Q, d)
+        Fit positions.
+    k : int
+        Neighbours asked of the tree.
+    fit : FitSettings or int
+        Fit settings, or the degree.
+    orders : ndarray (T, d) of int
+        Derivative multi-indices.
+    radius : ndarray (Q,), optional
+        Ball radius per query.
+
+    Returns
+    -------
+    index : ndarray (Q, k) of int
+        Neighbour indices.
+    weights : ndarray (Q, k, T)
+        x-unit weights.
+    rcond : ndarray (Q,)
+        Pivot ratio of each Gram matrix.
     """
     fit = FitSettings.of(fit)
     dist, index = tree.query(queries, k=k)
@@ -135,7 +194,36 @@ def knn_fits(
 ) -> tuple[FloatArray, FloatArray]:
     """:func:`knn_weights` over ``points`` in chunks, widening ``K`` where a fit is singular.
 
-    Returns the ``K`` used and the ``rcond`` of each point.
+    Parameters
+    ----------
+    tree, x : cKDTree, ndarray (n, d)
+        Tree and positions.
+    points : ndarray (P, d)
+        Fit positions.
+    k : int
+        Initial ``K``.
+    fit : FitSettings
+        Fit settings.
+    orders : ndarray (T, d) of int
+        Derivative multi-indices.
+    columns : int
+        Output columns (sizes the chunks).
+    store : Store
+        Receives each chunk's weights.
+    label : str
+        What a point is called in the error message.
+
+    Returns
+    -------
+    used : ndarray (P,)
+        ``K`` of each point's final fit.
+    rcond : ndarray (P,)
+        Its pivot ratio.
+
+    Raises
+    ------
+    ValueError
+        If a fit is singular even with all particles.
     """
     n, dim = x.shape
     nb = basis_size(dim, fit.degree)
@@ -169,8 +257,36 @@ def ball_fits(
 
     The ball counts come from ``cKDTree.query_ball_point(..., return_length=True)``
     (no neighbour lists); points are bucketed by count so each chunk asks the
-    tree for about as many neighbours as its balls hold.  Returns the radius
-    used and the ``rcond`` of each point.
+    tree for about as many neighbours as its balls hold.
+
+    Parameters
+    ----------
+    tree, x : cKDTree, ndarray (n, d)
+        Tree and positions.
+    points : ndarray (P, d)
+        Fit positions.
+    radius : float
+        Initial ball radius.
+    fit : FitSettings
+        Fit settings.
+    orders : ndarray (T, d) of int
+        Derivative multi-indices.
+    columns : int
+        Output columns (sizes the chunks).
+    store : Store
+        Receives each chunk's weights.
+
+    Returns
+    -------
+    reach : ndarray (P,)
+        Radius of each point's final fit.
+    rcond : ndarray (P,)
+        Its pivot ratio.
+
+    Raises
+    ------
+    ValueError
+        If a ball is singular even as wide as the data.
     """
     n, dim = x.shape
     nb = basis_size(dim, fit.degree)
@@ -210,6 +326,9 @@ def corrected_nd(
     radius: float | None = None,
 ) -> LocalEstimate:
     """Moment-corrected partial derivatives at scattered d-dimensional queries.
+
+    The discrete moment conditions of eqs. (5)-(6) in ``d`` dimensions
+    (:mod:`sph3learn.local.basis`).
 
     Parameters
     ----------

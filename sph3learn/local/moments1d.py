@@ -34,8 +34,8 @@ from .windows import WindowFrame
 FloatArray = NDArray[np.float64]
 
 MAX_DEGREE = 6
-"""Above this degree the monomial moments cost too many digits: measured, degree 10
-estimates differ from the direct path by ~1e-7 relative, degree 6 by ~1e-10."""
+"""Highest degree of the moment path: higher degrees lose digits to the monomial
+moments, against the direct path's cost (measured: docs/measurements.md)."""
 
 MIN_WIDTH_FACTOR = 4
 """The moment path is used when the padded window holds more than this many
@@ -44,7 +44,18 @@ particles per basis function."""
 
 @lru_cache(maxsize=32)
 def legendre_monomial_matrix(degree: int) -> FloatArray:
-    """``T[k, i]``: coefficient of ``v^i`` in the Legendre polynomial ``P_k(v)``."""
+    """``T[k, i]``: coefficient of ``v^i`` in the Legendre polynomial ``P_k(v)``.
+
+    Parameters
+    ----------
+    degree : int
+        Highest Legendre degree ``p``.
+
+    Returns
+    -------
+    ndarray (p + 1, p + 1)
+        Lower triangular, read-only.
+    """
     T = np.zeros((degree + 1, degree + 1))
     for k in range(degree + 1):
         T[k, : k + 1] = np.polynomial.legendre.leg2poly(np.eye(degree + 1)[k][: k + 1])
@@ -79,6 +90,17 @@ def moment_fit(
         Derivative orders.
     need_norm : bool
         Compute the weight norms (else they are NaN and so is ``rounding``).
+
+    Returns
+    -------
+    values : ndarray (Q, T, k)
+        Derivative estimates in x units.
+    norm : ndarray (Q, T)
+        Weight norms ``||w||_2`` (count-weighted).
+    rounding : ndarray (Q, T, k)
+        ``eps ||w||_2 ||f_window||_2``.
+    rcond : ndarray (Q,)
+        Pivot ratio of each equilibrated Gram matrix.
     """
     index, valid = frame.index, frame.valid
     degree, window, counts = fit.degree, fit.window, fit.counts

@@ -31,7 +31,17 @@ MAX_ANCHOR_SHARE_ND = 0.25
 
 
 class Neighbourhood(Protocol):
-    """What the anchored evaluation and the schemes ask of a neighbourhood."""
+    """What the anchored evaluation and the schemes ask of a neighbourhood.
+
+    Attributes
+    ----------
+    fit : FitSettings
+        Settings of every fit.
+    scale : float
+        Length that sets the anchor lattice's spacing.
+    lower, upper : ndarray (d,)
+        The data's bounding box.
+    """
 
     fit: FitSettings
     scale: float
@@ -41,24 +51,71 @@ class Neighbourhood(Protocol):
     def estimate(
         self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
     ) -> LocalEstimate:
-        """Fits at ``queries (Q, d)`` for the multi-indices ``orders (T, d)``."""
+        """Fits at ``queries (Q, d)`` for the multi-indices ``orders (T, d)``.
+
+        Parameters
+        ----------
+        f : ndarray (n, k)
+            Samples.
+        queries : ndarray (Q, d)
+            Query positions.
+        orders : ndarray (T, d) of int
+            Derivative multi-indices.
+        need_norm : bool
+            Also compute the weight norms.
+
+        Returns
+        -------
+        LocalEstimate
+        """
         ...
 
     def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
         """Fit at ``points`` in chunks; ``store(rows, index, weights)`` gets x-unit weights.
 
         A point may be stored more than once (widened); the last store wins.
+
+        Parameters
+        ----------
+        points : ndarray (P, d)
+            Fit positions.
+        orders : ndarray (T, d) of int
+            Derivative multi-indices.
+        columns : int
+            Output columns the caller will apply the weights to (sizes the chunks).
+        store : callable
+            ``store(rows, index (p, m), weights (p, m, T))``.
         """
         ...
 
     def anchors_pay(self, nodes: int) -> bool:
-        """Whether a lattice of ``nodes`` anchors costs less than fitting at each query."""
+        """Whether a lattice of ``nodes`` anchors costs less than fitting at each query.
+
+        Parameters
+        ----------
+        nodes : int
+            Size of the anchor lattice.
+
+        Returns
+        -------
+        bool
+        """
         ...
 
 
 @dataclass(frozen=True)
 class SortedWindows:
-    """1-D windows of half-width ``h`` on sorted ``x`` (support ``TAPER h``)."""
+    """1-D windows of half-width ``h`` on sorted ``x`` (support ``TAPER h``).
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted distinct positions.
+    h : float
+        Half-width.
+    fit : FitSettings
+        Settings of every fit.
+    """
 
     x: FloatArray
     h: float
@@ -71,19 +128,23 @@ class SortedWindows:
 
     @property
     def lower(self) -> FloatArray:
+        """Lower corner of the data's bounding box."""
         return self.x[:1]
 
     @property
     def upper(self) -> FloatArray:
+        """Upper corner of the data's bounding box."""
         return self.x[-1:]
 
     def estimate(
         self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
     ) -> LocalEstimate:
+        """:meth:`Neighbourhood.estimate` on the sorted windows."""
         orders_1d = tuple(int(o) for o in orders[:, 0])
         return corrected_1d(self.x, f, queries[:, 0], self.h, self.fit, orders_1d, need_norm)
 
     def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
+        """:meth:`Neighbourhood.fit_weights` for this neighbourhood."""
         x, h, p = self.x, self.scale, points[:, 0]
         lo = np.searchsorted(x, p - TAPER * h)
         hi = np.searchsorted(x, p + TAPER * h, "right")
@@ -98,13 +159,28 @@ class SortedWindows:
             store(rows, ww.index, ww.weights)
 
     def anchors_pay(self, nodes: int) -> bool:
+        """:meth:`Neighbourhood.anchors_pay` for this neighbourhood."""
         # anchors outnumbering the particles (h under ~10 spacings) save nothing
         return nodes <= len(self.x)
 
 
 @dataclass(frozen=True)
 class NearestNeighbours:
-    """The ``k`` nearest particles of each point; ``scale`` is their typical radius."""
+    """The ``k`` nearest particles of each point; ``scale`` is their typical radius.
+
+    Parameters
+    ----------
+    tree : cKDTree
+        Tree over ``x``.
+    x : ndarray (n, d)
+        Distinct positions.
+    k : int
+        Neighbours per fit.
+    scale : float
+        Typical distance to the ``k``-th neighbour (sets the anchor lattice).
+    fit : FitSettings
+        Settings of every fit.
+    """
 
     tree: cKDTree
     x: FloatArray
@@ -114,27 +190,44 @@ class NearestNeighbours:
 
     @property
     def lower(self) -> FloatArray:
+        """Lower corner of the data's bounding box."""
         return self.x.min(axis=0)
 
     @property
     def upper(self) -> FloatArray:
+        """Upper corner of the data's bounding box."""
         return self.x.max(axis=0)
 
     def estimate(
         self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
     ) -> LocalEstimate:
+        """:meth:`Neighbourhood.estimate` on the ``k`` nearest particles."""
         return corrected_nd(self.tree, self.x, f, queries, self.fit, orders, neighbours=self.k)
 
     def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
+        """:meth:`Neighbourhood.fit_weights` for this neighbourhood."""
         knn_fits(self.tree, self.x, points, self.k, self.fit, orders, columns, store, "anchor")
 
     def anchors_pay(self, nodes: int) -> bool:
+        """:meth:`Neighbourhood.anchors_pay` for this neighbourhood."""
         return nodes <= MAX_ANCHOR_SHARE_ND * len(self.x)
 
 
 @dataclass(frozen=True)
 class Ball:
-    """Every particle within ``radius`` of each point."""
+    """Every particle within ``radius`` of each point.
+
+    Parameters
+    ----------
+    tree : cKDTree
+        Tree over ``x``.
+    x : ndarray (n, d)
+        Distinct positions.
+    radius : float
+        Ball radius.
+    fit : FitSettings
+        Settings of every fit.
+    """
 
     tree: cKDTree
     x: FloatArray
@@ -143,23 +236,29 @@ class Ball:
 
     @property
     def scale(self) -> float:
+        """The ball radius."""
         return self.radius
 
     @property
     def lower(self) -> FloatArray:
+        """Lower corner of the data's bounding box."""
         return self.x.min(axis=0)
 
     @property
     def upper(self) -> FloatArray:
+        """Upper corner of the data's bounding box."""
         return self.x.max(axis=0)
 
     def estimate(
         self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
     ) -> LocalEstimate:
+        """:meth:`Neighbourhood.estimate` on the balls."""
         return corrected_nd(self.tree, self.x, f, queries, self.fit, orders, radius=self.radius)
 
     def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
+        """:meth:`Neighbourhood.fit_weights` for this neighbourhood."""
         ball_fits(self.tree, self.x, points, self.radius, self.fit, orders, columns, store)
 
     def anchors_pay(self, nodes: int) -> bool:
+        """:meth:`Neighbourhood.anchors_pay` for this neighbourhood."""
         return False  # a fixed radius keeps one fit per query

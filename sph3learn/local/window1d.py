@@ -13,7 +13,7 @@ keeps the end particle's weight at ``W(1/TAPER)``.  The local fit of
 
 Windows come from ``searchsorted`` on the sorted positions.  A window holding
 more than ``max_neighbours`` particles is thinned to every ``k``-th one (exact
-data lose nothing measurable: the rounding floor still falls as ``h`` grows).
+data only: the rounding floor still falls as ``h`` grows).
 Wide windows use the moment form of :mod:`sph3learn.local.moments1d`.
 Queries are processed in chunks of at most
 ``FitSettings.block`` (query, neighbour) pairs; degenerate windows are widened
@@ -49,24 +49,32 @@ FILL_MIN = 0.1
 support radius.  The basis frame is the neighbours' span, so ``rcond`` cannot
 see a tight cluster inside a wide window; but the f''' of a fit over a span
 ``2 rad`` amplifies the rounding of ``f`` by ``(s / rad)^3`` over that of a
-filled window.  Measured (hostile run, case 254: 3317 clustered particles of
-``x ~ -1e3``, degree 3, ``rad/s = 1.8e-3``, ``rcond = 0.13``): a cubic's f'''
-off by 8e-2 of its scale, at its rounding floor (``eps ||w|| ||f||`` = 1.7e-2).
-Filled windows have ``rad/s >= 0.8`` (``2/3`` at the cap, where every
-particle is inside), so this never widens a window of regular data."""
+filled window, so such a window is widened instead (measured:
+docs/measurements.md).  Filled windows have ``rad/s >= 0.8`` (``2/3`` at the
+cap, where every particle is inside), so this never widens a window of regular
+data."""
 
 MOMENT_RCOND_MIN = 1e-3
 """Queries of the moment path (:mod:`sph3learn.local.moments1d`) whose
 ``rcond`` falls below this are recomputed by the direct path.  The moment
-path forms ``G`` from monomial moments, without iterative refinement: its
-error is about ``5e-11 / rcond`` relative (measured on clustered and geometric
-layouts, degrees 4-6, ``rcond`` 5e-7..2e-9: errors 1.5e-4..7e-3, the direct
-path 1e-10..4e-7 on the same windows).  Regular data have ``rcond >= 2e-2``
-(uniform and i.i.d., n = 201 and 2001, degrees 3-6), so they keep the fast path."""
+path forms ``G`` from monomial moments, without iterative refinement, so its
+relative error grows like ``1 / rcond``; the threshold sends ill-conditioned
+windows to the accurate path while regular data keep the fast one (measured:
+docs/measurements.md)."""
 
 
 def min_particles(degree: int) -> int:
-    """Distinct particles a degree-``p`` fit needs: ``p + 1``."""
+    """Distinct particles a degree-``p`` fit needs: ``p + 1``.
+
+    Parameters
+    ----------
+    degree : int
+        Polynomial degree ``p``.
+
+    Returns
+    -------
+    int
+    """
     return degree + 1
 
 
@@ -80,10 +88,21 @@ def exact_data_neighbours(degree: int, n: int | None = None) -> int | None:
     """Window size to thin to on exact data: ``max(24, 4 (p + 1))`` particles.
 
     On exact data a wider window only lowers the rounding floor by
-    ``1/sqrt(m)``; measured at n = 1e5 (sin 2 pi x, degrees 6-12), thinning from
-    thousands of particles to 64 changes the error by less than 2x while the
-    cost falls in proportion.  Noisy data are never thinned, nor are data with
-    at most :data:`THIN_MIN_PARTICLES` particles (``None`` is returned).
+    ``1/sqrt(m)``, while the cost grows with ``m``: thinning trades a little
+    accuracy for speed (measured: docs/measurements.md).  Noisy data are never
+    thinned, nor are data with at most :data:`THIN_MIN_PARTICLES` particles.
+
+    Parameters
+    ----------
+    degree : int
+        Polynomial degree ``p``.
+    n : int, optional
+        Number of particles.
+
+    Returns
+    -------
+    int or None
+        The cap, or ``None`` (no thinning).
     """
     if n is not None and n <= THIN_MIN_PARTICLES:
         return None
@@ -211,7 +230,19 @@ def _singular(x: FloatArray, queries: FloatArray, degree: int) -> Callable[[int,
 
 @dataclass(frozen=True)
 class WindowWeights:
-    """Explicit weights: ``estimate[q, t] = sum_m weights[q, m, t] * f[index[q, m]]``."""
+    """Explicit weights: ``estimate[q, t] = sum_m weights[q, m, t] * f[index[q, m]]``.
+
+    Attributes
+    ----------
+    index : ndarray (Q, m) of int
+        Neighbour indices (padding carries zero weight).
+    weights : ndarray (Q, m, T)
+        x-unit weights per derivative order.
+    h : ndarray (Q,)
+        Half-width used per query, after any widening.
+    rcond : ndarray (Q,)
+        Pivot ratio of each final fit.
+    """
 
     index: IntArray
     weights: FloatArray
@@ -232,6 +263,28 @@ def corrected_weights_1d(
     weights are returned (unchunked: ``Q * width * len(orders)`` floats) so
     that they can be applied to many ``f`` sampled at the same ``x``, e.g. as a
     sparse matrix.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted, distinct particle positions.
+    queries : ndarray (Q,)
+        Query positions.
+    h : float or ndarray (Q,)
+        Half-width; capped at half the span.
+    fit : FitSettings or int
+        Fit settings, or the degree.
+    orders : tuple of int
+        Derivative orders.
+
+    Returns
+    -------
+    WindowWeights
+
+    Raises
+    ------
+    ValueError
+        With too few particles, or a window degenerate even at the whole data.
     """
     fit = FitSettings.of(fit)
     hq, cap = _prepare(x, queries, h, fit.degree)
@@ -283,7 +336,7 @@ def corrected_1d(
         Derivative orders to return (3 for f''').
     need_norm : bool
         Whether ``weight_norm`` (and ``rounding``) are needed; skipping them
-        saves about a third of the work of wide windows.
+        saves work on wide windows (measured: docs/measurements.md).
 
     Returns
     -------
@@ -293,7 +346,8 @@ def corrected_1d(
     Raises
     ------
     ValueError
-        If a window stays degenerate even when widened to the whole data.
+        With fewer than ``p + 1`` particles, or if a window stays degenerate
+        even when widened to the whole data.
     """
     fit = FitSettings.of(fit)
     hq, cap = _prepare(x, queries, h, fit.degree)

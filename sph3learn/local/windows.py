@@ -32,10 +32,10 @@ QUERY_BLOCK = 1 << 16
 
 TAPER = 1.5
 """Support radius of the window weight over the neighbourhood's reach: the
-farthest neighbour keeps ``W(1/TAPER) > 0``.  In 1-D the reach is ``h`` (measured
-on 51 i.i.d. particles, exp, sin, degree 11: a window that vanishes at the
-data's end loses about 10x there); in N-D it is the distance to the ``K``-th
-neighbour, or the ball radius."""
+farthest neighbour keeps ``W(1/TAPER) > 0``, so the end particles still count;
+a larger ``TAPER`` flattens the weight over the reach (measured:
+docs/measurements.md).  In 1-D the reach is ``h``; in N-D it is the distance to
+the ``K``-th neighbour, or the ball radius."""
 
 WIDEN_FACTOR = 1.5
 """A neighbourhood too small or singular for its fit is retried with its reach
@@ -95,7 +95,20 @@ def widen_until_solvable(
 def interval_bounds(
     x_sorted: FloatArray, left: FloatArray, right: FloatArray
 ) -> tuple[IntArray, IntArray]:
-    """Index range ``[lo, hi)`` of the sorted particles inside each ``[left, right]``."""
+    """Index range ``[lo, hi)`` of the sorted particles inside each ``[left, right]``.
+
+    Parameters
+    ----------
+    x_sorted : ndarray (n,)
+        Sorted positions.
+    left, right : ndarray (Q,)
+        Closed intervals.
+
+    Returns
+    -------
+    lo, hi : ndarray (Q,) of int
+        Half-open index ranges.
+    """
     lo = np.searchsorted(x_sorted, left, side="left")
     hi = np.searchsorted(x_sorted, right, side="right")
     return lo, hi
@@ -133,14 +146,42 @@ def padded_windows(
 
 
 def chunks(n_items: int, per_item: int, block: int = DEFAULT_BLOCK) -> Iterator[slice]:
-    """Slices of ``range(n_items)`` holding about ``block / per_item`` items each."""
+    """Slices of ``range(n_items)`` holding about ``block / per_item`` items each.
+
+    Parameters
+    ----------
+    n_items : int
+        Items to split.
+    per_item : int
+        Cost (array entries) of one item.
+    block : int
+        Target cost per chunk.
+
+    Yields
+    ------
+    slice
+        Consecutive, at least one item each.
+    """
     size = max(1, block // max(1, per_item))
     for start in range(0, n_items, size):
         yield slice(start, min(start + size, n_items))
 
 
 def nearest_index(x_sorted: FloatArray, points: FloatArray) -> IntArray:
-    """Index of the sorted particle nearest to each point."""
+    """Index of the sorted particle nearest to each point.
+
+    Parameters
+    ----------
+    x_sorted : ndarray (n,)
+        Sorted positions, ``n >= 2``.
+    points : ndarray (Q,)
+        Points to match.
+
+    Returns
+    -------
+    ndarray (Q,) of int
+        The nearest particle (the left one on a tie).
+    """
     j = np.clip(np.searchsorted(x_sorted, points), 1, len(x_sorted) - 1)
     left_closer = (points - x_sorted[j - 1]) <= (x_sorted[j] - points)
     return np.where(left_closer, j - 1, j)
@@ -150,10 +191,19 @@ def nearest_index(x_sorted: FloatArray, points: FloatArray) -> IntArray:
 class WindowFrame:
     """A block of padded 1-D windows and their two frames.
 
-    ``index``/``valid`` (Q, m): neighbour indices and mask; the window weight of
-    neighbour ``j`` is ``W(|x_j - centre| / scale)``; the basis coordinate is
-    ``(x_j - mid) / rad``, with ``[mid - rad, mid + rad]`` the span of the
-    neighbours present, so that it fills ``[-1, 1]`` at the ends too.
+    The window weight of neighbour ``j`` is ``W(|x_j - centre| / scale)``; the
+    basis coordinate is ``(x_j - mid) / rad``, with ``[mid - rad, mid + rad]``
+    the span of the neighbours present, so that it fills ``[-1, 1]`` at the
+    ends too.
+
+    Attributes
+    ----------
+    index, valid : ndarray (Q, m)
+        Neighbour indices and their mask.
+    centre, scale : ndarray (Q,)
+        Window frame.
+    mid, rad : ndarray (Q,)
+        Basis frame.
     """
 
     index: IntArray
