@@ -4,8 +4,9 @@ The error of a degree-``p`` estimate of f''' with half-width ``h`` is the sum of
 
 * a truncation term that grows with ``h`` (like ``h^(p-2)`` at the ends),
 * a stochastic term ``s(h) = sqrt(sigma^2 ||w||_2^2 + r(h)^2)`` from the noise
-  ``sigma`` (``noise_std_``) and from rounding, ``r(h) = eps * sum_j |w_j f_j|``,
-  the rounding floor, which grows like ``eps |f| / h^3``,
+  ``sigma`` (``noise_std_``) and from rounding, the bound
+  ``r(h) = eps ||w||_2 ||f_window||_2`` of the rounding floor, which grows like
+  ``eps |f| / h^3``,
 * and a hard limit: a window needs at least ``p + 1`` distinct particles.
 
 :func:`select_bandwidth` balances them on a geometric ladder of ``h`` at a set
@@ -47,10 +48,8 @@ FIRST_STAGE_WINDOW = 2048
 """The ladder is first climbed to windows of about this many particles, then in
 stages of 4x wider windows while some degree's error has not clearly risen
 (:func:`_risen`); exact-data optima sit at a few hundred particles, so wide
-windows of large data are usually never fitted.  Measured on 60 exact-data cases
-(six functions, n = 51 to 2e4, grid and i.i.d.): the same (h, degree) in 59, the
-same error in all 60; n = 1e4 fits 1.4 s -> 0.22 s (bump, Runge), 0.6-0.7 s
-(sin); exp and cubics, whose optimum is the wide window, are unchanged."""
+windows of large data are usually never fitted: fit time against the rare
+optimum that only a wider window would find (measured: docs/measurements.md)."""
 
 RISE_LEVELS = 3
 """Levels past a degree's error minimum before the climb may stop."""
@@ -75,16 +74,11 @@ def _degree_errors(
     truncation error dominates, and where rounding dominates ``rho -> 1`` (the
     plain disagreement).  The score is ``T_k + kappa S_k``.  The maximum over
     the probes, ends included, is what the max error over the particles sees:
-    one-sided end windows have the largest truncation and rounding.
-
-    Measured on 201 i.i.d. particles of [0, 1] (max error of ``h="auto"``,
-    ``rtol=0``, over that of the best of 25 fixed ``h`` at the same degree;
-    seeds 0-3): the plain disagreement at the 90th percentile (the error of
-    degree ``p_{k-1}``, which at its best ``h`` overestimates that of degree
-    12 13x for sin 2 pi x) gave exp 5.5/5.9/12/2.8, sin 4x 4.9/3.8/20/16,
-    sin 2 pi x 87/5.1/3.3/4.5 and a Gaussian bump 7.2/1.1/4.0/11; this score
-    (with :data:`ROUNDING_RMS`, :data:`WIDENED_SHARE` and :func:`_refine`)
-    gives 1.4/1.2/1.2/1.1, 1.7/1.3/0.5/1.3, 4.3/1.7/1.4/3.2 and 2.7/1.0/1.0/2.1.
+    one-sided end windows have the largest truncation and rounding.  This
+    score (with :data:`~sph3learn.selection.ladder.ROUNDING_RMS`,
+    :data:`~sph3learn.selection.ladder.WIDENED_SHARE` and :func:`_refine`)
+    lands closer to the best fixed ``h`` than the plain disagreement at the
+    90th percentile (measured: docs/measurements.md).
     """
     diffs = []
     for lo, hi in zip(degrees[:-1], degrees[1:]):
@@ -117,11 +111,11 @@ def _refine(
 ) -> BandwidthChoice:
     """``best`` moved to ``h r^(-1/2)`` or ``h r^(1/2)`` if its estimated error is lower there.
 
-    Near its minimum the max error of degree 12 changes about ``r^8`` = 8x per
-    ladder step ``r = 1.3`` (the end windows' truncation): half steps find
-    the minimum of the error curve to within ``r^(1/4)``.  Only the (at most
-    three) degrees that score ``best.degree`` are evaluated, at the two new
-    ``h``: about 6 ladder levels of one degree, against the ladder's ~75.
+    Near its minimum the max error of a high degree changes steeply per ladder
+    step ``r = 1.3`` (the end windows' truncation; measured:
+    docs/measurements.md), so half steps find the minimum of the error curve
+    to within ``r^(1/4)``.  Only the (at most three) degrees that score
+    ``best.degree`` are evaluated, at the two new ``h``.
     """
     j = degrees.index(best.degree)
     used = degrees[max(0, j - 2) : j + 1]
@@ -218,9 +212,12 @@ def select_bandwidth(
         Candidate degrees in increasing order; with ``fixed_degree``, one degree.
     noise_std : float or ndarray (k,)
         Noise standard deviation per output (0 for exact data).
-    window, max_neighbours
-        As for :func:`~sph3learn.schemes.local1d.corrected_1d`; ``"auto"``
-        thins each degree to :func:`~sph3learn.schemes.local1d.exact_data_neighbours`.
+    window : str
+        Window weight, as for :func:`~sph3learn.local.window1d.corrected_1d`.
+    max_neighbours : int, None or "auto"
+        Thinning cap, as for :func:`~sph3learn.local.window1d.corrected_1d`;
+        ``"auto"`` thins each degree to
+        :func:`~sph3learn.local.window1d.exact_data_neighbours`.
     n_probes : int
         Number of probe particles.
     fixed_degree : bool

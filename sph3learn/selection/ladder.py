@@ -32,11 +32,10 @@ K_LADDER_RATIO = 1.3
 N_PROBES = 48
 ROUNDING_RMS = 0.6
 """Max rounding error over the particles per ``eps ||w||_2 ||f||_2 / sqrt(m)``
-(:func:`window_counts`), as :func:`select_bandwidth` scores it.  Scanned on 201
-i.i.d. particles (exp, sin 4x, sin 2 pi x, Gaussian bump; seeds 0-3): with
-1/sqrt(12) (the standard deviation) ``h="auto"`` lands up to 2.5x the error
-minimum (exp), with 1.2 up to 13x (sin 2 pi x); 0.6 stays within 1.7x except
-for sin 2 pi x (4.3x)."""
+(:func:`window_counts`), as :func:`~sph3learn.selection.exact.select_bandwidth`
+scores it: between the standard deviation ``1/sqrt(12)``, which lets ``h="auto"``
+overshoot on some functions, and larger factors, which make it too cautious on
+others (measured: docs/measurements.md)."""
 
 WIDENED_SHARE = 0.125
 """Largest share of probes whose window ``predict`` widens, for a level still to be scored."""
@@ -44,7 +43,7 @@ WIDENED_SHARE = 0.125
 
 @dataclass(frozen=True)
 class BandwidthChoice:
-    """The outcome of :func:`select_bandwidth`.
+    """The outcome of :func:`~sph3learn.selection.exact.select_bandwidth`.
 
     Attributes
     ----------
@@ -101,7 +100,18 @@ def stochastic_error(
 ) -> FloatArray:
     """``sqrt((sigma ||w||)^2 + r^2)``: noise and rounding of an estimate, per column.
 
-    ``sigma (k,)``, ``weight_norm (..., 1)`` broadcast against ``rounding (..., k)``.
+    Parameters
+    ----------
+    sigma : ndarray (k,)
+        Noise standard deviation per column.
+    weight_norm : ndarray (..., 1)
+        ``||w||_2`` of each estimate.
+    rounding : ndarray (..., k)
+        Rounding bound ``r`` of each estimate.
+
+    Returns
+    -------
+    ndarray (..., k)
 
     Examples
     --------
@@ -114,6 +124,20 @@ def stochastic_error(
 def k_ladder(n: int, dim: int, degree: int, ratio: float = K_LADDER_RATIO) -> NDArray[np.intp]:
     """``K_0 r^i`` from :func:`~sph3learn.local.knn.default_neighbours` up to ``n``, distinct.
 
+    Parameters
+    ----------
+    n : int
+        Number of particles (the last rung).
+    dim, degree : int
+        Dimension and total degree (set ``K_0``).
+    ratio : float
+        Geometric ratio ``r``.
+
+    Returns
+    -------
+    ndarray of int
+        Increasing neighbour counts.
+
     Examples
     --------
     >>> k_ladder(100, 2, 4).tolist()
@@ -125,7 +149,20 @@ def k_ladder(n: int, dim: int, degree: int, ratio: float = K_LADDER_RATIO) -> ND
 
 
 def probe_indices(n: int, n_probes: int = N_PROBES) -> NDArray[np.intp]:
-    """Evenly spaced particle ranks, both ends included."""
+    """Evenly spaced particle ranks, both ends included.
+
+    Parameters
+    ----------
+    n : int
+        Number of particles.
+    n_probes : int
+        Probes wanted (at most ``n``).
+
+    Returns
+    -------
+    ndarray of int
+        Sorted distinct ranks.
+    """
     return np.unique(np.linspace(0, n - 1, min(n, n_probes)).round().astype(np.intp))
 
 
@@ -136,10 +173,24 @@ def h_ladder(
 
     With ``support=TAPER`` the first window's support ``2 TAPER h`` spans just
     ``p + 2`` mean spacings, the smallest that holds a degree-``p`` fit on a
-    grid: an under-resolved signal is most accurate there (KdV soliton, 301
-    points on [-20, 20]: degree 12 there errs 3.4e-7 of the largest f''',
-    at the former start, 1.5x wider, 3e-4).  The noisy selectors keep
-    ``support=1``.
+    grid, where an under-resolved signal is most accurate (measured:
+    docs/measurements.md).  The noisy selectors keep ``support=1``.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted positions.
+    degree : int
+        Polynomial degree ``p``.
+    ratio : float
+        Geometric ratio of the ladder.
+    support : float
+        Support radius per ``h`` the first rung is sized for.
+
+    Returns
+    -------
+    ndarray
+        Increasing half-widths, the last at half the span.
     """
     span = float(x[-1] - x[0])
     spacing = span / max(len(x) - 1, 1)
@@ -171,6 +222,24 @@ def ladder_estimates(
     size ``ROUNDING_RMS r / sqrt(m)`` (:func:`window_counts`), and a level
     keeps the widened estimates of up to :data:`WIDENED_SHARE` of its probes
     (only the rest of a level is then ``inf``).
+
+    Parameters
+    ----------
+    x, f : ndarray (n,), (n, k)
+        Sorted distinct positions and samples.
+    probes : ndarray (P,)
+        Probe positions.
+    hs : ndarray (L,)
+        The ``h`` ladder.
+    degree : int
+        Polynomial degree.
+    spec : LadderSpec
+        Noise, window, thinning and scoring mode.
+
+    Returns
+    -------
+    est, stoch : ndarray (L, P, k)
+        Third-derivative estimates and their stochastic errors (``inf`` where unusable).
     """
     est = np.full((len(hs), len(probes), f.shape[1]), np.inf)
     stoch = np.full_like(est, np.inf)
@@ -215,9 +284,24 @@ def window_counts(
     at its largest and aligned with ``w``.  Independent errors of at most
     ``eps/2`` relative (standard deviation ``eps / sqrt(12)``) in the ``f_j``
     give an error of standard deviation ``eps sqrt(sum_j w_j^2 f_j^2) / sqrt(12)``,
-    about ``r / sqrt(12 m)`` for slowly varying ``f``.  Measured (sin 4x, 1000
-    i.i.d. particles, degree 10, ``m`` ~ 100): the max error over the particles
-    at small ``h`` is 1/30 of the largest ``r``; ``sqrt(12 m)`` = 35.
+    about ``r / sqrt(12 m)`` for slowly varying ``f`` (measured:
+    docs/measurements.md).
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted positions.
+    queries : ndarray (Q,)
+        Query positions.
+    h : float or ndarray (Q,)
+        Half-widths.
+    cap : int or None
+        Thinning cap.
+
+    Returns
+    -------
+    ndarray (Q,)
+        ``m`` per query, as float.
     """
     h = np.broadcast_to(np.asarray(h, dtype=np.float64), np.shape(queries))
     centre = np.clip(queries, x[0] + h, x[-1] - h)

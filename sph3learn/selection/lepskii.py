@@ -5,8 +5,8 @@ candidate estimate is known exactly from its weights.  Lepskii's rule finds
 the bias by comparing nested windows (Lepskii 1991; Goldenshluger & Nemirovski
 1997), in 1-D over half-widths ``h`` (:func:`select_bandwidth_lepskii`) and in
 N-D over neighbour counts ``K`` (:mod:`sph3learn.selection.lepskii_nd`).  An
-estimated-MSE alternative and the Fan-Gijbels plug-in measured worse and live
-in ``benchmarks/research/``.
+estimated-MSE alternative and the Fan & Gijbels plug-in do worse (measured:
+docs/measurements.md) and live in ``benchmarks/research/``.
 """
 
 from __future__ import annotations
@@ -94,12 +94,9 @@ def select_bandwidth_lepskii(
     most of the bias Lepskii tolerates (up to ``kappa * s``) for a modest rise in
     variance, so that ``return_std`` bands cover better.  The lift is skipped
     where the median probe never rejected a level: the widest window shows no
-    bias (on the study this took the worst auto/best ratio from 32 to ~2.4, on
-    exp, whose best setting is degree 4 at the widest window).  Among base
-    degrees the one with the smallest ``(1 + lift_bias or kappa) * median(s)``
-    of its final estimate wins.  Measured on the noisy-data
-    study (``examples/noisy_study.py``) this lands closer to the best fixed
-    ``(h, degree)`` than the asymptotic plug-in (``benchmarks/research/plugin.py``).
+    bias (measured: docs/measurements.md).  Among base degrees the one with the
+    smallest ``(1 + lift_bias) * median(s)`` (lifted) or ``(1 + kappa) *
+    median(s)`` (not lifted) of its final estimate wins.
 
     Parameters
     ----------
@@ -125,6 +122,11 @@ def select_bandwidth_lepskii(
     Returns
     -------
     BandwidthChoice
+
+    Raises
+    ------
+    ValueError
+        From the exact-data fallback, with too few particles for any degree.
     """
     probes = x[probe_indices(len(x), n_probes)]
     sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (f.shape[1],))

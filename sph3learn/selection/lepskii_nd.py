@@ -1,7 +1,7 @@
 """Automatic neighbourhood size for noisy particles in d dimensions.
 
 In d dimensions the corrected scheme's neighbourhood is the ``K`` nearest
-particles (:mod:`sph3learn.schemes.localnd`), so the smoothing length is
+particles (:mod:`sph3learn.local.knn`), so the smoothing length is
 ``h = r_K``, the distance to the ``K``-th neighbour, and it adapts to the local
 density by construction.  On noisy data the asymptotic MSE of a degree-``p``
 estimate of a third partial is
@@ -16,9 +16,10 @@ n^{(2p+2)/(2p+d+2)}``.  The constants ``B`` (a pilot ``f^{(p+1)}``) and
 ``V`` are not estimated here: :func:`select_neighbours_lepskii` measures the
 variance of every candidate exactly from its weights and the noise level, and
 finds the bias by Lepskii's comparison of nested neighbourhoods, as the 1-D
-selector :func:`sph3learn.bandwidth_noisy.select_bandwidth_lepskii` does; this
+selector :func:`sph3learn.selection.lepskii.select_bandwidth_lepskii` does; this
 attains the rate above without its constants (Lepskii 1991; Goldenshluger &
-Nemirovski 1997).  Measured on 2-D i.i.d. points: see ``tests/test_nd_noise.py``.
+Nemirovski 1997).  Measured on 2-D i.i.d. points: docs/measurements.md and
+``tests/test_nd_noise.py``.
 """
 
 from __future__ import annotations
@@ -42,10 +43,8 @@ NOISY_DEGREES_ND = (4, 6)
 N_PROBES_ND = 64
 RESOLVED_SHARE = 0.25
 """Lepskii's level is raised to the first ``K`` whose noise is at most this share of
-the estimate.  Below it the nested comparisons reject by chance: 2-D, n = 4000,
-sigma = 1e-2, one draw (of 4) stopped at K = 469, relative MAE 1.7; with the floor
-it takes K = 1339, relative MAE 0.22 (0.5 gave K = 609, 1.08).  The other 11
-draws of sigma = 1e-5..1e-2 are unchanged."""
+the estimate: below it the nested comparisons reject by chance, above it the
+floor would oversmooth well-resolved data (measured: docs/measurements.md)."""
 
 
 @dataclass(frozen=True)
@@ -93,7 +92,9 @@ def select_neighbours_lepskii(
     For each candidate degree ``p`` the ladder ``K_0 < K_1 < ...``
     (:func:`k_ladder`) is climbed at every probe while all third partials of
     the new estimate agree with every narrower one within ``kappa`` times their
-    stochastic error ``s = sigma ||w||_2`` (:func:`sph3learn.bandwidth_noisy.lepskii_levels`).
+    stochastic error ``s = sqrt((sigma ||w||_2)^2 + r^2)``, with the rounding
+    bound ``r = eps max|f| ||w||_2 sqrt(K)``
+    (:func:`~sph3learn.selection.lepskii.lepskii_levels`).
     The global level is the ``quantile`` of the probes' levels; the climb stops
     as soon as that quantile can no longer change, so a small optimal ``K``
     costs only small neighbourhoods.  The degree with the smallest

@@ -17,11 +17,10 @@ sum_j w_ij^2))``.  Several pilot fits (degrees and widths) are tried and the
 smallest estimate is kept: every pilot over-estimates ``sigma`` by its own bias,
 so the least biased pilot gives the smallest value.  Noise shows as a plateau
 over the pilot degree; where the two highest-degree pilots still differ by more
-than :data:`PLATEAU_RATIO` the residuals are bias (few particles on exact data:
-51 i.i.d. samples of sin 4x left 1.7e-11 after the degree-10 pilot) and 0 is
-returned, as the N-D estimator does.  Residuals are evaluated at
-no more than :data:`MAX_RESIDUALS` particles spread evenly by rank.  An
-estimate below ``RELATIVE_FLOOR * rms(f)`` is reported as 0 (exact data).
+than :data:`PLATEAU_RATIO` the residuals are bias (few particles on exact data;
+measured: docs/measurements.md) and 0 is returned, as the N-D estimator does.
+Residuals are evaluated at no more than :data:`MAX_RESIDUALS` particles spread
+evenly by rank.  An estimate below ``RELATIVE_FLOOR * rms(f)`` is reported as 0 (exact data).
 """
 
 from __future__ import annotations
@@ -113,8 +112,25 @@ def pilot_sigma(
 ) -> FloatArray | None:
     """Robust ``sigma`` from the residuals of one pilot fit evaluated at ``rows``.
 
-    ``1.4826 median(|f_i - sum_j w_ij f_j| / sqrt(1 - 2 w_ii + sum_j w_ij^2))``;
-    ``None`` when fewer than 8 rows are usable.
+    ``1.4826 median(|f_i - sum_j w_ij f_j| / sqrt(1 - 2 w_ii + sum_j w_ij^2))``.
+
+    Parameters
+    ----------
+    f : ndarray (n, k)
+        Samples.
+    rows : ndarray (R,) of int
+        Particles where the residuals are taken.
+    index : ndarray (R, m) of int
+        Each row's pilot neighbours.
+    weights : ndarray (R, m)
+        The pilot's value weights ``w_ij``.
+    usable : ndarray (R,) of bool, optional
+        Rows to keep (e.g. non-singular fits).
+
+    Returns
+    -------
+    ndarray (k,) or None
+        ``None`` when fewer than 8 rows are usable.
     """
     fitted = np.einsum("qm,qmk->qk", weights, f[index])
     self_weight = np.where(index == rows[:, None], weights, 0.0).sum(axis=1)
@@ -127,7 +143,19 @@ def pilot_sigma(
 
 
 def exact_to_zero(best: FloatArray, f: FloatArray) -> FloatArray:
-    """0 where no pilot ran or ``sigma <= RELATIVE_FLOOR * rms(f)`` (exact data)."""
+    """0 where no pilot ran or ``sigma <= RELATIVE_FLOOR * rms(f)`` (exact data).
+
+    Parameters
+    ----------
+    best : ndarray (k,)
+        Estimated ``sigma`` (``inf`` where no pilot ran).
+    f : ndarray (n, k)
+        Samples.
+
+    Returns
+    -------
+    ndarray (k,)
+    """
     if not np.all(np.isfinite(best)):
         return np.zeros(f.shape[1])
     rms = np.sqrt(np.mean(f**2, axis=0))
@@ -140,16 +168,31 @@ def noise_std_nd(
     """:func:`noise_std` for d-dimensional particles, from kNN pilot fits.
 
     The pilots have degrees :data:`ND_PILOT_DEGREES` (up to 8 in 2-D, 6
-    beyond: a degree-8 pilot in 3-D costs seconds) on ``1.3 C(p+d, d) + 2d``
+    beyond, for cost; measured: docs/measurements.md) on ``1.3 C(p+d, d) + 2d``
     nearest neighbours.  In d dimensions even the best pilot's bias on exact
-    data can stay far above rounding (measured, sin(2x) cos(3y) exp(z), 4000
-    points in 3-D: 3.4e-4, 3.4e-6, 3.5e-8 for degrees 2, 4, 6), so the floor
-    test of :func:`noise_std` is not enough.  Noise shows as a plateau: the
+    data can stay far above rounding, so the floor test of :func:`noise_std`
+    is not enough.  Noise shows as a plateau: the
     estimate stops falling with the degree.  Where the two highest-degree
     pilots still differ by more than :data:`PLATEAU_RATIO`, the residuals are
     bias, the noise is below what the pilots resolve, and 0 is returned
     (the exact-data setting is then the right one); so it is with fewer than
     two pilots (too few particles).
+
+    Parameters
+    ----------
+    tree : cKDTree
+        Tree over ``x``.
+    x : ndarray (n, d)
+        Distinct positions.
+    f : ndarray (n, k)
+        Samples.
+    window : str
+        Window of the pilot fits.
+
+    Returns
+    -------
+    ndarray (k,)
+        ``sigma`` per column; 0 where the noise is not resolved.
     """
     n, dim = x.shape
     rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
