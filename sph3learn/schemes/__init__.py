@@ -16,7 +16,21 @@ from .gridded import GriddedScheme, fit_gridded
 
 
 def fit_scheme(particles: ParticleSet, params: dict[str, Any], n_jobs: int = 1) -> Scheme:
-    """Build the scheme ``params["scheme"]`` on ``particles`` (parameters already validated)."""
+    """Build the scheme ``params["scheme"]`` on ``particles`` (parameters already validated).
+
+    Parameters
+    ----------
+    particles : ParticleSet
+        The fitted particles.
+    params : dict
+        Validated estimator parameters (``scheme``, ``h``, ``degree``, ...).
+    n_jobs : int
+        Resolved thread count.
+
+    Returns
+    -------
+    Scheme
+    """
     name = params["scheme"]
     common = dict(degree=params["degree"], window=params["window"], rtol=params["rtol"])
     if name == "corrected":

@@ -49,26 +49,72 @@ class Estimate:
 
 
 class Scheme(Protocol):
-    """What the estimator and the faces ask of a fitted scheme."""
+    """What the estimator and the faces ask of a fitted scheme.
+
+    Attributes
+    ----------
+    particles : ParticleSet
+        The fitted particles.
+    h : float
+        The resolved smoothing length.
+    degree : int or None
+        The resolved local degree (``None`` for the paper's schemes).
+    """
 
     particles: ParticleSet
     h: float
     degree: int | None
 
     def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
-        """Estimates at ``queries (Q, d)`` of the multi-indices ``orders (T, d)``."""
+        """Estimates at ``queries (Q, d)`` of the multi-indices ``orders (T, d)``.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Query positions.
+        orders : ndarray (T, d) of int
+            Derivative multi-indices.
+        need_norm : bool
+            Also return the weight norms.
+
+        Returns
+        -------
+        Estimate
+        """
         ...
 
     def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
-        """``W (Q, n)`` over the particles: ``W.apply(particles.f)`` is ``evaluate``'s values."""
+        """``W (Q, n)`` over the particles: ``W.apply(particles.f)`` is ``evaluate``'s values.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Query positions.
+        order : ndarray (d,) of int
+            The one multi-index.
+
+        Returns
+        -------
+        SparseWeights
+        """
         ...
 
     def noise_std(self) -> FloatArray:
-        """Noise standard deviation per output column (0 for exact data)."""
+        """Noise standard deviation per output column (0 for exact data).
+
+        Returns
+        -------
+        ndarray (k,)
+        """
         ...
 
     def describe(self) -> dict[str, Any]:
-        """The resolved setting, for ``h_``, ``degree_`` and the faces' summaries."""
+        """The resolved setting, for ``h_``, ``degree_`` and the faces' summaries.
+
+        Returns
+        -------
+        dict
+        """
         ...
 
 
@@ -81,6 +127,11 @@ class SparseWeights:
     after the anchors' coefficients), so the faces agree with ``predict`` far
     below the estimate's own rounding.  :meth:`matrix` is the product (one
     sparse matrix, equal to the map up to the rounding of forming it).
+
+    Parameters
+    ----------
+    factors : tuple of scipy.sparse.csr_array
+        ``F_0, ..., F_m``, applied last to first.
     """
 
     factors: tuple[sparse.csr_array, ...]
@@ -91,18 +142,44 @@ class SparseWeights:
         return (self.factors[0].shape[0], self.factors[-1].shape[1])
 
     def apply(self, values: Any) -> Any:
-        """``W @ values`` for ``values`` of shape ``(n_inputs,)`` or ``(n_inputs, k)``."""
+        """``W @ values`` for ``values`` of shape ``(n_inputs,)`` or ``(n_inputs, k)``.
+
+        Parameters
+        ----------
+        values : array_like or sparse matrix
+            Shape ``(n_inputs,)`` or ``(n_inputs, k)``.
+
+        Returns
+        -------
+        ndarray or sparse matrix
+            Shape ``(n_queries,)`` or ``(n_queries, k)``.
+        """
         out = values
         for factor in reversed(self.factors):
             out = factor @ out
         return out
 
     def then(self, inner: sparse.csr_array | None) -> SparseWeights:
-        """The map ``W @ inner`` (``inner`` applied first); ``None`` changes nothing."""
+        """The map ``W @ inner`` (``inner`` applied first); ``None`` changes nothing.
+
+        Parameters
+        ----------
+        inner : scipy.sparse.csr_array or None
+            Map applied before ``W``.
+
+        Returns
+        -------
+        SparseWeights
+        """
         return self if inner is None else SparseWeights((*self.factors, inner))
 
     def matrix(self) -> sparse.csr_array:
-        """The product of the factors as one CSR matrix."""
+        """The product of the factors as one CSR matrix.
+
+        Returns
+        -------
+        scipy.sparse.csr_array
+        """
         out = self.factors[-1]
         for factor in reversed(self.factors[:-1]):
             out = factor @ out
@@ -116,6 +193,17 @@ def rows_weight_matrix(scheme: Scheme, queries: FloatArray) -> SparseWeights:
 
     The scheme's own weights over its (sorted, merged) particles, after the
     particles' row map, so duplicates count as the estimator counts them.
+
+    Parameters
+    ----------
+    scheme : Scheme
+        A fitted scheme.
+    queries : ndarray (Q,)
+        1-D query positions.
+
+    Returns
+    -------
+    SparseWeights
     """
     return scheme.weights(queries[:, None], np.array([3], dtype=np.intp)).then(
         scheme.particles.row_matrix()

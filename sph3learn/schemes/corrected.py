@@ -1,6 +1,6 @@
 """The moment-corrected scheme as a scheme object: setting resolved at fit, any d.
 
-The corrected scheme enforces the paper's moment conditions (eqs. 5-6)
+The corrected scheme enforces the paper's moment conditions (eqs. (5)-(6))
 discretely: at every query the weights ``w_j`` satisfy
 ``sum_j w_j (x_j - x)^alpha = alpha! delta_{alpha, 3}`` for every ``|alpha| <= p``,
 so the estimate is exact for polynomials of degree ``p``
@@ -56,6 +56,17 @@ def auto_degree_nd(dim: int, n: int) -> int:
     Never below 3 (a third derivative); a degree-``p`` fit needs ``C(p + d, d)``
     distinct points.
 
+    Parameters
+    ----------
+    dim : int
+        Dimension ``d``.
+    n : int
+        Number of distinct particles.
+
+    Returns
+    -------
+    int
+
     Examples
     --------
     >>> auto_degree_nd(2, 4000), auto_degree_nd(2, 20), auto_degree_nd(3, 30)
@@ -74,6 +85,7 @@ class CorrectedScheme:
     Attributes
     ----------
     particles : ParticleSet
+        The fitted particles.
     h : float
         1-D half-width, N-D ball radius, or N-D median ``K``-th-neighbour distance.
     degree : int
@@ -110,17 +122,32 @@ class CorrectedScheme:
     n_jobs: int = 1
 
     def noise_std(self) -> FloatArray:
-        """Noise standard deviation per column, from pilot residuals (cached)."""
+        """Noise standard deviation per column, from pilot residuals (cached).
+
+        Returns
+        -------
+        ndarray (k,)
+        """
         if self.noise is None:
             self.noise = estimate_noise(self.particles, self.window)
         return self.noise
 
     def describe(self) -> dict[str, Any]:
-        """``h``, ``degree``, ``neighbours`` and the choice's diagnostics."""
+        """``h``, ``degree`` and ``neighbours`` of the resolved setting.
+
+        Returns
+        -------
+        dict
+        """
         return {"h": self.h, "degree": self.degree, "neighbours": self.neighbours}
 
     def neighbourhood(self) -> Neighbourhood:
-        """The engine's neighbourhood of this setting (1-D window, ``K`` nearest or ball)."""
+        """The engine's neighbourhood of this setting (1-D window, ``K`` nearest or ball).
+
+        Returns
+        -------
+        Neighbourhood
+        """
         p = self.particles
         fit = FitSettings(self.degree, self.window, self.max_neighbours, p.counts)
         if p.dim == 1:
@@ -135,6 +162,24 @@ class CorrectedScheme:
 
         Anchored fits where they pay (:mod:`sph3learn.local.anchored`), else one
         fit per query; split over ``n_jobs`` threads.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Query positions.
+        orders : ndarray (T, d) of int
+            Derivative multi-indices.
+        need_norm : bool
+            Also return the weight norms.
+
+        Returns
+        -------
+        Estimate
+
+        Raises
+        ------
+        ValueError
+            If an order exceeds the degree.
         """
         top = int(orders.sum(axis=1).max())
         if top > self.degree:
@@ -148,13 +193,36 @@ class CorrectedScheme:
         """``W (Q, n)`` with ``W.apply(particles.f)`` equal to :meth:`evaluate`.
 
         Anchored: the Taylor blend ``C`` after the anchors' weights ``A``.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Query positions.
+        order : ndarray (d,) of int
+            The one multi-index.
+
+        Returns
+        -------
+        SparseWeights
         """
         factors = anchored_weights(self.neighbourhood(), queries, order, self.particles.n)
         return SparseWeights(factors)
 
 
 def estimate_noise(particles: ParticleSet, window: str) -> FloatArray:
-    """Noise standard deviation per column (:mod:`sph3learn.selection.noise`)."""
+    """Noise standard deviation per column (:mod:`sph3learn.selection.noise`).
+
+    Parameters
+    ----------
+    particles : ParticleSet
+        The fitted particles.
+    window : str
+        Window of the pilot fits.
+
+    Returns
+    -------
+    ndarray (k,)
+    """
     p = particles
     if p.dim == 1:
         return noise_std(p.x1, p.f, window=window)
@@ -174,13 +242,16 @@ def fit_corrected(
     Parameters
     ----------
     particles : ParticleSet
+        The fitted particles.
     h : float or "auto"
         See the module docstring.  ``"auto"`` balances truncation and rounding
         on exact data (:func:`sph3learn.selection.exact.select_bandwidth`) and
         truncation and noise on noisy data (Lepskii,
         :mod:`sph3learn.selection.lepskii`).
     degree : int or "auto"
+        Local polynomial degree ``p``.
     window : str
+        Window weight of the local fits.
     rtol : float
         Accuracy goal of ``h="auto"`` on exact data.
     n_jobs : int

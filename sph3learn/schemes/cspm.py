@@ -49,8 +49,8 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 CSPM_H_IN_SPACINGS = 5.0
-"""``h="auto"`` for CSPM: five mean spacings, the paper's ratio (h = 0.1 for 51
-particles on [0, 1])."""
+"""``h="auto"`` for CSPM: five mean spacings, the paper's ratio (its section 3
+takes h = 0.1 with 51 particles, i.e. on [0, 1]; the paper states no domain)."""
 
 MOMENT_RTOL = 1e-8
 """A query whose ``|M_k|`` falls below this fraction of ``sum_j |x_j - x_i|^k
@@ -129,6 +129,22 @@ class CSPMScheme:
     ``local`` is the corrected fit that supplies f, f', f'' where they are not
     given: at off-particle queries, and for f' and f'' with
     ``derivative_kernel="corrected"``.  It is resolved at fit, never at evaluate.
+
+    Parameters
+    ----------
+    particles : ParticleSet
+        The fitted 1-D particles.
+    h : float
+        Support of ``psi``.
+    derivative_kernel : str
+        Source of f' and f'': ``"corrected"``, ``"delta"``, ``"cubic_spline"``
+        or ``"gaussian"``.
+    local : CorrectedScheme or None
+        The corrected fit (``None`` if it could not be built).
+    unavailable : str
+        Why ``local`` is ``None``.
+    degree : None
+        No local degree.
     """
 
     particles: ParticleSet
@@ -139,17 +155,47 @@ class CSPMScheme:
     degree: int | None = None
 
     def noise_std(self) -> FloatArray:
-        """Noise standard deviation per column (from the corrected fit's pilots)."""
+        """Noise standard deviation per column (from the corrected fit's pilots).
+
+        Returns
+        -------
+        ndarray (k,)
+        """
         if self.local is not None:
             return self.local.noise_std()
         return estimate_noise(self.particles, "triweight")
 
     def describe(self) -> dict[str, Any]:
-        """``h`` (the support of ``psi``) and ``degree`` (``None``)."""
+        """``h`` (the support of ``psi``) and ``degree`` (``None``).
+
+        Returns
+        -------
+        dict
+        """
         return {"h": self.h, "degree": None, "neighbours": None}
 
     def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
-        """f''' at ``queries`` by eq. (15), with f, f', f'' from :meth:`_lower`."""
+        """f''' at ``queries`` by eq. (15), with f, f', f'' from :meth:`_lower`.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Query positions.
+        orders : ndarray (T, d) of int
+            Derivative multi-indices.
+        need_norm : bool
+            Also return the weight norms.
+
+        Returns
+        -------
+        Estimate
+
+        Raises
+        ------
+        ValueError
+            For orders other than f''', ``need_norm``, a vanishing discrete
+            moment, or off-particle queries without a corrected fit.
+        """
         if orders.shape != (1, 1) or int(orders[0, 0]) != 3:
             raise ValueError("scheme='cspm' estimates f''' only; use scheme='corrected'")
         if need_norm:
@@ -211,6 +257,22 @@ class CSPMScheme:
 
         ``O(n^2)`` work and memory: fine for the transformer's spectra, not for
         long series.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Query positions.
+        order : ndarray (d,) of int
+            The one multi-index.
+
+        Returns
+        -------
+        SparseWeights
+
+        Raises
+        ------
+        ValueError
+            With supplied ``df``/``d2f`` (the map is then not linear in f).
         """
         p = self.particles
         if p.df is not None or p.d2f is not None:
@@ -226,7 +288,22 @@ class CSPMScheme:
 
 def derivative_kernels(name: str, h: float) -> tuple[Kernel, Kernel, float]:
     """The paper's f' and f'' kernels for CSPM: ``delta'``/``delta''`` with length ``h``, or
-    the cubic spline's or Gaussian's derivatives with length ``h/2`` (support ``[-h, h]``)."""
+    the cubic spline's or Gaussian's derivatives with length ``h/2`` (support ``[-h, h]``).
+
+    Parameters
+    ----------
+    name : str
+        ``"delta"``, ``"cubic_spline"`` or ``"gaussian"``.
+    h : float
+        Support of ``psi``.
+
+    Returns
+    -------
+    kernel_1, kernel_2 : Kernel
+        The f' and f'' kernels.
+    length : float
+        Their smoothing length.
+    """
     if name == "delta":
         return KERNELS["delta1"], KERNELS["delta2"], h
     return KERNELS[f"{name}_d1"], KERNELS[f"{name}_d2"], h / 2.0
@@ -245,6 +322,27 @@ def fit_cspm(
 
     The corrected fit for f, f', f'' at off-particle queries (and for f', f''
     with ``derivative_kernel="corrected"`` when not supplied) is resolved here.
+
+    Parameters
+    ----------
+    particles : ParticleSet
+        The fitted 1-D particles.
+    h : float or "auto"
+        Support of ``psi``; ``"auto"`` is :data:`CSPM_H_IN_SPACINGS` mean spacings.
+    derivative_kernel : str
+        Source of f' and f'' (see :class:`CSPMScheme`).
+    degree, window, rtol, n_jobs
+        Settings of the corrected fit (:func:`~sph3learn.schemes.corrected.fit_corrected`).
+
+    Returns
+    -------
+    CSPMScheme
+
+    Raises
+    ------
+    ValueError
+        For N-D particles, fewer than 2 particles, or a corrected fit that is
+        needed and cannot be built.
     """
     p = particles
     if p.dim != 1:

@@ -62,6 +62,22 @@ def locate_nodes(
 
     A node matches a particle within ``GRID_RTOL`` times the local spacing
     (plus a few ulps of ``|x|``).
+
+    Parameters
+    ----------
+    x_sorted : ndarray (n,)
+        Sorted particle positions.
+    nodes : ndarray
+        Positions to find.
+    grid : UniformGrid or None
+        The particles' grid, if any (arithmetic look-up).
+
+    Returns
+    -------
+    index : ndarray of int
+        Nearest particle of each node.
+    found : ndarray of bool
+        Whether it matches within the tolerance.
     """
     n = len(x_sorted)
     if grid is not None:
@@ -91,6 +107,25 @@ def stencil_indices(
     """Particle indices ``(Q, s)`` of each query's stencil nodes, found mask, coefficients.
 
     Coefficients are already divided by ``h^3``.
+
+    Parameters
+    ----------
+    x_sorted : ndarray (n,)
+        Sorted particle positions.
+    queries : ndarray (Q,)
+        Query positions.
+    h : float
+        Stencil support.
+    scheme : str
+        ``"trapezoid"`` (eq. (12)) or ``"simpson"`` (eq. (13)).
+    grid : UniformGrid or None
+        The particles' grid, if any.
+
+    Returns
+    -------
+    index : ndarray (Q, s) of int
+    found : ndarray (Q, s) of bool
+    coef : ndarray (s,)
     """
     stencil = STENCILS[scheme]
     offsets = np.array([o for o, _ in stencil]) * h
@@ -102,7 +137,22 @@ def stencil_indices(
 def stencil_on_grid_slices(
     grid: UniformGrid, h: float, scheme: str
 ) -> tuple[IntArray, FloatArray] | None:
-    """Integer node steps of a stencil on ``grid`` (``None`` if the nodes are off-grid)."""
+    """Integer node steps of a stencil on ``grid`` (``None`` if the nodes are off-grid).
+
+    Parameters
+    ----------
+    grid : UniformGrid
+        The particles' grid.
+    h : float
+        Stencil support.
+    scheme : str
+        ``"trapezoid"`` or ``"simpson"``.
+
+    Returns
+    -------
+    (steps, coef) or None
+        Node steps (int) and coefficients divided by ``h^3``.
+    """
     stencil = STENCILS[scheme]
     steps = np.array([o for o, _ in stencil]) * h / grid.step
     rounded = np.rint(steps)
@@ -121,6 +171,21 @@ def apply_grid_stencil(
     paper's stencils are odd (``coef(-s) = -coef(s)``), so they are applied as
     ``sum_{s>0} coef_s (f[i+s] - f[i-s])`` with one reused buffer: half the
     multiplications of the plain sum, as a hand-written NumPy stencil does.
+
+    Parameters
+    ----------
+    f : ndarray (n,) or (n, k)
+        Samples on the grid.
+    first, count : int
+        The grid indices ``first .. first + count - 1``.
+    steps : ndarray of int
+        Node steps.
+    coef : ndarray
+        Their coefficients.
+
+    Returns
+    -------
+    ndarray (count,) or (count, k)
 
     Examples
     --------
@@ -156,7 +221,25 @@ def apply_grid_stencil(
 def missing_nodes_message(
     scheme: str, query_index: int, query: float, offsets_missing: FloatArray, h: float
 ) -> str:
-    """The ``ValueError`` text for a query whose stencil nodes are not particles."""
+    """The ``ValueError`` text for a query whose stencil nodes are not particles.
+
+    Parameters
+    ----------
+    scheme : str
+        Stencil name.
+    query_index : int
+        Position of the query.
+    query : float
+        The query.
+    offsets_missing : ndarray
+        Missing node offsets, in units of ``h``.
+    h : float
+        Stencil support.
+
+    Returns
+    -------
+    str
+    """
     names = ", ".join(
         f"x{'+' if o > 0 else '-'}{abs(o):g}h={query + o * h:.12g}" for o in offsets_missing
     )
@@ -174,6 +257,21 @@ class GriddedScheme:
 
     Queries whose stencil nodes are not all particles raise, or with a
     ``fallback`` (``boundary="corrected"``) take the corrected scheme's estimate.
+
+    Parameters
+    ----------
+    particles : ParticleSet
+        The fitted 1-D particles.
+    rule : str
+        ``"trapezoid"`` or ``"simpson"``.
+    h : float
+        Stencil support.
+    fallback : CorrectedScheme or None
+        Fit for queries whose stencil leaves the data.
+    noise : ndarray (k,) or None
+        Cached noise level.
+    degree : None
+        No local degree.
     """
 
     particles: ParticleSet
@@ -184,13 +282,23 @@ class GriddedScheme:
     degree: int | None = None
 
     def noise_std(self) -> FloatArray:
-        """Noise standard deviation per column (cached)."""
+        """Noise standard deviation per column (cached).
+
+        Returns
+        -------
+        ndarray (k,)
+        """
         if self.noise is None:
             self.noise = estimate_noise(self.particles, "triweight")
         return self.noise
 
     def describe(self) -> dict[str, Any]:
-        """``h`` (the stencil's support) and ``degree`` (``None``)."""
+        """``h`` (the stencil's support) and ``degree`` (``None``).
+
+        Returns
+        -------
+        dict
+        """
         return {"h": self.h, "degree": None, "neighbours": None}
 
     def _stencil_norm(self) -> float:
@@ -198,7 +306,27 @@ class GriddedScheme:
         return float(np.sqrt(np.sum(coef**2))) / self.h**3
 
     def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
-        """f''' at ``queries``: grid slices where consecutive, node look-up elsewhere."""
+        """f''' at ``queries``: grid slices where consecutive, node look-up elsewhere.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Query positions.
+        orders : ndarray (T, d) of int
+            Derivative multi-indices.
+        need_norm : bool
+            Also return the weight norms.
+
+        Returns
+        -------
+        Estimate
+
+        Raises
+        ------
+        ValueError
+            For orders other than f''', or stencil nodes that are not particles
+            (without ``fallback``).
+        """
         _check_third(orders, self.rule)
         p, q = self.particles, queries[:, 0]
         norm = np.broadcast_to(self._stencil_norm(), (len(q), 1))  # constant: a view
@@ -220,7 +348,24 @@ class GriddedScheme:
         return Estimate(out[:, None, :], norm if need_norm else None)
 
     def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
-        """The stencils as a sparse ``(Q, n)`` matrix (fallback rows from the corrected fit)."""
+        """The stencils as a sparse ``(Q, n)`` matrix (fallback rows from the corrected fit).
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Query positions.
+        order : ndarray (d,) of int
+            The one multi-index.
+
+        Returns
+        -------
+        SparseWeights
+
+        Raises
+        ------
+        ValueError
+            As :meth:`evaluate`.
+        """
         _check_third(order[None, :], self.rule)
         p, q = self.particles, queries[:, 0]
         idx, found, coef = stencil_indices(p.x1, q, self.h, self.rule, p.grid)
@@ -285,6 +430,29 @@ def fit_gridded(
 
     With ``boundary="corrected"`` the corrected scheme (automatic ``h``) is
     resolved here for the queries whose stencil leaves the data.
+
+    Parameters
+    ----------
+    particles : ParticleSet
+        The fitted 1-D particles.
+    rule : str
+        ``"trapezoid"`` (eq. (12)) or ``"simpson"`` (eq. (13)).
+    h : float or "auto"
+        Stencil support; ``"auto"`` is :data:`DEFAULT_H_IN_STEPS` grid steps.
+    boundary : str
+        ``"raise"`` or ``"corrected"``.
+    degree, window, rtol, n_jobs
+        Settings of the fallback (:func:`~sph3learn.schemes.corrected.fit_corrected`).
+
+    Returns
+    -------
+    GriddedScheme
+
+    Raises
+    ------
+    ValueError
+        For N-D particles, fewer than 2 particles, or ``h="auto"`` off a
+        uniform grid.
     """
     p = particles
     if p.dim != 1:
