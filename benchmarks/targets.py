@@ -122,7 +122,9 @@ def scattered(n: int, limit: float = LIMIT) -> dict[str, Any]:
             predict_all_estimated=False,
             mae_all=_mae(est, d.true3),
         )
-        model.set_params(n_jobs=-1)  # the same fit, predictions over all cores
+        # predictions over all cores: n_jobs is resolved at fit (set_params needs a refit),
+        # so the same data are fitted again with n_jobs=-1 (the fit itself is serial)
+        model = ThirdDerivativeEstimator(n_jobs=-1).fit(d.x, d.f)
         t0 = time.perf_counter()
         model.predict(d.x)
         sph["predict_all_n_jobs_-1_s"] = time.perf_counter() - t0
