@@ -45,6 +45,7 @@ SAFETY = 64.0
 PROBLEMS = re.compile(
     r"too few particles|is singular even with all|outside the fitted data range"
     r"|stencil nodes|uniform grid|discrete moment M3 vanishes"
+    r"|float64's range"  # scales a fit cannot carry (issue 18): refused with the remedy
 )
 """Every ValueError of a valid call on hostile particles names one of these problems."""
 KINDS = ("uniform", "iid", "clusters", "duplicates", "near_duplicates", "geometric", "cluster_far")
