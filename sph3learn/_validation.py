@@ -304,11 +304,6 @@ SPAN_RANGE = (1e-40, 1e40)
 VALUE_RANGE = (1e-150, 1e150)
 """Largest ``|y|`` allowed (squares of residuals must not over- or underflow); ``y``
 identically 0 is allowed."""
-POWER_DIGITS = 280
-"""A fixed degree ``p`` needs ``|log10 w| * p`` at most this, ``w = min(h, span)`` the
-window's scale: the local fits form powers of the offsets up to the degree, which must
-stay inside float64's ``1e+-308`` (measured: degree 12 failed at spans 1e-25 and 1e30,
-degree 15 at 1e-20 and 1e25)."""
 
 
 def check_scales(
@@ -331,7 +326,8 @@ def check_scales(
         was a ``ZeroDivisionError``, ``1e-320`` an ``OverflowError``).  An ``h``
         below the spacing of ``x`` is widened to enough particles by the schemes.
     degree : int or str
-        A fixed degree is checked with :data:`POWER_DIGITS`.
+        Unused: the local fits work in scaled coordinates (weights in units of
+        the lattice scale), so a fixed high degree no longer overflows.
     name : str
         How ``x`` is named in the message.
 
@@ -362,19 +358,8 @@ stay in float64's range; rescale X (f''' scales as 1 / scale**3)
             f"(h**-3 and beyond) stay in float64's range; rescale {name} (f''' scales as "
             "1 / scale**3)"
         )
-    widest = float(span.max())
-    if not isinstance(degree, str) and widest > 0:
-        scale = widest if isinstance(h, str) else min(float(h), widest)
-        digits = abs(float(np.log10(scale))) * int(degree)
-        if digits > POWER_DIGITS:
-            raise ValueError(
-                f"degree={degree} at the scale {scale:.3g} of {name}: the local fit's powers "
-                f"(scale**degree) leave float64's range (|log10 scale| * degree = {digits:.0f} > "
-                f"{POWER_DIGITS}); rescale {name} nearer 1 (f''' scales as 1 / scale**3), or "
-                "pass a lower degree"
-            )
     if y is not None and y.size:
-        big = float(np.max(np.abs(y)))
+        big = max(abs(float(y.max())), abs(float(y.min())))  # two reductions, no temporary
         low, high = VALUE_RANGE
         if big > high or 0 < big < low:
             raise ValueError(

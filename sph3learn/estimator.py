@@ -10,6 +10,7 @@ Every reported attribute (``h_``, ``degree_``, ``bandwidth_``, ...) is read from
 
 from __future__ import annotations
 
+from dataclasses import replace
 from math import factorial
 from typing import Any
 
@@ -25,6 +26,7 @@ from .local.knn import third_order_indices
 from .parallel import resolve_n_jobs
 from .particles import ParticleSet
 from .schemes import CorrectedScheme, CSPMScheme, GriddedScheme, Scheme, fit_corrected, fit_scheme
+from .schemes.base import QueryFrame
 from .selection.exact import BandwidthChoice
 
 FloatArray = NDArray[np.float64]
@@ -200,15 +202,15 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         for v, name in zip(extras, ("df", "d2f")):
             if v is not None and v.shape != values.shape:
                 raise ValueError(f"{name} must have the shape of y, {values.shape}, got {v.shape}")
-        V.check_scales(x, values, params["h"], params["degree"])
         dim = x.shape[1]
         if dim > 1 and (df is not None or d2f is not None):
             raise ValueError("df and d2f (for scheme='cspm') are 1-D only")
         alpha = _default_order(params["derivative"], dim)
-        scheme = fit_scheme(ParticleSet(x, values, *extras), params, n_jobs)
-        scheme.derivative = alpha  # type: ignore[attr-defined]
-        scheme.time_kind = None if times is None else times.dtype.kind  # type: ignore[attr-defined]
-        scheme.time_origin = origin  # type: ignore[attr-defined]
+        particles = ParticleSet(x, values, *extras)
+        bounds = np.stack([particles.lower, particles.upper])  # the span without a pass over x
+        V.check_scales(bounds, particles.f, params["h"], params["degree"])
+        frame = QueryFrame(alpha, None if times is None else times.dtype.kind, origin)
+        scheme = replace(fit_scheme(particles, params, n_jobs), frame=frame)
         validate_data(self, X, reset=True, skip_check_array=True)  # feature names
         self.n_features_in_ = dim  # sklearn skips it for 1-D X: never leave a stale one
         self.scheme_ = scheme  # the one swap of fitted state
@@ -218,6 +220,11 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
     def _fitted(self) -> Scheme:
         check_is_fitted(self, "scheme_")
         return self.scheme_
+
+    def _frame(self) -> QueryFrame:
+        frame = self._fitted().frame
+        assert frame is not None  # set in fit
+        return frame
 
     @property
     def particles_(self) -> ParticleSet:
@@ -276,14 +283,14 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         times = V.time_array(X)
         if times is None:
             return X
-        fitted = getattr(self._fitted(), "time_kind", None)
+        fitted = self._frame().time_kind
         if times.dtype.kind != fitted:
             kinds = {"M": "datetimes", "m": "timedeltas", None: "numbers"}
             raise ValueError(
                 f"X holds {kinds[times.dtype.kind]} but the estimator was fitted on "
                 f"{kinds[fitted]}; pass queries of the same kind"
             )
-        return V.time_to_seconds(times, self.scheme_.time_origin)  # type: ignore[attr-defined]
+        return V.time_to_seconds(times, self._frame().time_origin)
 
     def _out(self, values: FloatArray) -> FloatArray:
         return values[..., 0] if self._fitted().particles.single_output else values
@@ -312,7 +319,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         """
         scheme = self._fitted()
         q = self._queries(X)
-        est = scheme.evaluate(q, scheme.derivative[None, :], need_norm=return_std)  # type: ignore[attr-defined]
+        est = scheme.evaluate(q, self._frame().derivative[None, :], need_norm=return_std)
         values = self._out(est.values[:, 0, :])
         if not return_std:
             return values

@@ -79,7 +79,6 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator fit", "X integers beyond 2**53 collapse", "E().fit(2**62 + np.arange(20), y)", "ValueError", r"float64 loses the precision of X: its 20 distinct integers become 1 distinct float64 values"),  # noqa: E501
     ("estimator fit", "X span beyond 1e40 (or below 1e-40)", "E().fit(x * 1e60, y)", "ValueError", r"the span of X, 1e\+60, is outside \[1e-40, 1e\+40\]"),  # noqa: E501
     ("estimator fit", "h below 1e-40", "E(h=5e-324, degree=4).fit(x, y)", "ValueError", r"h=5e-324 is below 1e-40, the smallest smoothing length whose kernel powers"),  # noqa: E501
-    ("estimator fit", "fixed degree whose powers overflow", "E(h=0.5e30, degree=12).fit(x * 1e30, y)", "ValueError", r"degree=12 at the scale 5e\+29 of X: the local fit's powers \(scale\*\*degree\) leave float64's range"),  # noqa: E501
     ("estimator fit", "y beyond 1e150 (or below 1e-150)", "E().fit(x, y * 1e200)", "ValueError", r"the largest \|y\| is 1e\+200, outside \[1e-150, 1e\+150\] \(or 0\)"),  # noqa: E501
     ("estimator fit", "y a scalar", "E().fit(x, 1.0)", "ValueError", r"y must be an array of length 20, got a scalar"),  # noqa: E501
     ("estimator fit", "y of another length", "E().fit(x, y[:-1])", "ValueError", r"length mismatch: X has 20 points but y has 19 values"),  # noqa: E501

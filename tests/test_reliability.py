@@ -335,11 +335,13 @@ def test_narrow_or_wide_h_is_fine(h):
 
 
 @pytest.mark.parametrize(("scale", "degree"), [(1e-25, 12), (1e30, 12), (1e-20, 15), (1e25, 15)])
-def test_high_degree_at_extreme_scales_is_refused(scale, degree):
-    """Measured NaN before the check (the local fit's powers overflow)."""
-    x = np.linspace(0.0, 1.0, 60) * scale
-    with pytest.raises(ValueError, match=rf"degree={degree} at the scale .* leave float64's range"):
-        E(h=0.5 * scale, degree=degree).fit(x, np.sin(x / scale))
+def test_high_degree_at_extreme_scales_is_accurate(scale, degree):
+    """Measured NaN once (weights formed as h**-p); the anchored fits now work in units of
+    the lattice scale, so these are within 1e-8 of the third derivative of exp."""
+    t = np.linspace(0.0, 1.0, 400)
+    est = E(h=0.2 * scale, degree=degree).fit(t * scale, np.exp(t))
+    got = est.predict(t[10:-10:10] * scale) * scale**3
+    assert np.max(np.abs(got / np.exp(t[10:-10:10]) - 1)) < 1e-8
 
 
 @pytest.mark.parametrize("scale", [1e-200, 1e-160, 1e154, 1e200, 1e300])

@@ -34,7 +34,7 @@ linear map as two sparse factors: the blend ``C`` and the anchors' weights ``A``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from math import factorial
 
 import numpy as np
@@ -186,11 +186,11 @@ def needed_nodes(lattice: Lattice, queries: FloatArray) -> IntArray:
     ndarray of int
         Sorted linear node indices.
     """
-    needed = np.zeros(0, dtype=np.intp)
+    parts = []
     for start in range(0, len(queries), QUERY_BLOCK):
-        for node, lam in lattice.corners(queries[start : start + QUERY_BLOCK]):
-            needed = np.union1d(needed, node[lam > 0])
-    return needed
+        corners = lattice.corners(queries[start : start + QUERY_BLOCK])
+        parts.append(np.unique(np.concatenate([node[lam > 0] for node, lam in corners])))
+    return np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.intp)
 
 
 def taylor_indices(degree: int, orders: IntArray) -> IntArray:
@@ -245,8 +245,29 @@ def taylor_factors(u: FloatArray, taylor: IntArray, orders: IntArray) -> FloatAr
             gap = beta - alpha
             if np.all(gap >= 0):
                 fact = float(np.prod([factorial(int(g)) for g in gap]))
-                out[:, t, r] = np.prod(u**gap, axis=1) / fact
+                if len(gap) == 1:  # the 1-D fast path: one power, no product
+                    out[:, t, r] = u[:, 0] ** int(gap[0]) / fact
+                else:
+                    out[:, t, r] = np.prod(u**gap, axis=1) / fact
     return out
+
+
+def in_scale(nb: Neighbourhood, unit: float) -> Neighbourhood:
+    """``nb`` with weights in units of ``unit`` (``FitSettings.unit``): no ``unit^-p`` formed.
+
+    Parameters
+    ----------
+    nb : Neighbourhood
+        A neighbourhood (a frozen dataclass with a ``fit`` field).
+    unit : float
+        The length of the scaled coordinates.
+
+    Returns
+    -------
+    Neighbourhood
+        The same neighbourhood, fitting in units of ``unit``.
+    """
+    return replace(nb, fit=replace(nb.fit, unit=unit))  # type: ignore[type-var]
 
 
 def anchored_estimate(
@@ -283,17 +304,15 @@ def anchored_estimate(
     R, k = len(taylor), f.shape[1]
     E = np.empty((len(anchors), R, k))
     M = np.empty((len(anchors), R, R)) if need_norm else None
-    scaled = s ** taylor.sum(axis=1).astype(np.float64)
     counts = nb.fit.counts
 
     def store(rows: IntArray, index: IntArray, w: FloatArray) -> None:
-        w = w * scaled[None, None, :]
         E[rows] = np.einsum("amr,amk->ark", w, f[index])
         if M is not None:
             inv = 1.0 if counts is None else 1.0 / counts[index][:, :, None]
             M[rows] = np.einsum("amr,ams->ars", w, w * inv)
 
-    nb.fit_weights(anchors, taylor, k, store)
+    in_scale(nb, s).fit_weights(anchors, taylor, k, store)  # weights of s^|beta| D_beta
     Q, T = len(queries), len(orders)
     values = np.zeros((Q, T, k))
     norm = np.zeros((Q, T)) if need_norm else None
@@ -380,8 +399,7 @@ def anchored_weights(
     anchors = lattice.position(needed)
     taylor = taylor_indices(nb.fit.degree, orders)
     R = len(taylor)
-    A = _weights_matrix(nb, anchors, taylor, n)
-    A = sparse.csr_array(sparse.diags_array(np.tile(s ** taylor.sum(axis=1), len(anchors))) @ A)
+    A = _weights_matrix(in_scale(nb, s), anchors, taylor, n)  # rows: s^|beta| D_beta
     data, rows_c, cols_c = [], [], []
     for node, lam in lattice.corners(queries):
         keep = np.flatnonzero(lam > 0)

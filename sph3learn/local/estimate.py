@@ -35,6 +35,11 @@ class FitSettings:
         times in the fit and has variance ``sigma^2 / c_j``.
     block : int
         Target (point, neighbour) pairs per chunk (bounds memory).
+    unit : float or None
+        Length in which weights are expressed: a weight of order ``alpha``
+        estimates ``unit^|alpha| d^alpha f`` (``None``: x units).  The anchored
+        evaluation asks for its lattice scale, so that no ``h^-p`` is formed
+        (no overflow at extreme scales: work in local, scaled coordinates).
     """
 
     degree: int
@@ -42,6 +47,7 @@ class FitSettings:
     max_neighbours: int | None = None
     counts: FloatArray | None = None
     block: int = DEFAULT_BLOCK
+    unit: float | None = None
 
     @classmethod
     def of(cls, fit: FitSettings | int) -> FitSettings:

@@ -160,7 +160,8 @@ def knn_weights(
     xi = (xn - mid[:, None, :]) / half[:, None, :]
     xi0 = (queries - mid) / half
     lw = local_polynomial_weights(xi, W, xi0, fit.degree, orders)
-    per_x = np.prod(half[:, None, :] ** -orders[None, :, :].astype(float), axis=2)  # (Q, T)
+    length = half if fit.unit is None else half / fit.unit
+    per_x = np.prod(length[:, None, :] ** -orders[None, :, :].astype(float), axis=2)  # (Q, T)
     return index, lw.weights * per_x[:, None, :], lw.rcond
 
 

@@ -148,7 +148,8 @@ def _block_weights(
     xi = (xn - fr.mid[:, None]) / fr.rad[:, None]
     xi0 = ((queries - fr.mid) / fr.rad)[:, None]
     lw = local_polynomial_weights(xi[:, :, None], W, xi0, fit.degree, order_idx)
-    per_x = fr.rad[:, None] ** -order_idx[:, 0][None, :].astype(float)  # (Q, T)
+    length = fr.rad if fit.unit is None else fr.rad / fit.unit
+    per_x = length[:, None] ** -order_idx[:, 0][None, :].astype(float)  # (Q, T)
     ok = _usable(fr, np.count_nonzero(W > 0, axis=1), fit.degree)
     return fr.index, lw.weights * per_x[:, None, :], np.where(ok, lw.rcond, 0.0)
 

@@ -24,28 +24,36 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
 
+from ..local.estimate import LocalEstimate
 from ..particles import ParticleSet
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 
+Estimate = LocalEstimate
+"""The one result type: schemes return the engine's :class:`~sph3learn.local.estimate.LocalEstimate`
+(``weight_norm`` is ``None`` unless asked for, or where the weights are
+data-dependent, as in CSPM)."""
+
+
 @dataclass(frozen=True)
-class Estimate:
-    """Estimates of a batch of queries.
+class QueryFrame:
+    """How a fitted model reads its queries (set by the estimator, kept on the scheme).
 
     Attributes
     ----------
-    values : ndarray (Q, T, k)
-        ``d^alpha f`` for each requested order ``alpha`` and output column.
-    weight_norm : ndarray (Q, T) or None
-        ``sqrt(sum_j w_j^2 / c_j)`` (``c_j`` the multiplicity of merged
-        particles): the standard error per unit noise.  ``None`` unless asked
-        for, or where the weights are data-dependent (CSPM).
+    derivative : ndarray (d,) of int
+        The partial ``predict`` returns (``(3, 0, ...)`` by default).
+    time_kind : {"M", "m"} or None
+        Datetime (``"M"``) or timedelta (``"m"``) positions, read as seconds.
+    time_origin : object
+        The earliest datetime of the fit (seconds are counted from it).
     """
 
-    values: FloatArray
-    weight_norm: FloatArray | None
+    derivative: IntArray
+    time_kind: str | None = None
+    time_origin: Any = None
 
 
 class Scheme(Protocol):
@@ -64,6 +72,7 @@ class Scheme(Protocol):
     particles: ParticleSet
     h: float
     degree: int | None
+    frame: QueryFrame | None
 
     def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
         """Estimates at ``queries (Q, d)`` of the multi-indices ``orders (T, d)``.

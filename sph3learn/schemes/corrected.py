@@ -38,7 +38,7 @@ from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
 from ..selection.noise import noise_std, noise_std_nd
-from .base import Estimate, SparseWeights
+from .base import Estimate, QueryFrame, SparseWeights
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -120,6 +120,7 @@ class CorrectedScheme:
     choice: BandwidthChoice | NeighbourChoice | None = None
     noise: FloatArray | None = field(default=None, repr=False)
     n_jobs: int = 1
+    frame: QueryFrame | None = field(default=None, repr=False)
 
     def noise_std(self) -> FloatArray:
         """Noise standard deviation per column, from pilot residuals (cached).

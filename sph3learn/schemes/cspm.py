@@ -24,7 +24,7 @@ CSPM estimates of f' and f'' of Chen et al., 1999) and ``k = 3``.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from math import factorial
 from typing import Any
 
@@ -41,7 +41,7 @@ from ..local.windows import (
     padded_windows,
 )
 from ..particles import GRID_RTOL, ParticleSet
-from .base import Estimate, SparseWeights
+from .base import Estimate, QueryFrame, SparseWeights
 from .corrected import CorrectedScheme, estimate_noise, fit_corrected
 
 FloatArray = NDArray[np.float64]
@@ -153,6 +153,7 @@ class CSPMScheme:
     local: CorrectedScheme | None
     unavailable: str = ""
     degree: int | None = None
+    frame: QueryFrame | None = field(default=None, repr=False)
 
     def noise_std(self) -> FloatArray:
         """Noise standard deviation per column (from the corrected fit's pilots).

@@ -27,7 +27,7 @@ from scipy import sparse
 
 from ..local.windows import nearest_index
 from ..particles import GRID_RTOL, ParticleSet, UniformGrid, grid_deviation
-from .base import Estimate, SparseWeights
+from .base import Estimate, QueryFrame, SparseWeights
 from .corrected import CorrectedScheme, estimate_noise, fit_corrected
 
 FloatArray = NDArray[np.float64]
@@ -280,6 +280,7 @@ class GriddedScheme:
     fallback: CorrectedScheme | None = None
     noise: FloatArray | None = field(default=None, repr=False)
     degree: int | None = None
+    frame: QueryFrame | None = field(default=None, repr=False)
 
     def noise_std(self) -> FloatArray:
         """Noise standard deviation per column (cached).

@@ -158,7 +158,7 @@ def exact_to_zero(best: FloatArray, f: FloatArray) -> FloatArray:
     """
     if not np.all(np.isfinite(best)):
         return np.zeros(f.shape[1])
-    rms = np.sqrt(np.mean(f**2, axis=0))
+    rms = np.sqrt(np.einsum("ij,ij->j", f, f) / len(f))  # no (n, k) temporary
     return np.where(best <= RELATIVE_FLOOR * np.maximum(rms, np.finfo(float).tiny), 0.0, best)
 
 
