@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # what static tools see; at run time see _LAZY
     from .estimator import ThirdDerivativeEstimator
+    from .exceptions import Sph3learnWarning
     from .frames import third_derivative
     from .selection.exact import BandwidthChoice, select_bandwidth
     from .transformer import ThirdDerivativeTransformer
@@ -24,6 +25,7 @@ _LAZY: dict[str, str] = {
     "BandwidthChoice": ".selection.exact",
     "ThirdDerivativeEstimator": ".estimator",
     "ThirdDerivativeTransformer": ".transformer",
+    "Sph3learnWarning": ".exceptions",
     "select_bandwidth": ".selection.exact",
     "third_derivative": ".frames",
 }
@@ -31,6 +33,7 @@ _LAZY: dict[str, str] = {
 
 __all__ = [
     "BandwidthChoice",
+    "Sph3learnWarning",
     "ThirdDerivativeEstimator",
     "ThirdDerivativeTransformer",
     "select_bandwidth",

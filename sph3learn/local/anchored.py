@@ -49,6 +49,9 @@ from .windows import QUERY_BLOCK
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
+MAX_CELLS = 2**31
+"""Cells per axis at most (beyond, anchoring never pays and the count must not overflow)."""
+
 ANCHOR_SPACING = 0.1
 """Anchor spacing over the neighbourhood's scale: denser lattices cost more fits,
 sparser ones lose accuracy to the Taylor steps (measured: docs/measurements.md)."""
@@ -95,14 +98,17 @@ class Lattice:
         """
         lower, upper = np.asarray(lower, float), np.asarray(upper, float)
         span = upper - lower
-        count = np.maximum(1, np.ceil(span / (ANCHOR_SPACING * scale) - 1e-9)).astype(np.intp)
+        cells = np.ceil(span / (ANCHOR_SPACING * scale) - 1e-9)
+        # a scale far below the span (a tiny h) would overflow the count: no lattice that
+        # fine can pay, so it is capped where anchors_pay says no
+        count = np.clip(cells, 1, MAX_CELLS).astype(np.intp)
         step = np.where(span > 0, span / count, 1.0)
         return cls(lower, upper, step, count)
 
     @property
     def nodes(self) -> int:
         """Total number of lattice nodes."""
-        return int(np.prod(self.count + 1))
+        return int(min(np.prod((self.count + 1).astype(np.float64)), 2.0**62))
 
     def cells(self, queries: FloatArray) -> tuple[IntArray, FloatArray]:
         """Each query's lower cell corner (per axis) and its position ``t`` in ``[0, 1]^d``.
@@ -296,7 +302,7 @@ def anchored_estimate(
     lattice = Lattice.for_box(nb.lower, nb.upper, nb.scale)
     if not nb.anchors_pay(lattice.nodes):
         est = nb.estimate(f, queries, orders, need_norm)
-        return LocalEstimate(est.values, est.weight_norm if need_norm else None)
+        return LocalEstimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
     s = nb.scale
     needed = needed_nodes(lattice, queries)
     anchors = lattice.position(needed)

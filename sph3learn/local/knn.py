@@ -293,6 +293,10 @@ def ball_fits(
     nb = basis_size(dim, fit.degree)
     reach = np.full(len(points), float(radius))
     diameter = float(np.linalg.norm(x.max(axis=0) - x.min(axis=0)))
+    few = np.flatnonzero(tree.query_ball_point(points, reach, return_length=True) < nb)
+    if len(few):  # balls too small for the fit start at the smallest that holds nb particles
+        dist, _ = tree.query(points[few], k=[min(nb, n)])
+        reach[few] = np.minimum(np.maximum(reach[few], 1.01 * dist[:, 0]), diameter)
 
     def run(todo: IntArray) -> FloatArray:
         rcond = np.zeros(len(todo))

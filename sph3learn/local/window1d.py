@@ -34,6 +34,7 @@ from .basis import local_polynomial_weights
 from .estimate import FitSettings, LocalEstimate
 from .windows import (
     TAPER,
+    WIDEN_FACTOR,
     WindowFrame,
     chunks,
     interval_bounds,
@@ -215,7 +216,52 @@ def _prepare(
         )
     cap = 0.5 * float(x[-1] - x[0])
     hq = np.minimum(np.broadcast_to(np.asarray(h, dtype=np.float64), (len(queries),)), cap)
-    return hq.copy(), cap
+    # a window far too small for p + 1 particles (h = 1e-300 once took 1700 widening
+    # rounds) starts at one holding 2 (p + 1); a window a few steps short keeps the
+    # 1.5x ladder of widen_until_solvable, as the automatic choice measured it
+    lo, hi = interval_bounds(x, queries - TAPER * hq, queries + TAPER * hq)
+    few = np.flatnonzero(hi - lo < min_particles(degree))
+    hq = hq.copy()
+    if len(few):
+        floor = smallest_window(x, queries[few], 2 * min_particles(degree))
+        jump = floor > hq[few] * WIDEN_FACTOR**4
+        hq[few[jump]] = np.minimum(floor[jump], cap)
+    return hq, cap
+
+
+def smallest_window(x: FloatArray, queries: FloatArray, count: int) -> FloatArray:
+    """Smallest ``h`` whose support ``TAPER h`` around each query holds ``count`` particles.
+
+    The distance to each query's ``count``-th nearest particle (among the
+    ``count`` on either side), over ``TAPER``, slightly enlarged so that the
+    farthest particle has a positive window weight.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted positions.
+    queries : ndarray (Q,)
+        Query positions.
+    count : int
+        Particles the window must hold.
+
+    Returns
+    -------
+    ndarray (Q,)
+
+    Examples
+    --------
+    >>> smallest_window(np.arange(10.0), np.array([0.0, 4.5]), 2) * TAPER / 1.01
+    array([1. , 0.5])
+    """
+    i = np.searchsorted(x, queries)
+    offsets = np.arange(-count, count + 1)
+    near = i[:, None] + offsets[None, :]
+    inside = (near >= 0) & (near < len(x))
+    gap = np.abs(x[np.clip(near, 0, len(x) - 1)] - queries[:, None])
+    dist = np.sort(np.where(inside, gap, np.inf), axis=1)
+    far = dist[:, min(count, len(x)) - 1]
+    return 1.01 * far / TAPER
 
 
 def _singular(x: FloatArray, queries: FloatArray, degree: int) -> Callable[[int, float], str]:

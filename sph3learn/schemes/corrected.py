@@ -20,12 +20,14 @@ Meaning of ``h`` (one per dimension, reported as ``h``):
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, default_neighbours
@@ -45,6 +47,10 @@ IntArray = NDArray[np.intp]
 
 DEFAULT_DEGREE = 6
 """Degree of a fixed ``h`` with ``degree="auto"`` in 1-D."""
+
+QUERY_FLOPS = 2e8
+"""``degree="auto"`` in N-D is lowered while one fit costs more than this (about 0.1 s):
+in 10-D degree 4 needs 2022 neighbours and 1001 basis functions (2e9 flops a query)."""
 
 DEFAULT_DEGREE_ND = {2: 6, 3: 5}
 """Default total degree per dimension on exact N-D data (4 beyond 3-D)."""
@@ -73,9 +79,33 @@ def auto_degree_nd(dim: int, n: int) -> int:
     (6, 4, 3)
     """
     degree = DEFAULT_DEGREE_ND.get(dim, 4)
-    while degree > 3 and basis_size(dim, degree) > n:
+    while degree > 3 and (basis_size(dim, degree) > n or query_cost(dim, degree) > QUERY_FLOPS):
         degree -= 1
     return degree
+
+
+def query_cost(dim: int, degree: int) -> int:
+    """Flops of one default fit, ``K C(p+d, d)^2`` (the Gram matrix of ``K`` neighbours).
+
+    Examples
+    --------
+    >>> query_cost(2, 6), query_cost(10, 3)
+    (47040, 48423232)
+    """
+    nb = basis_size(dim, degree)
+    return default_neighbours(dim, degree) * nb * nb
+
+
+def _check_cost(dim: int, degree: int) -> None:
+    """Refuse a default setting whose one fit costs more than :data:`QUERY_FLOPS` x 10."""
+    cost = query_cost(dim, degree)
+    if cost > 10 * QUERY_FLOPS:
+        raise ValueError(
+            f"a degree-{degree} fit in {dim} dimensions has {basis_size(dim, degree)} basis "
+            f"functions and {default_neighbours(dim, degree)} neighbours: about {cost:.1e} "
+            "flops per query point; reduce the dimension, or pass degree=3 and a fixed h "
+            "to accept the cost"
+        )
 
 
 @dataclass
@@ -107,6 +137,11 @@ class CorrectedScheme:
         Noise standard deviation per column, once estimated.
     n_jobs : int
         Threads for :meth:`evaluate`.
+    frame : QueryFrame or None
+        How the estimator reads queries (set by the estimator).
+    user_h : bool
+        ``h`` was given by the user: :meth:`evaluate` warns
+        (:class:`~sph3learn.exceptions.Sph3learnWarning`) where it had to widen it.
     """
 
     particles: ParticleSet
@@ -121,6 +156,7 @@ class CorrectedScheme:
     noise: FloatArray | None = field(default=None, repr=False)
     n_jobs: int = 1
     frame: QueryFrame | None = field(default=None, repr=False)
+    user_h: bool = False
 
     def noise_std(self) -> FloatArray:
         """Noise standard deviation per column, from pilot residuals (cached).
@@ -186,9 +222,12 @@ class CorrectedScheme:
         if top > self.degree:
             raise ValueError(f"derivative order {top} exceeds degree {self.degree}")
         nb, f = self.neighbourhood(), self.particles.f
-        return map_queries(
+        est = map_queries(
             lambda chunk: anchored_estimate(nb, f, chunk, orders, need_norm), queries, self.n_jobs
         )
+        if self.user_h and est.reach is not None and not self.neighbours:
+            _warn_widened(est.reach, self.h, self.particles.dim)
+        return est
 
     def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
         """``W (Q, n)`` with ``W.apply(particles.f)`` equal to :meth:`evaluate`.
@@ -210,6 +249,20 @@ class CorrectedScheme:
         return SparseWeights(factors)
 
 
+def _warn_widened(reach: FloatArray, h: float, dim: int) -> None:
+    """Warn (once per call) where a user's ``h`` had to be widened to make the fit solvable."""
+    wider = reach > h * (1 + 1e-9)
+    if wider.any():
+        what = "half-width" if dim == 1 else "ball radius"
+        warnings.warn(
+            f"h={h:.4g} was widened at {int(wider.sum())} of {len(reach)} queries (to "
+            f"{reach[wider].min():.4g} .. {reach[wider].max():.4g}): the {what} must hold "
+            "enough particles for a solvable degree-p fit; pass a larger h",
+            Sph3learnWarning,
+            stacklevel=4,
+        )
+
+
 def estimate_noise(particles: ParticleSet, window: str) -> FloatArray:
     """Noise standard deviation per column (:mod:`sph3learn.selection.noise`).
 
@@ -226,8 +279,8 @@ def estimate_noise(particles: ParticleSet, window: str) -> FloatArray:
     """
     p = particles
     if p.dim == 1:
-        return noise_std(p.x1, p.f, window=window)
-    return noise_std_nd(p.tree, p.x, p.f, window=window)
+        return noise_std(p.x1, p.f, window=window, counts=p.counts)
+    return noise_std_nd(p.tree, p.x, p.f, window=window, counts=p.counts)
 
 
 def fit_corrected(
@@ -291,7 +344,7 @@ def fit_corrected(
             cap = None  # noisy data are never thinned: every sample lowers the variance
     return CorrectedScheme(
         p, float(h_used), int(degree_used), window, max_neighbours=cap, choice=choice,
-        noise=noise, n_jobs=n_jobs,
+        noise=noise, n_jobs=n_jobs, user_h=h != "auto",
     )  # fmt: skip
 
 
@@ -334,17 +387,22 @@ def _fit_nd(
     choice: NeighbourChoice | None = None
     if noise is not None and np.any(noise > 0):
         degrees = NOISY_DEGREES_ND if degree == "auto" else (int(degree),)
+        if degree == "auto":  # the noisy candidates the dimension can afford
+            degrees = tuple(d for d in degrees if query_cost(dim, d) <= QUERY_FLOPS) or (3,)
         _check_enough(p.n, dim, min(degrees))
         choice = select_neighbours_lepskii(p.tree, p.x, p.f, noise, degrees, window)
         degree_used, neighbours = choice.degree, choice.neighbours
     else:
         degree_used = int(degree) if degree != "auto" else auto_degree_nd(dim, p.n)
         _check_enough(p.n, dim, degree_used)
+        if degree == "auto":
+            _check_cost(dim, degree_used)
         neighbours = min(p.n, default_neighbours(dim, degree_used))
     if h != "auto":
         return CorrectedScheme(
-            p, float(h), degree_used, window, radius=float(h), noise=noise, n_jobs=n_jobs
-        )
+            p, float(h), degree_used, window, radius=float(h), noise=noise, n_jobs=n_jobs,
+            user_h=True,
+        )  # fmt: skip
     sample = p.x[np.linspace(0, p.n - 1, min(p.n, 256)).astype(np.intp)]
     radius, _ = p.tree.query(sample, k=[neighbours])
     typical = float(np.median(radius))

@@ -33,6 +33,7 @@ from ..local.basis import RCOND_MIN
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, knn_weights
 from ..local.window1d import corrected_weights_1d, min_particles
+from ..local.windows import chunks
 
 FloatArray = NDArray[np.float64]
 
@@ -42,10 +43,16 @@ PILOT_DEGREES = (2, 4, 6, 10)
 PILOT_NEIGHBOURS = (16, 64)
 MAD_TO_SIGMA = 1.482602218505602
 ND_PILOT_DEGREES = {2: (2, 4, 6, 8), 3: (2, 4, 6)}
+PILOT_FLOPS = 2e10
+"""Largest cost (``rows K C(p+d, d)^2``) of one N-D pilot fit: higher-degree pilots in
+high dimensions are skipped (3000 points in 10-D once asked for a 9.9 GiB array)."""
+
 PLATEAU_RATIO = 4.0
 
 
-def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatArray:
+def noise_std(
+    x: FloatArray, f: FloatArray, window: str = "triweight", counts: FloatArray | None = None
+) -> FloatArray:
     """Estimate the noise standard deviation of each column of ``f``.
 
     Parameters
@@ -88,7 +95,7 @@ def noise_std(x: FloatArray, f: FloatArray, window: str = "triweight") -> FloatA
                 w = corrected_weights_1d(x, x[rows], h, FitSettings(degree, window), (0,))
             except ValueError:
                 continue
-            sigma = pilot_sigma(f, rows, w.index, w.weights[:, :, 0])
+            sigma = pilot_sigma(f, rows, w.index, w.weights[:, :, 0], counts=counts)
             if sigma is not None:
                 best = np.minimum(best, sigma)
                 if not np.any(exact_to_zero(best, f)):
@@ -109,10 +116,13 @@ def pilot_sigma(
     index: NDArray[np.intp],
     weights: FloatArray,
     usable: NDArray[np.bool_] | None = None,
+    counts: FloatArray | None = None,
 ) -> FloatArray | None:
     """Robust ``sigma`` from the residuals of one pilot fit evaluated at ``rows``.
 
-    ``1.4826 median(|f_i - sum_j w_ij f_j| / sqrt(1 - 2 w_ii + sum_j w_ij^2))``.
+    ``1.4826 median(|f_i - sum_j w_ij f_j| / sqrt(v_i))`` with the residual's
+    variance per unit ``sigma^2``, ``v_i = (1 - 2 w_ii) / c_i + sum_j w_ij^2 / c_j``:
+    a merged particle of multiplicity ``c_j`` is a mean of ``c_j`` samples.
 
     Parameters
     ----------
@@ -126,6 +136,8 @@ def pilot_sigma(
         The pilot's value weights ``w_ij``.
     usable : ndarray (R,) of bool, optional
         Rows to keep (e.g. non-singular fits).
+    counts : ndarray (n,), optional
+        Multiplicity of each particle (merged duplicates).
 
     Returns
     -------
@@ -134,7 +146,11 @@ def pilot_sigma(
     """
     fitted = np.einsum("qm,qmk->qk", weights, f[index])
     self_weight = np.where(index == rows[:, None], weights, 0.0).sum(axis=1)
-    factor = 1.0 - 2.0 * self_weight + np.einsum("qm,qm->q", weights, weights)
+    if counts is None:
+        factor = 1.0 - 2.0 * self_weight + np.einsum("qm,qm->q", weights, weights)
+    else:
+        spread = np.einsum("qm,qm->q", weights, weights / counts[index])
+        factor = (1.0 - 2.0 * self_weight) / counts[rows] + spread
     ok = factor > 1e-3 if usable is None else (factor > 1e-3) & usable
     if ok.sum() < 8:
         return None
@@ -163,7 +179,11 @@ def exact_to_zero(best: FloatArray, f: FloatArray) -> FloatArray:
 
 
 def noise_std_nd(
-    tree: cKDTree, x: FloatArray, f: FloatArray, window: str = "triweight"
+    tree: cKDTree,
+    x: FloatArray,
+    f: FloatArray,
+    window: str = "triweight",
+    counts: FloatArray | None = None,
 ) -> FloatArray:
     """:func:`noise_std` for d-dimensional particles, from kNN pilot fits.
 
@@ -202,8 +222,17 @@ def noise_std_nd(
         k = min(n, int(np.ceil(1.3 * basis_size(dim, degree))) + 2 * dim)
         if n < k + 2:
             break
-        index, w, rcond = knn_weights(tree, x, x[rows], k, FitSettings(degree, window), zero)
-        sigma = pilot_sigma(f, rows, index, w[:, :, 0], rcond >= RCOND_MIN)
+        nb = basis_size(dim, degree)
+        if len(rows) * k * nb * nb > PILOT_FLOPS:
+            break  # a higher-d pilot would cost more than the fit it serves
+        index = np.empty((len(rows), k), dtype=np.intp)
+        w = np.empty((len(rows), k))
+        rcond = np.empty(len(rows))
+        fit = FitSettings(degree, window)
+        for part in chunks(len(rows), k * (nb + 1), fit.block):  # bounded memory
+            index[part], wp, rcond[part] = knn_weights(tree, x, x[rows[part]], k, fit, zero)
+            w[part] = wp[:, :, 0]
+        sigma = pilot_sigma(f, rows, index, w, rcond >= RCOND_MIN, counts)
         if sigma is not None:
             estimates.append(sigma)
     if len(estimates) < 2:  # no plateau can be seen: not resolved
