@@ -246,15 +246,24 @@ def taylor_factors(u: FloatArray, taylor: IntArray, orders: IntArray) -> FloatAr
     array([[[1., 2.]]])
     """
     out = np.zeros((len(u), len(orders), len(taylor)))
+    top = int(taylor.max()) if len(taylor) else 0
+    # per-axis power tables by repeated products: pow() per (t, r) pair dominated
+    # the anchored evaluation's time
+    powers = np.empty((top + 1,) + u.shape)
+    powers[0] = 1.0
+    for k in range(1, top + 1):
+        np.multiply(powers[k - 1], u, out=powers[k])
+    axes = np.arange(u.shape[1])
     for t, alpha in enumerate(orders):
         for r, beta in enumerate(taylor):
             gap = beta - alpha
             if np.all(gap >= 0):
                 fact = float(np.prod([factorial(int(g)) for g in gap]))
-                if len(gap) == 1:  # the 1-D fast path: one power, no product
-                    out[:, t, r] = u[:, 0] ** int(gap[0]) / fact
-                else:
-                    out[:, t, r] = np.prod(u**gap, axis=1) / fact
+                column = powers[gap[0], :, 0].copy()
+                for a in axes[1:]:
+                    if gap[a]:
+                        column *= powers[gap[a], :, a]
+                out[:, t, r] = column / fact
     return out
 
 
