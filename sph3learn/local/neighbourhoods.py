@@ -11,6 +11,7 @@ sorted particles is the fast special case (``searchsorted``, no tree).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -164,8 +165,24 @@ class SortedWindows:
         return nodes <= len(self.x)
 
 
+class _PointCloud:
+    """The bounding box of ``x (n, d)``, computed once (shared by the KD-tree neighbourhoods)."""
+
+    x: FloatArray
+
+    @cached_property
+    def lower(self) -> FloatArray:
+        """Lower corner of the data's bounding box."""
+        return self.x.min(axis=0)
+
+    @cached_property
+    def upper(self) -> FloatArray:
+        """Upper corner of the data's bounding box."""
+        return self.x.max(axis=0)
+
+
 @dataclass(frozen=True)
-class NearestNeighbours:
+class NearestNeighbours(_PointCloud):
     """The ``k`` nearest particles of each point; ``scale`` is their typical radius.
 
     Parameters
@@ -188,15 +205,6 @@ class NearestNeighbours:
     scale: float
     fit: FitSettings
 
-    @property
-    def lower(self) -> FloatArray:
-        """Lower corner of the data's bounding box."""
-        return self.x.min(axis=0)
-
-    @property
-    def upper(self) -> FloatArray:
-        """Upper corner of the data's bounding box."""
-        return self.x.max(axis=0)
 
     def estimate(
         self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
@@ -214,7 +222,7 @@ class NearestNeighbours:
 
 
 @dataclass(frozen=True)
-class Ball:
+class Ball(_PointCloud):
     """Every particle within ``radius`` of each point.
 
     Parameters
@@ -239,15 +247,6 @@ class Ball:
         """The ball radius."""
         return self.radius
 
-    @property
-    def lower(self) -> FloatArray:
-        """Lower corner of the data's bounding box."""
-        return self.x.min(axis=0)
-
-    @property
-    def upper(self) -> FloatArray:
-        """Upper corner of the data's bounding box."""
-        return self.x.max(axis=0)
 
     def estimate(
         self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
