@@ -148,9 +148,7 @@ def merge_duplicates(x: FloatArray) -> tuple[IntArray | None, IntArray | None, F
             return order, None, None
         group = np.cumsum(new) - 1
         return order, group, np.bincount(group).astype(np.float64)
-    _, first, inverse, counts = np.unique(
-        x, axis=0, return_index=True, return_inverse=True, return_counts=True
-    )
+    _, inverse, counts = np.unique(x, axis=0, return_inverse=True, return_counts=True)
     if len(counts) == len(x):
         return None, None, None
     return None, inverse.ravel(), counts.astype(np.float64)
