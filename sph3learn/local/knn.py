@@ -293,14 +293,20 @@ def ball_fits(
     nb = basis_size(dim, fit.degree)
     reach = np.full(len(points), float(radius))
     diameter = float(np.linalg.norm(x.max(axis=0) - x.min(axis=0)))
-    few = np.flatnonzero(tree.query_ball_point(points, reach, return_length=True) < nb)
+    first = tree.query_ball_point(points, reach, return_length=True)
+    few = np.flatnonzero(first < nb)
+    fresh = [] if len(few) else [True]  # reach unchanged before the first pass
     if len(few):  # balls too small for the fit start at the smallest that holds nb particles
         dist, _ = tree.query(points[few], k=[min(nb, n)])
         reach[few] = np.minimum(np.maximum(reach[few], 1.01 * dist[:, 0]), diameter)
 
     def run(todo: IntArray) -> FloatArray:
         rcond = np.zeros(len(todo))
-        counts = tree.query_ball_point(points[todo], reach[todo], return_length=True)
+        if fresh:  # the first pass at the radius asked for: its counts are known
+            fresh.clear()
+            counts = first[todo]
+        else:
+            counts = tree.query_ball_point(points[todo], reach[todo], return_length=True)
         ok = counts >= nb
         bucket = np.ceil(np.log(np.maximum(counts, 1)) / np.log(WIDEN_FACTOR))
         for b in np.unique(bucket[ok]):
