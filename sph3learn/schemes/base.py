@@ -117,15 +117,6 @@ class Scheme(Protocol):
         """
         ...
 
-    def describe(self) -> dict[str, Any]:
-        """The resolved setting, for ``h_``, ``degree_`` and the faces' summaries.
-
-        Returns
-        -------
-        dict
-        """
-        ...
-
 
 @dataclass(frozen=True)
 class SparseWeights:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -168,15 +167,6 @@ class CorrectedScheme:
         if self.noise is None:
             self.noise = estimate_noise(self.particles, self.window)
         return self.noise
-
-    def describe(self) -> dict[str, Any]:
-        """``h``, ``degree`` and ``neighbours`` of the resolved setting.
-
-        Returns
-        -------
-        dict
-        """
-        return {"h": self.h, "degree": self.degree, "neighbours": self.neighbours}
 
     def neighbourhood(self) -> Neighbourhood:
         """The engine's neighbourhood of this setting (1-D window, ``K`` nearest or ball).

@@ -26,7 +26,6 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass, field, replace
 from math import factorial
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -165,15 +164,6 @@ class CSPMScheme:
         if self.local is not None:
             return self.local.noise_std()
         return estimate_noise(self.particles, "triweight")
-
-    def describe(self) -> dict[str, Any]:
-        """``h`` (the support of ``psi``) and ``degree`` (``None``).
-
-        Returns
-        -------
-        dict
-        """
-        return {"h": self.h, "degree": None, "neighbours": None}
 
     def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
         """f''' at ``queries`` by eq. (15), with f, f', f'' from :meth:`_lower`.

@@ -19,7 +19,6 @@ arithmetic, elsewhere by ``searchsorted``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -292,15 +291,6 @@ class GriddedScheme:
         if self.noise is None:
             self.noise = estimate_noise(self.particles, "triweight")
         return self.noise
-
-    def describe(self) -> dict[str, Any]:
-        """``h`` (the stencil's support) and ``degree`` (``None``).
-
-        Returns
-        -------
-        dict
-        """
-        return {"h": self.h, "degree": None, "neighbours": None}
 
     def _stencil_norm(self) -> float:
         coef = np.array([c for _, c in STENCILS[self.rule]])
