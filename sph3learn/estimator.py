@@ -25,7 +25,7 @@ from .local.basis import multi_indices
 from .local.knn import third_order_indices
 from .parallel import resolve_n_jobs
 from .particles import ParticleSet
-from .schemes import CorrectedScheme, CSPMScheme, GriddedScheme, Scheme, fit_corrected, fit_scheme
+from .schemes import ColumnGroups, CorrectedScheme, CSPMScheme, GriddedScheme, Scheme, fit_corrected, fit_scheme
 from .schemes.base import QueryFrame
 from .selection.exact import BandwidthChoice
 
@@ -232,14 +232,41 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         return self._fitted().particles
 
     @property
-    def h_(self) -> float:
-        """Smoothing length used (see the ``h`` parameter for its meaning per scheme)."""
-        return float(self._fitted().h)
+    def h_(self) -> float | FloatArray:
+        """Smoothing length used (see the ``h`` parameter for its meaning per scheme).
+
+        With ``h="auto"`` on noisy 1-D data ``h`` varies along x (``h_profile_``):
+        ``h_`` is then its typical (median) value, one per column (an array)
+        when the columns chose differently.
+        """
+        h = self._fitted().h
+        return float(h) if np.ndim(h) == 0 else np.asarray(h, dtype=np.float64)
 
     @property
-    def degree_(self) -> int | None:
-        """Local polynomial degree of the corrected scheme; ``None`` for the others."""
+    def degree_(self) -> int | NDArray[np.int64] | None:
+        """Local polynomial degree of the corrected scheme (per column when the columns
+        chose differently); ``None`` for the others."""
         return self._fitted().degree
+
+    @property
+    def h_profile_(self) -> tuple[FloatArray, FloatArray] | None:
+        """``h(x)`` of ``h="auto"`` on noisy 1-D data: ``(knots (P,), h (P,) or (P, k))``.
+
+        ``h`` is log-linear between the knots and constant beyond them
+        (:class:`sph3learn.local.profile.HProfile`); ``None`` for one constant ``h``.
+        """
+        scheme = self._fitted()
+        if isinstance(scheme, ColumnGroups):
+            profiles = [(cols, s.profile) for cols, s in scheme.groups]
+            if all(prof is None for _, prof in profiles):
+                return None
+            knots = next(prof.knots for _, prof in profiles if prof is not None)
+            h = np.empty((len(knots), scheme.particles.f.shape[1]))
+            for (cols, prof), (_, sub) in zip(profiles, scheme.groups):
+                h[:, cols] = (sub.h if prof is None else prof.h)[..., None]
+            return knots.copy(), h
+        prof = getattr(scheme, "profile", None)
+        return None if prof is None else (prof.knots.copy(), prof.h.copy())
 
     @property
     def bandwidth_(self) -> Any:
@@ -324,13 +351,14 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         if not return_std:
             return values
         assert est.weight_norm is not None
-        std = est.weight_norm[:, 0, None] * scheme.noise_std()[None, :]
+        norm = est.weight_norm[:, 0]  # (Q,) or, per column, (Q, k)
+        std = (norm if norm.ndim == 2 else norm[:, None]) * scheme.noise_std()[None, :]
         return values, self._out(std)
 
-    def _local_scheme(self) -> CorrectedScheme:
+    def _local_scheme(self) -> CorrectedScheme | ColumnGroups:
         """The corrected fit behind ``score`` and the lower derivatives."""
         scheme = self._fitted()
-        if isinstance(scheme, CorrectedScheme):
+        if isinstance(scheme, (CorrectedScheme, ColumnGroups)):
             return scheme
         if isinstance(scheme, GriddedScheme) and scheme.fallback is not None:
             return scheme.fallback

@@ -9,6 +9,7 @@ queried points do not require.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -210,6 +211,25 @@ class ParticleSet:
         else:
             self.lower = self.x.min(axis=0)
             self.upper = self.x.max(axis=0)
+
+    def with_columns(self, columns: IntArray) -> ParticleSet:
+        """The same particles with only the sample columns ``columns`` (positions shared).
+
+        Parameters
+        ----------
+        columns : ndarray of int
+            Column indices of ``f`` (and ``df``, ``d2f``).
+
+        Returns
+        -------
+        ParticleSet
+        """
+        out = copy.copy(self)  # shares x, counts and any tree already built
+        out.f = self.f[:, columns]
+        out.df = None if self.df is None else self.df[:, columns]
+        out.d2f = None if self.d2f is None else self.d2f[:, columns]
+        out.single_output = False
+        return out
 
     def row_matrix(self) -> sparse.csr_array | None:
         """Sparse ``A (n, n_rows)`` with ``A @ f_rows`` the particles' (merged, sorted) samples.

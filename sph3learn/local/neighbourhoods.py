@@ -20,6 +20,7 @@ from scipy.spatial import cKDTree
 
 from .estimate import FitSettings, LocalEstimate
 from .knn import Store, ball_fits, corrected_nd, knn_fits
+from .profile import HProfile
 from .window1d import corrected_1d, corrected_weights_1d
 from .windows import TAPER
 
@@ -113,19 +114,27 @@ class SortedWindows:
     x : ndarray (n,)
         Sorted distinct positions.
     h : float
-        Half-width.
+        Half-width (the typical one with a ``profile``).
     fit : FitSettings
         Settings of every fit.
+    profile : HProfile, optional
+        A half-width that varies along x (:mod:`sph3learn.local.profile`).
     """
 
     x: FloatArray
     h: float
     fit: FitSettings
+    profile: HProfile | None = None
 
     @property
     def scale(self) -> float:
-        """``h`` capped at half the span, as the fits cap it."""
-        return min(float(self.h), 0.5 * float(self.x[-1] - self.x[0]))
+        """``h`` (the smallest, with a profile) capped at half the span, as the fits cap it."""
+        h = self.h if self.profile is None else self.profile.smallest
+        return min(float(h), 0.5 * float(self.x[-1] - self.x[0]))
+
+    def half_widths(self, points: FloatArray) -> float | FloatArray:
+        """The half-width at ``points (Q,)``: ``h``, or the profile's ``h(x)``."""
+        return self.h if self.profile is None else self.profile.at(points)
 
     @property
     def lower(self) -> FloatArray:
@@ -142,11 +151,13 @@ class SortedWindows:
     ) -> LocalEstimate:
         """:meth:`Neighbourhood.estimate` on the sorted windows."""
         orders_1d = tuple(int(o) for o in orders[:, 0])
-        return corrected_1d(self.x, f, queries[:, 0], self.h, self.fit, orders_1d, need_norm)
+        q = queries[:, 0]
+        return corrected_1d(self.x, f, q, self.half_widths(q), self.fit, orders_1d, need_norm)
 
     def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
         """:meth:`Neighbourhood.fit_weights` for this neighbourhood."""
-        x, h, p = self.x, self.scale, points[:, 0]
+        x, p = self.x, points[:, 0]
+        h = np.minimum(self.half_widths(p), 0.5 * float(x[-1] - x[0]))
         lo = np.searchsorted(x, p - TAPER * h)
         hi = np.searchsorted(x, p + TAPER * h, "right")
         width = int((hi - lo).max()) + 1
@@ -156,7 +167,7 @@ class SortedWindows:
         orders_1d = tuple(int(o) for o in orders[:, 0])
         for start in range(0, len(p), per):
             rows = np.arange(start, min(start + per, len(p)))
-            ww = corrected_weights_1d(x, p[rows], h, self.fit, orders_1d)
+            ww = corrected_weights_1d(x, p[rows], h if np.ndim(h) == 0 else h[rows], self.fit, orders_1d)
             store(rows, ww.index, ww.weights)
 
     def anchors_pay(self, nodes: int) -> bool:

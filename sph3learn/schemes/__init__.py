@@ -10,6 +10,7 @@ from typing import Any
 
 from ..particles import ParticleSet
 from .base import Estimate, Scheme, SparseWeights, rows_weight_matrix
+from .columns import ColumnGroups
 from .corrected import CorrectedScheme, fit_corrected
 from .cspm import CSPMScheme, fit_cspm
 from .gridded import GriddedScheme, fit_gridded
@@ -43,6 +44,7 @@ def fit_scheme(particles: ParticleSet, params: dict[str, Any], n_jobs: int = 1) 
 
 
 __all__ = [
+    "ColumnGroups",
     "CSPMScheme",
     "CorrectedScheme",
     "Estimate",

@@ -30,6 +30,7 @@ from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, default_neighbours
+from ..local.profile import HProfile
 from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
 from ..local.window1d import exact_data_neighbours, min_particles
 from ..local.windows import TAPER
@@ -38,8 +39,10 @@ from ..particles import ParticleSet
 from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
+from ..selection.local import group_columns, select_local_lepskii
 from ..selection.noise import noise_std, noise_std_nd
 from .base import Estimate, QueryFrame, SparseWeights
+from .columns import ColumnGroups, DegreeBlend
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -141,6 +144,8 @@ class CorrectedScheme:
     user_h : bool
         ``h`` was given by the user: :meth:`evaluate` warns
         (:class:`~sph3learn.exceptions.Sph3learnWarning`) where it had to widen it.
+    profile : HProfile or None
+        1-D: a half-width ``h(x)`` that varies along x (``h`` is its typical value).
     """
 
     particles: ParticleSet
@@ -156,6 +161,7 @@ class CorrectedScheme:
     n_jobs: int = 1
     frame: QueryFrame | None = field(default=None, repr=False)
     user_h: bool = False
+    profile: HProfile | None = field(default=None, repr=False)
 
     def noise_std(self) -> FloatArray:
         """Noise standard deviation per column, from pilot residuals (cached).
@@ -178,7 +184,7 @@ class CorrectedScheme:
         p = self.particles
         fit = FitSettings(self.degree, self.window, self.max_neighbours, p.counts)
         if p.dim == 1:
-            return SortedWindows(p.x1, self.h, fit)
+            return SortedWindows(p.x1, self.h, fit, self.profile)
         if self.radius is not None:
             return Ball(p.tree, p.x, self.radius, fit)
         assert self.neighbours is not None
@@ -280,7 +286,8 @@ def fit_corrected(
     window: str = "triweight",
     rtol: float = 1e-8,
     n_jobs: int = 1,
-) -> CorrectedScheme:
+    adapt: str = "local",
+) -> CorrectedScheme | DegreeBlend | ColumnGroups:
     """Resolve the corrected scheme's setting on ``particles``.
 
     Parameters
@@ -300,10 +307,15 @@ def fit_corrected(
         Accuracy goal of ``h="auto"`` on exact data.
     n_jobs : int
         Resolved thread count for evaluations.
+    adapt : {"local", "global"}
+        ``h="auto"`` on noisy 1-D data: ``"local"`` chooses ``h(x)`` and the
+        degree per column (:mod:`sph3learn.selection.local`; columns that
+        choose differently give a :class:`ColumnGroups`), ``"global"`` one
+        ``h`` and degree for every point and column.
 
     Returns
     -------
-    CorrectedScheme
+    CorrectedScheme or ColumnGroups
 
     Raises
     ------
@@ -317,6 +329,10 @@ def fit_corrected(
     choice: BandwidthChoice | None = None
     if h == "auto":
         noise = estimate_noise(p, window)
+        if adapt == "local" and np.any(noise > 0):
+            local = _fit_local_1d(p, noise, degree, window, n_jobs)
+            if local is not None:
+                return local
         choice = _select_1d(p, noise, degree, window, rtol)
         h_used, degree_used = choice.h, choice.degree
     else:
@@ -336,6 +352,32 @@ def fit_corrected(
         p, float(h_used), int(degree_used), window, max_neighbours=cap, choice=choice,
         noise=noise, n_jobs=n_jobs, user_h=h != "auto",
     )  # fmt: skip
+
+
+def _fit_local_1d(
+    p: ParticleSet, noise: FloatArray, degree: int | str, window: str, n_jobs: int
+) -> CorrectedScheme | DegreeBlend | ColumnGroups | None:
+    """Noisy 1-D ``h="auto"``: ``h(x)`` and degree per column; ``None`` with too few particles."""
+    degrees = NOISY_DEGREES if degree == "auto" else (int(degree),)
+    choices = select_local_lepskii(p.x1, p.f, noise, degrees, window)
+    if choices is None:
+        return None
+    groups = group_columns(choices)
+    schemes: list[tuple[IntArray, CorrectedScheme | DegreeBlend]] = []
+    for cols, choice in groups:
+        sub = p if len(groups) == 1 else p.with_columns(cols)
+        parts = [
+            CorrectedScheme(
+                sub, prof.typical, deg, window, choice=choice.as_bandwidth(), noise=noise[cols],
+                n_jobs=n_jobs, profile=None if prof.constant else prof,
+            )
+            for deg, prof in choice.parts
+        ]  # fmt: skip
+        one = parts[0] if len(parts) == 1 else DegreeBlend(sub, parts, choice, noise[cols])
+        schemes.append((cols, one))
+    if len(schemes) == 1:
+        return schemes[0][1]
+    return ColumnGroups(p, schemes, noise)
 
 
 def _select_1d(

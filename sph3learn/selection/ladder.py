@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from ..local.estimate import FitSettings, LocalEstimate
 from ..local.knn import default_neighbours
+from ..local.profile import HProfile
 from ..local.window1d import corrected_1d, exact_data_neighbours, min_particles
 from ..local.windows import TAPER, interval_bounds
 
@@ -56,6 +57,8 @@ class BandwidthChoice:
         the probes; their 90th percentile with a fixed degree).
     ladders : dict
         Per scored degree: the ``h`` ladder and the estimated error on it.
+    profile : HProfile or None
+        The local choice ``h(x)`` (``h`` is then its typical value).
 
     Examples
     --------
@@ -67,6 +70,7 @@ class BandwidthChoice:
     degree: int
     expected_error: float
     ladders: dict[int, dict[str, FloatArray]] = field(repr=False, default_factory=dict)
+    profile: HProfile | None = field(repr=False, default=None)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,240 @@
+"""Several columns, each with its own automatic choice: one corrected scheme per group.
+
+With ``h="auto"`` every column of a multi-column ``y`` gets the choice it would
+get alone (:func:`sph3learn.selection.local.select_local_lepskii`).  Columns
+whose choices agree share one :class:`~sph3learn.schemes.corrected.CorrectedScheme`
+(and so one set of weights); :class:`ColumnGroups` evaluates each group on its
+columns and puts the results back in column order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import sparse
+
+from ..local.profile import HProfile
+from ..particles import ParticleSet
+from .base import Estimate, QueryFrame, SparseWeights
+
+if TYPE_CHECKING:  # corrected.py builds ColumnGroups
+    from ..selection.local import ColumnChoice
+    from .corrected import CorrectedScheme
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+@dataclass
+class ColumnGroups:
+    """Corrected schemes, each fitted to a group of columns.
+
+    Attributes
+    ----------
+    particles : ParticleSet
+        The fitted particles (all columns).
+    groups : list of (ndarray of int, CorrectedScheme)
+        Column indices and the scheme fitted to them.
+    noise : ndarray (k,)
+        Noise standard deviation per column.
+    frame : QueryFrame or None
+        How the estimator reads queries (set by the estimator).
+    """
+
+    particles: ParticleSet
+    groups: list[tuple[IntArray, CorrectedScheme]]
+    noise: FloatArray = field(repr=False)
+    frame: QueryFrame | None = field(default=None, repr=False)
+    neighbours: None = None
+
+    def _per_column(self, attribute: str) -> FloatArray:
+        out = np.empty(self.particles.f.shape[1])
+        for cols, scheme in self.groups:
+            out[cols] = getattr(scheme, attribute)
+        return out
+
+    @property
+    def h(self) -> FloatArray:
+        """Typical ``h`` per column (:attr:`CorrectedScheme.h`)."""
+        return self._per_column("h")
+
+    @property
+    def degree(self) -> NDArray[np.int64]:
+        """Degree per column."""
+        return self._per_column("degree").astype(np.int64)
+
+    @property
+    def window(self) -> str:
+        """The window weight shared by every group."""
+        return self.groups[0][1].window
+
+    @property
+    def choice(self) -> list[object]:
+        """Per column, its group's diagnostics of the automatic choice."""
+        out: list[object] = [None] * self.particles.f.shape[1]
+        for cols, scheme in self.groups:
+            for c in cols:
+                out[c] = scheme.choice
+        return out
+
+    def noise_std(self) -> FloatArray:
+        """Noise standard deviation per column.
+
+        Returns
+        -------
+        ndarray (k,)
+        """
+        return self.noise
+
+    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+        """Each group's estimates, in column order; ``weight_norm`` is per column ``(Q, T, k)``.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, d)
+            Query positions.
+        orders : ndarray (T, d) of int
+            Derivative multi-indices.
+        need_norm : bool
+            Also return the weight norms.
+
+        Returns
+        -------
+        Estimate
+        """
+        Q, T, k = len(queries), len(orders), self.particles.f.shape[1]
+        values = np.empty((Q, T, k))
+        norm = np.empty((Q, T, k)) if need_norm else None
+        for cols, scheme in self.groups:
+            est = scheme.evaluate(queries, orders, need_norm)
+            values[:, :, cols] = est.values
+            if norm is not None and est.weight_norm is not None:
+                norm[:, :, cols] = est.weight_norm[:, :, None]
+        return Estimate(values, norm)
+
+    def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
+        """Not available: the columns' weights differ.
+
+        Raises
+        ------
+        ValueError
+            Always.
+        """
+        raise ValueError(
+            f"the {len(self.groups)} column groups chose different settings, so no one weight "
+            "matrix serves every column; fit the columns separately, or pass a fixed h"
+        )
+
+
+@dataclass
+class DegreeBlend:
+    """Corrected schemes of different degrees, blended along x (1-D).
+
+    Each knot of the choice uses one part (a degree with its ``h(x)``); between
+    knots the parts' estimates are blended linearly
+    (:meth:`sph3learn.selection.local.ColumnChoice.shares`), so the estimate
+    stays continuous where the degree changes.
+
+    Attributes
+    ----------
+    particles : ParticleSet
+        The fitted particles.
+    parts : list of CorrectedScheme
+        One per degree in use.
+    choice : ColumnChoice
+        The automatic choice (knots, parts, which part each knot uses).
+    noise : ndarray (k,)
+        Noise standard deviation per column.
+    frame : QueryFrame or None
+        How the estimator reads queries (set by the estimator).
+    """
+
+    particles: ParticleSet
+    parts: list[CorrectedScheme]
+    choice: ColumnChoice
+    noise: FloatArray = field(repr=False)
+    frame: QueryFrame | None = field(default=None, repr=False)
+    neighbours: None = None
+
+    @property
+    def h(self) -> float:
+        """Typical ``h`` (median over the knots)."""
+        return self.choice.as_bandwidth().h
+
+    @property
+    def degree(self) -> int:
+        """The degree most knots use."""
+        return self.choice.degree
+
+    @property
+    def window(self) -> str:
+        """The window weight shared by every part."""
+        return self.parts[0].window
+
+    @property
+    def profile(self) -> HProfile | None:
+        """``h`` at the knots as one profile (each knot's own part)."""
+        return self.choice.as_bandwidth().profile
+
+    def noise_std(self) -> FloatArray:
+        """Noise standard deviation per column.
+
+        Returns
+        -------
+        ndarray (k,)
+        """
+        return self.noise
+
+    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+        """The parts' estimates, blended (weight norms blended as an upper bound).
+
+        Parameters
+        ----------
+        queries : ndarray (Q, 1)
+            Query positions.
+        orders : ndarray (T, 1) of int
+            Derivative orders.
+        need_norm : bool
+            Also return the weight norms.
+
+        Returns
+        -------
+        Estimate
+        """
+        share = self.choice.shares(queries[:, 0])
+        Q, T, k = len(queries), len(orders), self.particles.f.shape[1]
+        values = np.zeros((Q, T, k))
+        norm = np.zeros((Q, T)) if need_norm else None
+        for d, part in enumerate(self.parts):
+            rows = np.flatnonzero(share[:, d] > 0)
+            if len(rows) == 0:
+                continue
+            est = part.evaluate(queries[rows], orders, need_norm)
+            w = share[rows, d]
+            values[rows] += w[:, None, None] * est.values
+            if norm is not None and est.weight_norm is not None:
+                norm[rows] += w[:, None] * est.weight_norm
+        return Estimate(values, norm)
+
+    def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
+        """``W = sum_d diag(share_d) W_d``, with ``W.apply(f)`` equal to :meth:`evaluate`.
+
+        Parameters
+        ----------
+        queries : ndarray (Q, 1)
+            Query positions.
+        order : ndarray (1,) of int
+            The derivative order.
+
+        Returns
+        -------
+        SparseWeights
+        """
+        share = self.choice.shares(queries[:, 0])
+        total = sparse.csr_array((len(queries), self.particles.n))
+        for d, part in enumerate(self.parts):
+            total = total + sparse.diags_array(share[:, d]) @ part.weights(queries, order).matrix()
+        return SparseWeights((sparse.csr_array(total),))

@@ -1,0 +1,265 @@
+"""Automatic ``h(x)`` and degree for noisy 1-D data, per column: Lepskii's rule at each probe.
+
+:func:`~sph3learn.selection.lepskii.select_bandwidth_lepskii` takes one global
+level, the median of the probes' Lepskii levels, jointly over the columns.
+That cannot be right for a soliton (the flat tails outvote the pulse), an end,
+a fine-then-coarse grid, or many columns (the first column to disagree stops
+them all).  Here each probe ``x_i`` and each column ``c`` keeps its own level
+
+.. math:: k_{ic} = \\max\\{k : |\\hat f^{(3)}_{k} - \\hat f^{(3)}_{j}| \\le \\kappa s_{j}
+   \\ \\forall j < k\\},
+
+the levels become a profile ``h_c(x)`` (:class:`~sph3learn.local.profile.HProfile`),
+and each column picks the degree whose (lifted, see
+:func:`~sph3learn.selection.lepskii.select_bandwidth_lepskii`) estimates have
+the smallest median stochastic error over the probes.  Columns whose choices
+agree (same degree, same levels) are fitted together
+(:func:`group_columns`), so ``k`` identical columns cost one fit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import median_filter
+
+from ..local.estimate import FitSettings
+from ..local.profile import HProfile
+from ..local.window1d import corrected_1d, min_particles
+from .ladder import (
+    N_PROBES,
+    BandwidthChoice,
+    LadderSpec,
+    h_ladder,
+    ladder_estimates,
+    probe_indices,
+    stochastic_error,
+)
+from .lepskii import NOISY_DEGREES
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+LEVEL_SMOOTHING = 5
+"""Probes in the running median of the Lepskii levels."""
+
+
+@dataclass(frozen=True)
+class ColumnChoice:
+    """One column's automatic choice: a degree and ``h(x)`` per knot.
+
+    Attributes
+    ----------
+    knots : ndarray (P,)
+        The probes, where the choices are made.
+    parts : tuple of (int, HProfile)
+        The degrees in use, each with its ``h(x)``.
+    part_at_knot : ndarray (P,) of int
+        Which part each knot uses; between knots the parts are blended linearly
+        (:meth:`shares`).
+    expected_error : float
+        Median over the knots of the chosen estimate's stochastic error, times
+        the bias allowance.
+    key : tuple
+        What two columns must share to be fitted together.
+    """
+
+    knots: FloatArray
+    parts: tuple[tuple[int, HProfile], ...]
+    part_at_knot: IntArray
+    expected_error: float
+    key: tuple[int, ...]
+
+    def shares(self, points: FloatArray) -> FloatArray:
+        """Weight of each part at ``points (Q,)``: ``(Q, D)``, rows summing to 1.
+
+        Examples
+        --------
+        >>> prof = HProfile(np.array([0.0, 1.0]), np.array([0.1, 0.1]))
+        >>> c = ColumnChoice(np.array([0.0, 1.0]), ((4, prof), (6, prof)), np.array([0, 1]), 1.0, ())
+        >>> c.shares(np.array([0.25])).tolist()
+        [[0.75, 0.25]]
+        """
+        one_hot = np.eye(len(self.parts))[self.part_at_knot]  # (P, D)
+        return np.stack([np.interp(points, self.knots, col) for col in one_hot.T], axis=1)
+
+    @property
+    def h_at_knots(self) -> FloatArray:
+        """The ``h`` each knot uses."""
+        return np.array(
+            [self.parts[d][1].h[i] for i, d in enumerate(self.part_at_knot)], dtype=np.float64
+        )
+
+    @property
+    def degree(self) -> int:
+        """The degree most knots use."""
+        counts = np.bincount(self.part_at_knot, minlength=len(self.parts))
+        return self.parts[int(np.argmax(counts))][0]
+
+    def as_bandwidth(self) -> BandwidthChoice:
+        """As a :class:`~sph3learn.selection.ladder.BandwidthChoice` (typical ``h``, main degree)."""
+        profile = HProfile(self.knots, self.h_at_knots)
+        return BandwidthChoice(profile.typical, self.degree, self.expected_error, profile=profile)
+
+
+def local_levels(est: FloatArray, stoch: FloatArray, kappa: float) -> IntArray:
+    """Per probe and column, the last level that agrees with every narrower one.
+
+    Parameters
+    ----------
+    est, stoch : ndarray (L, P, k)
+        Estimates and stochastic errors on a ladder of ``L`` widening windows.
+    kappa : float
+        Agreement threshold in units of the stochastic error.
+
+    Returns
+    -------
+    ndarray (P, k) of int
+
+    Examples
+    --------
+    >>> est = np.array([[0.0, 0.0], [0.1, 3.0], [0.2, 3.0], [5.0, 3.0]])[:, None, :]
+    >>> local_levels(est, np.ones_like(est), kappa=1.0).tolist()
+    [[2, 0]]
+    """
+    levels = np.zeros(est.shape[1:], dtype=np.intp)
+    alive = np.ones(est.shape[1:], dtype=bool)
+    for k in range(1, len(est)):
+        alive &= np.all(np.abs(est[k][None] - est[:k]) <= kappa * stoch[:k], axis=0)
+        levels[alive] = k
+    return levels
+
+
+def select_local_lepskii(
+    x: FloatArray,
+    f: FloatArray,
+    sigma: FloatArray,
+    degrees: tuple[int, ...] = NOISY_DEGREES,
+    window: str = "triweight",
+    n_probes: int = N_PROBES,
+    kappa: float = 2.5,
+    degree_shift: int = 2,
+    lift_bias: float = 1.0,
+) -> list[ColumnChoice] | None:
+    """Choose ``h_c(x)`` and a degree per column by Lepskii's rule at every probe.
+
+    Parameters
+    ----------
+    x, f : ndarray (n,), (n, k)
+        Sorted distinct positions and samples.
+    sigma : ndarray (k,)
+        Noise standard deviation per column.
+    degrees : tuple of int
+        Candidate (base) degrees.
+    window : str
+        Window weight.
+    n_probes : int
+        Number of probe particles (the profile's knots).
+    kappa : float
+        Agreement threshold in units of the stochastic error.
+    degree_shift : int
+        Degrees added after the choice of ``h`` (see
+        :func:`~sph3learn.selection.lepskii.select_bandwidth_lepskii`).
+    lift_bias : float
+        Bias allowance of the lifted estimate, in units of its noise.
+
+    Returns
+    -------
+    list of ColumnChoice, or None
+        One choice per column; ``None`` with too few particles for every degree.
+    """
+    probes = x[probe_indices(len(x), n_probes)]
+    k = f.shape[1]
+    sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (k,))
+    # per candidate degree: (final degree, h per knot, error per knot) for every column
+    candidates: list[list[tuple[int, FloatArray, FloatArray]]] = []
+    for p in degrees:
+        if len(x) < 2 * min_particles(p):
+            continue
+        hs = h_ladder(x, p, ratio=1.2)
+        est, stoch = ladder_estimates(x, f, probes, hs, p, LadderSpec(sig, window))
+        valid = np.all(np.isfinite(est), axis=(1, 2))
+        if not valid.any():
+            continue
+        first = int(np.argmax(valid))
+        est, stoch, hs = est[first:], stoch[first:], hs[first:]
+        # a probe alone that stops early is noise (its neighbours' windows see the same
+        # function): the running median over LEVEL_SMOOTHING probes keeps features
+        # that several adjacent probes see
+        levels = median_filter(
+            local_levels(est, stoch, kappa), size=(LEVEL_SMOOTHING, 1), mode="nearest"
+        )
+        lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
+        candidates.append([
+            _candidate(
+                x, f[:, c : c + 1], probes, hs, levels[:, c], stoch[:, :, c], sig[c], p,
+                degree_shift if lift else 0, lift_bias, kappa, window,
+            )
+            for c in range(k)
+        ])  # fmt: skip
+    if not candidates:
+        return None
+    return [_combine(probes, [cand[c] for cand in candidates]) for c in range(k)]
+
+
+def _candidate(
+    x: FloatArray,
+    f: FloatArray,
+    probes: FloatArray,
+    hs: FloatArray,
+    levels: IntArray,
+    stoch: FloatArray,
+    sigma: float,
+    degree: int,
+    shift: int,
+    lift_bias: float,
+    kappa: float,
+    window: str,
+) -> tuple[int, FloatArray, FloatArray]:
+    """One column at one base degree: final degree, ``h`` per knot, error per knot."""
+    h = hs[levels]
+    if shift and np.median(levels) < len(hs) - 1:
+        lifted = corrected_1d(x, f, probes, h, FitSettings(degree + shift, window))
+        s = stochastic_error(
+            np.array([sigma]), lifted.weight_norm[:, 0, None], lifted.rounding[:, 0, :]
+        )[:, 0]
+        return degree + shift, h, s * (1 + lift_bias)
+    return degree, h, stoch[levels, np.arange(len(levels))] * (1 + kappa)
+
+
+def _combine(probes: FloatArray, options: list[tuple[int, FloatArray, FloatArray]]) -> ColumnChoice:
+    """Per knot, the degree of smallest error (median-smoothed along the knots)."""
+    errors = np.stack([err for _, _, err in options])  # (D, P)
+    pick = np.argmin(np.where(np.isfinite(errors), errors, np.inf), axis=0)
+    pick = median_filter(pick, size=LEVEL_SMOOTHING, mode="nearest")
+    used = np.unique(pick)
+    remap = np.full(len(options), -1)
+    remap[used] = np.arange(len(used))
+    parts = tuple((options[d][0], HProfile(probes, options[d][1])) for d in used)
+    chosen = errors[pick, np.arange(len(probes))]
+    key = tuple(
+        [len(used), *pick.tolist()]
+        + [int(v) for d in used for v in np.round(np.log(options[d][1]) * 1e6)]
+    )
+    return ColumnChoice(probes, parts, remap[pick], float(np.median(chosen)), key)
+
+
+def group_columns(choices: list[ColumnChoice]) -> list[tuple[IntArray, ColumnChoice]]:
+    """Columns with the same choice, together: ``[(columns, choice), ...]``.
+
+    Parameters
+    ----------
+    choices : list of ColumnChoice
+        One per column.
+
+    Returns
+    -------
+    list of (ndarray of int, ColumnChoice)
+        In order of each group's first column.
+    """
+    groups: dict[tuple[int, ...], list[int]] = {}
+    for c, choice in enumerate(choices):
+        groups.setdefault(choice.key, []).append(c)
+    return [(np.array(cols, dtype=np.intp), choices[cols[0]]) for cols in groups.values()]
