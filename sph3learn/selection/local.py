@@ -28,6 +28,7 @@ from scipy.ndimage import median_filter
 from ..local.estimate import FitSettings
 from ..local.profile import HProfile
 from ..local.window1d import corrected_1d, min_particles
+from ..local.windows import TAPER
 from .ladder import (
     N_PROBES,
     BandwidthChoice,
@@ -174,7 +175,7 @@ def select_local_lepskii(
     k = f.shape[1]
     sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (k,))
     # per candidate degree: (final degree, h per knot, error per knot) for every column
-    candidates: list[list[tuple[int, FloatArray, FloatArray]]] = []
+    candidates: list[list[tuple[int, FloatArray, FloatArray]]] = [[] for _ in range(k)]
     for p in degrees:
         if len(x) < 2 * min_particles(p):
             continue
@@ -192,19 +193,17 @@ def select_local_lepskii(
             local_levels(est, stoch, kappa), size=(LEVEL_SMOOTHING, 1), mode="nearest"
         )
         lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
-        candidates.append([
-            _candidate(
+        for c in range(k):
+            candidates[c] += _candidates(
                 x, f[:, c : c + 1], probes, hs, levels[:, c], stoch[:, :, c], sig[c], p,
                 degree_shift if lift else 0, lift_bias, kappa, window,
-            )
-            for c in range(k)
-        ])  # fmt: skip
-    if not candidates:
+            )  # fmt: skip
+    if not candidates[0]:
         return None
-    return [_combine(probes, [cand[c] for cand in candidates]) for c in range(k)]
+    return [_combine(probes, options) for options in candidates]
 
 
-def _candidate(
+def _candidates(
     x: FloatArray,
     f: FloatArray,
     probes: FloatArray,
@@ -217,16 +216,28 @@ def _candidate(
     lift_bias: float,
     kappa: float,
     window: str,
-) -> tuple[int, FloatArray, FloatArray]:
-    """One column at one base degree: final degree, ``h`` per knot, error per knot."""
+) -> list[tuple[int, FloatArray, FloatArray]]:
+    """One column at one base degree: ``(degree, h per knot, error per knot)`` options.
+
+    The Lepskii estimate itself (bias allowance ``kappa``) and, where the
+    ladder rejected a level, the same ``h`` at ``degree + shift`` (allowance
+    ``lift_bias``).  Where both exist the plain estimate competes only at knots
+    whose window reaches an end: there the lift's extra variance is largest
+    (one-sided fits), in the interior the lift is the better choice (measured:
+    docs/measurements.md).
+    """
     h = hs[levels]
+    plain = stoch[levels, np.arange(len(levels))] * (1 + kappa)
+    out = [(degree, h, plain)]
     if shift and np.median(levels) < len(hs) - 1:
+        at_end = np.minimum(probes - x[0], x[-1] - probes) < TAPER * h
+        out = [(degree, h, np.where(at_end, plain, np.inf))]
         lifted = corrected_1d(x, f, probes, h, FitSettings(degree + shift, window))
         s = stochastic_error(
             np.array([sigma]), lifted.weight_norm[:, 0, None], lifted.rounding[:, 0, :]
         )[:, 0]
-        return degree + shift, h, s * (1 + lift_bias)
-    return degree, h, stoch[levels, np.arange(len(levels))] * (1 + kappa)
+        out.append((degree + shift, h, s * (1 + lift_bias)))
+    return out
 
 
 def _combine(probes: FloatArray, options: list[tuple[int, FloatArray, FloatArray]]) -> ColumnChoice:
