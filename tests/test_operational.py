@@ -58,7 +58,8 @@ def test_refit_is_deterministic(params):
     c = fresh.predict(x[20:-20]), fresh.h_, fresh.degree_
     for other in (b, c):
         np.testing.assert_array_equal(a[0], other[0])
-        assert a[1:] == other[1:], (a[1:], other[1:])
+        for mine, theirs in zip(a[1:], other[1:]):
+            np.testing.assert_array_equal(mine, theirs)
 
 
 def test_inputs_are_never_modified():

@@ -8,10 +8,10 @@ held constant:
 .. math:: \\log h(x) = (1 - t) \\log h_i + t \\log h_{i+1},
    \\qquad t = (x - x_i) / (x_{i+1} - x_i).
 
-A window of half-width ``h(x)`` centred at ``x`` must not reach past a knot
-``x_j`` further than that knot's own window: a knot that chose a small ``h_j``
-found bias beyond it.  :meth:`HProfile.from_knots` therefore caps each knot's
-value by ``min_j (h_j + |x_i - x_j| / TAPER)`` before interpolating.
+Capping each knot by its neighbours' windows (``h_i <= h_j + |x_i - x_j| /
+TAPER``, so that no window reaches past a knot that found bias) was tried and
+dropped: one end knot's small ``h`` then shrank the windows over half the data
+(measured: docs/measurements.md).
 """
 
 from __future__ import annotations
@@ -20,8 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-
-from .windows import TAPER
 
 FloatArray = NDArray[np.float64]
 
@@ -46,31 +44,6 @@ class HProfile:
 
     knots: FloatArray
     h: FloatArray
-
-    @classmethod
-    def from_knots(cls, knots: FloatArray, h: FloatArray) -> HProfile:
-        """The profile with each knot capped by its neighbours' windows (module docstring).
-
-        Parameters
-        ----------
-        knots : ndarray (P,)
-            Sorted, distinct knot positions.
-        h : ndarray (P,)
-            Positive half-widths chosen at the knots.
-
-        Returns
-        -------
-        HProfile
-
-        Examples
-        --------
-        >>> HProfile.from_knots(np.array([0.0, 0.1, 1.0]), np.array([1.0, 0.01, 1.0])).h.round(3)
-        array([0.088, 0.01 , 0.912])
-        """
-        knots = np.asarray(knots, dtype=np.float64)
-        h = np.asarray(h, dtype=np.float64)
-        reach = h[None, :] + np.abs(knots[:, None] - knots[None, :]) / TAPER
-        return cls(knots, np.minimum(h, reach.min(axis=1)))
 
     def at(self, points: FloatArray) -> FloatArray:
         """``h`` at ``points`` (log-linear between knots, constant beyond them).

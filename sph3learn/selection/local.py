@@ -140,7 +140,7 @@ def select_local_lepskii(
     degrees: tuple[int, ...] = NOISY_DEGREES,
     window: str = "triweight",
     n_probes: int = N_PROBES,
-    kappa: float = 2.5,
+    kappa: float = 3.0,
     degree_shift: int = 2,
     lift_bias: float = 1.0,
 ) -> list[ColumnChoice] | None:
@@ -159,7 +159,9 @@ def select_local_lepskii(
     n_probes : int
         Number of probe particles (the profile's knots).
     kappa : float
-        Agreement threshold in units of the stochastic error.
+        Agreement threshold in units of the stochastic error.  Above the global
+        rule's 2.5: each probe now stands alone, with no median over probes to
+        absorb its false rejections (measured: docs/measurements.md).
     degree_shift : int
         Degrees added after the choice of ``h`` (see
         :func:`~sph3learn.selection.lepskii.select_bandwidth_lepskii`).
