@@ -231,6 +231,22 @@ class ParticleSet:
         out.single_output = False
         return out
 
+    def with_samples(self, f: FloatArray) -> ParticleSet:
+        """The same particles with samples ``f (n, k)`` (e.g. outliers clipped).
+
+        Parameters
+        ----------
+        f : ndarray (n, k)
+            New samples, one row per particle.
+
+        Returns
+        -------
+        ParticleSet
+        """
+        out = copy.copy(self)
+        out.f = f
+        return out
+
     def row_matrix(self) -> sparse.csr_array | None:
         """Sparse ``A (n, n_rows)`` with ``A @ f_rows`` the particles' (merged, sorted) samples.
 

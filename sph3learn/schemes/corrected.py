@@ -41,6 +41,7 @@ from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
 from ..selection.local import group_columns, select_local_lepskii
 from ..selection.noise import noise_std, noise_std_nd
+from ..selection.robust import prefit_clip
 from .base import Estimate, QueryFrame, SparseWeights
 from .columns import ColumnGroups, DegreeBlend
 
@@ -329,6 +330,11 @@ def fit_corrected(
     choice: BandwidthChoice | None = None
     if h == "auto":
         noise = estimate_noise(p, window)
+        if np.any(noise > 0):  # gross outliers would collapse h: clip them first
+            clipped, moved, tails = prefit_clip(p.x1, p.f, window, p.counts)
+            if moved:
+                p = p.with_samples(clipped)
+            noise = noise * tails  # heavy tails: the median-based sigma is too small
         if adapt == "local" and np.any(noise > 0):
             local = _fit_local_1d(p, noise, degree, window, n_jobs)
             if local is not None:

@@ -192,7 +192,7 @@ def select_local_lepskii(
         # function): the running median over LEVEL_SMOOTHING probes keeps features
         # that several adjacent probes see
         levels = median_filter(
-            local_levels(est, stoch, kappa), size=(LEVEL_SMOOTHING, 1), mode="nearest"
+            local_levels(est, stoch, kappa), size=(LEVEL_SMOOTHING, 1), mode="mirror"
         )
         lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
         for c in range(k):
@@ -246,7 +246,7 @@ def _combine(probes: FloatArray, options: list[tuple[int, FloatArray, FloatArray
     """Per knot, the degree of smallest error (median-smoothed along the knots)."""
     errors = np.stack([err for _, _, err in options])  # (D, P)
     pick = np.argmin(np.where(np.isfinite(errors), errors, np.inf), axis=0)
-    pick = median_filter(pick, size=LEVEL_SMOOTHING, mode="nearest")
+    pick = median_filter(pick, size=LEVEL_SMOOTHING, mode="mirror")
     used = np.unique(pick)
     remap = np.full(len(options), -1)
     remap[used] = np.arange(len(used))
