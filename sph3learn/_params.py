@@ -24,6 +24,8 @@ WINDOWS = ("triweight", "biweight", "epanechnikov", "uniform", "cubic_spline", "
 BOUNDARIES = ("raise", "corrected")
 DERIVATIVE_KERNELS = ("corrected", "cubic_spline", "gaussian", "delta")
 NAN_POLICIES = ("raise", "omit")
+ADAPT = ("local", "global")
+OUTLIERS = ("clip", "keep")
 MIN_DEGREE, MAX_DEGREE = 3, 15
 
 
@@ -184,6 +186,16 @@ PARAMETERS: dict[str, Param] = {
             "raise on NaN samples, or omit them", choices=NAN_POLICIES,
         ),
         Param("rtol", 1e-8, check_rtol, "accuracy goal of h='auto' on exact data", float),
+        Param(
+            "adapt", "local", _choice(ADAPT),
+            "h='auto' on noisy 1-D data: h(x) and degree per column (local) or one (global)",
+            choices=ADAPT,
+        ),
+        Param(
+            "outliers", "clip", _choice(OUTLIERS),
+            "h='auto' on noisy 1-D data: clip gross outliers before the choice, or keep them",
+            choices=OUTLIERS,
+        ),
         Param(
             "derivative", None, check_derivative,
             "N-D: the third partial, e.g. 2,1 for d3f/dx0^2dx1", _parse_tuple,

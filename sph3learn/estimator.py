@@ -25,7 +25,15 @@ from .local.basis import multi_indices
 from .local.knn import third_order_indices
 from .parallel import resolve_n_jobs
 from .particles import ParticleSet
-from .schemes import ColumnGroups, CorrectedScheme, CSPMScheme, GriddedScheme, Scheme, fit_corrected, fit_scheme
+from .schemes import (
+    ColumnGroups,
+    CorrectedScheme,
+    CSPMScheme,
+    GriddedScheme,
+    Scheme,
+    fit_corrected,
+    fit_scheme,
+)
 from .schemes.base import QueryFrame
 from .selection.exact import BandwidthChoice
 
@@ -82,6 +90,18 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         ``|f'''|``: the lowest (cheapest) degree whose estimated error is within
         ``max(2 x best, rtol x typical)`` is used.  ``0`` always takes the most
         accurate setting, however costly.
+    adapt : {"local", "global"}, default="local"
+        ``h="auto"`` on noisy 1-D data.  ``"local"``: Lepskii's rule at each of
+        48 probes gives ``h(x)`` and a degree per probe, blended between them
+        (``h_profile_``), separately for every column of ``y``
+        (:mod:`sph3learn.selection.local`).  ``"global"``: one ``h`` and degree
+        for all points and columns (the median probe's level,
+        :func:`sph3learn.selection.lepskii.select_bandwidth_lepskii`).
+    outliers : {"clip", "keep"}, default="clip"
+        ``h="auto"`` on noisy 1-D data: residuals of a local pilot fit beyond
+        3.5 robust standard deviations are clipped before the choice and the
+        fit (:mod:`sph3learn.selection.robust`), with a warning when more moved
+        than Gaussian noise explains; ``"keep"`` uses every sample as given.
     derivative : tuple of int or None, default=None
         In N-D, the third partial returned by ``predict``: a multi-index such as
         ``(2, 1)`` for ``d3f / dx0^2 dx1``; ``None`` is ``(3, 0, ...)``.  In 1-D
@@ -142,6 +162,8 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         derivative_kernel: str = "corrected",
         nan_policy: str = "raise",
         rtol: float = 1e-8,
+        adapt: str = "local",
+        outliers: str = "clip",
         derivative: tuple[int, ...] | None = None,
         n_jobs: int | None = None,
     ) -> None:
@@ -153,6 +175,8 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         self.derivative_kernel = derivative_kernel
         self.nan_policy = nan_policy
         self.rtol = rtol
+        self.adapt = adapt
+        self.outliers = outliers
         self.derivative = derivative
         self.n_jobs = n_jobs
 

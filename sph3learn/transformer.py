@@ -25,7 +25,8 @@ from .schemes import rows_weight_matrix
 FloatArray = NDArray[np.float64]
 
 ESTIMATOR_PARAMETERS = (
-    "scheme", "h", "degree", "window", "boundary", "derivative_kernel", "rtol", "n_jobs",
+    "scheme", "h", "degree", "window", "boundary", "derivative_kernel", "rtol", "adapt",
+    "outliers", "n_jobs",
 )  # fmt: skip
 """The estimator parameters the transformer passes on (declared in :mod:`sph3learn._params`)."""
 
@@ -53,7 +54,7 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         averaged).  Default ``arange(n_features)``.
     x_out : array-like of shape (n_out,), optional
         Where to evaluate f''' (inside the range of ``x``).  Default ``x``.
-    scheme, h, degree, window, boundary, derivative_kernel, rtol, n_jobs
+    scheme, h, degree, window, boundary, derivative_kernel, rtol, adapt, outliers, n_jobs
         As for :class:`~sph3learn.ThirdDerivativeEstimator`.  ``h="auto"``
         and ``degree="auto"`` are chosen once at ``fit`` from the mean of the
         rows without NaN.  ``W`` is the fitted scheme's own weight matrix
@@ -116,6 +117,8 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         derivative_kernel: str = "corrected",
         nan_policy: str = "raise",
         rtol: float = 1e-8,
+        adapt: str = "local",
+        outliers: str = "clip",
         n_jobs: int | None = None,
     ) -> None:
         self.x = x
@@ -128,6 +131,8 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         self.derivative_kernel = derivative_kernel
         self.nan_policy = nan_policy
         self.rtol = rtol
+        self.adapt = adapt
+        self.outliers = outliers
         self.n_jobs = n_jobs
 
     def _check_X(self, X: Any, reset: bool) -> FloatArray:

@@ -167,7 +167,8 @@ class SortedWindows:
         orders_1d = tuple(int(o) for o in orders[:, 0])
         for start in range(0, len(p), per):
             rows = np.arange(start, min(start + per, len(p)))
-            ww = corrected_weights_1d(x, p[rows], h if np.ndim(h) == 0 else h[rows], self.fit, orders_1d)
+            hr = h if np.ndim(h) == 0 else h[rows]
+            ww = corrected_weights_1d(x, p[rows], hr, self.fit, orders_1d)
             store(rows, ww.index, ww.weights)
 
     def anchors_pay(self, nodes: int) -> bool:
@@ -216,7 +217,6 @@ class NearestNeighbours(_PointCloud):
     scale: float
     fit: FitSettings
 
-
     def estimate(
         self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
     ) -> LocalEstimate:
@@ -257,7 +257,6 @@ class Ball(_PointCloud):
     def scale(self) -> float:
         """The ball radius."""
         return self.radius
-
 
     def estimate(
         self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool

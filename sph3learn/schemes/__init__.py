@@ -35,7 +35,10 @@ def fit_scheme(particles: ParticleSet, params: dict[str, Any], n_jobs: int = 1) 
     name = params["scheme"]
     common = dict(degree=params["degree"], window=params["window"], rtol=params["rtol"])
     if name == "corrected":
-        return fit_corrected(particles, params["h"], n_jobs=n_jobs, **common)
+        return fit_corrected(
+            particles, params["h"], n_jobs=n_jobs, adapt=params["adapt"],
+            outliers=params["outliers"], **common,
+        )  # fmt: skip
     if name == "cspm":
         return fit_cspm(
             particles, params["h"], params["derivative_kernel"], n_jobs=n_jobs, **common

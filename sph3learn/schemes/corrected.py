@@ -25,13 +25,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.stats import norm
 
 from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, default_neighbours
-from ..local.profile import HProfile
 from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
+from ..local.profile import HProfile
 from ..local.window1d import exact_data_neighbours, min_particles
 from ..local.windows import TAPER
 from ..parallel import map_queries
@@ -41,7 +42,7 @@ from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
 from ..selection.local import group_columns, select_local_lepskii
 from ..selection.noise import noise_std, noise_std_nd
-from ..selection.robust import prefit_clip
+from ..selection.robust import CLIP, prefit_clip
 from .base import Estimate, QueryFrame, SparseWeights
 from .columns import ColumnGroups, DegreeBlend
 
@@ -260,6 +261,19 @@ def _warn_widened(reach: FloatArray, h: float, dim: int) -> None:
         )
 
 
+def _warn_clipped(moved: int, samples: int) -> None:
+    """Warn when more samples were clipped than Gaussian noise puts beyond :data:`CLIP`."""
+    expected = samples * 2 * norm.sf(CLIP)
+    if moved > 3 * expected + 2:
+        warnings.warn(
+            f"{moved} of {samples} samples lay beyond {CLIP} robust standard deviations of a "
+            f"local fit (Gaussian noise puts about {expected:.1f} there) and were clipped as "
+            "outliers before h was chosen; pass outliers='keep' if they are signal",
+            Sph3learnWarning,
+            stacklevel=5,
+        )
+
+
 def estimate_noise(particles: ParticleSet, window: str) -> FloatArray:
     """Noise standard deviation per column (:mod:`sph3learn.selection.noise`).
 
@@ -288,6 +302,7 @@ def fit_corrected(
     rtol: float = 1e-8,
     n_jobs: int = 1,
     adapt: str = "local",
+    outliers: str = "clip",
 ) -> CorrectedScheme | DegreeBlend | ColumnGroups:
     """Resolve the corrected scheme's setting on ``particles``.
 
@@ -313,6 +328,11 @@ def fit_corrected(
         degree per column (:mod:`sph3learn.selection.local`; columns that
         choose differently give a :class:`ColumnGroups`), ``"global"`` one
         ``h`` and degree for every point and column.
+    outliers : {"clip", "keep"}
+        ``h="auto"`` on noisy 1-D data: clip gross outliers before the choice
+        and the fit (:mod:`sph3learn.selection.robust`; a
+        :class:`~sph3learn.exceptions.Sph3learnWarning` says when more samples
+        moved than Gaussian noise would explain), or keep every sample.
 
     Returns
     -------
@@ -330,10 +350,11 @@ def fit_corrected(
     choice: BandwidthChoice | None = None
     if h == "auto":
         noise = estimate_noise(p, window)
-        if np.any(noise > 0):  # gross outliers would collapse h: clip them first
+        if outliers == "clip" and np.any(noise > 0):  # outliers would collapse h
             clipped, moved, tails = prefit_clip(p.x1, p.f, window, p.counts)
             if moved:
                 p = p.with_samples(clipped)
+                _warn_clipped(moved, p.f.size)
             noise = noise * tails  # heavy tails: the median-based sigma is too small
         if adapt == "local" and np.any(noise > 0):
             local = _fit_local_1d(p, noise, degree, window, n_jobs)

@@ -79,7 +79,8 @@ class ColumnChoice:
         Examples
         --------
         >>> prof = HProfile(np.array([0.0, 1.0]), np.array([0.1, 0.1]))
-        >>> c = ColumnChoice(np.array([0.0, 1.0]), ((4, prof), (6, prof)), np.array([0, 1]), 1.0, ())
+        >>> knots, parts = np.array([0.0, 1.0]), ((4, prof), (6, prof))
+        >>> c = ColumnChoice(knots, parts, np.array([0, 1]), 1.0, ())
         >>> c.shares(np.array([0.25])).tolist()
         [[0.75, 0.25]]
         """
@@ -100,7 +101,7 @@ class ColumnChoice:
         return self.parts[int(np.argmax(counts))][0]
 
     def as_bandwidth(self) -> BandwidthChoice:
-        """As a :class:`~sph3learn.selection.ladder.BandwidthChoice` (typical ``h``, main degree)."""
+        """As a :class:`~sph3learn.selection.ladder.BandwidthChoice` (typical h, main degree)."""
         profile = HProfile(self.knots, self.h_at_knots)
         return BandwidthChoice(profile.typical, self.degree, self.expected_error, profile=profile)
 
