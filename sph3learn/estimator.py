@@ -376,7 +376,9 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             return values
         assert est.weight_norm is not None
         norm = est.weight_norm[:, 0]  # (Q,) or, per column, (Q, k)
-        std = (norm if norm.ndim == 2 else norm[:, None]) * scheme.noise_std()[None, :]
+        profile = getattr(scheme, "noise_profile", None)  # sigma(x) of noisy 1-D data
+        sigma = scheme.noise_std()[None, :] if profile is None else profile.at(q[:, 0])
+        std = (norm if norm.ndim == 2 else norm[:, None]) * sigma
         return values, self._out(std)
 
     def _local_scheme(self) -> CorrectedScheme | ColumnGroups:

@@ -22,6 +22,7 @@ from .base import Estimate, QueryFrame, SparseWeights
 
 if TYPE_CHECKING:  # corrected.py builds ColumnGroups
     from ..selection.local import ColumnChoice
+    from ..selection.noise import NoiseProfile
     from .corrected import CorrectedScheme
 
 FloatArray = NDArray[np.float64]
@@ -42,6 +43,8 @@ class ColumnGroups:
         Noise standard deviation per column.
     frame : QueryFrame or None
         How the estimator reads queries (set by the estimator).
+    noise_profile : NoiseProfile or None
+        ``sigma(x)`` per column, used by ``return_std``.
     """
 
     particles: ParticleSet
@@ -49,6 +52,7 @@ class ColumnGroups:
     noise: FloatArray = field(repr=False)
     frame: QueryFrame | None = field(default=None, repr=False)
     neighbours: None = None
+    noise_profile: NoiseProfile | None = field(default=None, repr=False)
 
     def _per_column(self, attribute: str) -> FloatArray:
         out = np.empty(self.particles.f.shape[1])
@@ -150,6 +154,8 @@ class DegreeBlend:
         Noise standard deviation per column.
     frame : QueryFrame or None
         How the estimator reads queries (set by the estimator).
+    noise_profile : NoiseProfile or None
+        ``sigma(x)`` per column, used by ``return_std``.
     """
 
     particles: ParticleSet
@@ -158,6 +164,7 @@ class DegreeBlend:
     noise: FloatArray = field(repr=False)
     frame: QueryFrame | None = field(default=None, repr=False)
     neighbours: None = None
+    noise_profile: NoiseProfile | None = field(default=None, repr=False)
 
     @property
     def h(self) -> float:

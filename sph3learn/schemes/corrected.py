@@ -41,7 +41,7 @@ from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
 from ..selection.local import group_columns, select_local_lepskii
-from ..selection.noise import noise_std, noise_std_nd
+from ..selection.noise import NoiseProfile, noise_std, noise_std_nd
 from ..selection.robust import CLIP, prefit_clip
 from .base import Estimate, QueryFrame, SparseWeights
 from .columns import ColumnGroups, DegreeBlend
@@ -148,6 +148,8 @@ class CorrectedScheme:
         (:class:`~sph3learn.exceptions.Sph3learnWarning`) where it had to widen it.
     profile : HProfile or None
         1-D: a half-width ``h(x)`` that varies along x (``h`` is its typical value).
+    noise_profile : NoiseProfile or None
+        1-D noisy data: ``sigma(x)`` per column, used by ``return_std``.
     """
 
     particles: ParticleSet
@@ -164,6 +166,7 @@ class CorrectedScheme:
     frame: QueryFrame | None = field(default=None, repr=False)
     user_h: bool = False
     profile: HProfile | None = field(default=None, repr=False)
+    noise_profile: NoiseProfile | None = field(default=None, repr=False)
 
     def noise_std(self) -> FloatArray:
         """Noise standard deviation per column, from pilot residuals (cached).
@@ -350,14 +353,16 @@ def fit_corrected(
     choice: BandwidthChoice | None = None
     if h == "auto":
         noise = estimate_noise(p, window)
-        if outliers == "clip" and np.any(noise > 0):  # outliers would collapse h
-            clipped, moved, tails = prefit_clip(p.x1, p.f, window, p.counts)
-            if moved:
-                p = p.with_samples(clipped)
-                _warn_clipped(moved, p.f.size)
-            noise = noise * tails  # heavy tails: the median-based sigma is too small
+        profile = None
+        cleaned = prefit_clip(p.x1, p.f, window, p.counts) if np.any(noise > 0) else None
+        if cleaned is not None:
+            if outliers == "clip" and cleaned.moved:  # outliers would collapse h
+                p = p.with_samples(cleaned.f)
+                _warn_clipped(cleaned.moved, p.f.size)
+            noise = noise * cleaned.tails  # heavy tails: the median-based sigma is too small
+            profile = NoiseProfile.from_scale(p.x1, cleaned.scale, noise)
         if adapt == "local" and np.any(noise > 0):
-            local = _fit_local_1d(p, noise, degree, window, n_jobs)
+            local = _fit_local_1d(p, noise, profile, degree, window, n_jobs)
             if local is not None:
                 return local
         choice = _select_1d(p, noise, degree, window, rtol)
@@ -382,11 +387,18 @@ def fit_corrected(
 
 
 def _fit_local_1d(
-    p: ParticleSet, noise: FloatArray, degree: int | str, window: str, n_jobs: int
+    p: ParticleSet,
+    noise: FloatArray,
+    profile: NoiseProfile | None,
+    degree: int | str,
+    window: str,
+    n_jobs: int,
 ) -> CorrectedScheme | DegreeBlend | ColumnGroups | None:
     """Noisy 1-D ``h="auto"``: ``h(x)`` and degree per column; ``None`` with too few particles."""
     degrees = NOISY_DEGREES if degree == "auto" else (int(degree),)
-    choices = select_local_lepskii(p.x1, p.f, noise, degrees, window)
+    choices = select_local_lepskii(
+        p.x1, p.f, noise if profile is None else profile, degrees, window
+    )
     if choices is None:
         return None
     groups = group_columns(choices)
@@ -396,15 +408,19 @@ def _fit_local_1d(
         parts = [
             CorrectedScheme(
                 sub, prof.typical, deg, window, choice=choice.as_bandwidth(), noise=noise[cols],
-                n_jobs=n_jobs, profile=None if prof.constant else prof,
+                n_jobs=n_jobs, profile=None if prof.constant else prof, noise_profile=sub_noise,
             )
             for deg, prof in choice.parts
+            for sub_noise in [None if profile is None else profile.columns(cols)]
         ]  # fmt: skip
-        one = parts[0] if len(parts) == 1 else DegreeBlend(sub, parts, choice, noise[cols])
+        one = (
+            parts[0] if len(parts) == 1
+            else DegreeBlend(sub, parts, choice, noise[cols], noise_profile=parts[0].noise_profile)
+        )  # fmt: skip
         schemes.append((cols, one))
     if len(schemes) == 1:
         return schemes[0][1]
-    return ColumnGroups(p, schemes, noise)
+    return ColumnGroups(p, schemes, noise, noise_profile=profile)
 
 
 def _select_1d(

@@ -79,8 +79,9 @@ class LadderSpec:
 
     Attributes
     ----------
-    sigma : ndarray (k,)
-        Noise standard deviation per column (0 for exact data).
+    sigma : ndarray (k,) or (P, k)
+        Noise standard deviation per column (0 for exact data), or per probe
+        and column (a noise level that varies along x).
     window : str
         Window weight of the fits.
     max_neighbours : int, None or "auto"
@@ -333,11 +334,14 @@ def _store(
     """
     assert r.reach is not None and r.weight_norm is not None and r.rounding is not None
     P = est.shape[1]
+    sigma = sigma if sigma.ndim == 1 else np.tile(sigma, (len(levels), 1))
     widened = (r.reach > h_asked * (1 + 1e-12)).reshape(len(levels), P)
     if tolerate:
         widened &= widened.mean(axis=1, keepdims=True) > WIDENED_SHARE
     values = r.values[:, 0, :].reshape(len(levels), P, -1)
     rounding = r.rounding[:, 0, :] * np.reshape(shrink, (-1, 1))
-    s = stochastic_error(sigma[None, :], r.weight_norm[:, 0, None], rounding)
+    s = stochastic_error(
+        sigma if sigma.ndim == 2 else sigma[None, :], r.weight_norm[:, 0, None], rounding
+    )
     est[levels] = np.where(widened[:, :, None], np.inf, values)
     stoch[levels] = np.where(widened[:, :, None], np.inf, s.reshape(len(levels), P, -1))

@@ -39,6 +39,7 @@ from .ladder import (
     stochastic_error,
 )
 from .lepskii import NOISY_DEGREES
+from .noise import NoiseProfile
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -151,8 +152,9 @@ def select_local_lepskii(
     ----------
     x, f : ndarray (n,), (n, k)
         Sorted distinct positions and samples.
-    sigma : ndarray (k,)
-        Noise standard deviation per column.
+    sigma : ndarray (k,) or NoiseProfile
+        Noise standard deviation per column, or ``sigma(x)``
+        (:class:`~sph3learn.selection.noise.NoiseProfile`), read at the probes.
     degrees : tuple of int
         Candidate (base) degrees.
     window : str
@@ -176,7 +178,10 @@ def select_local_lepskii(
     """
     probes = x[probe_indices(len(x), n_probes)]
     k = f.shape[1]
-    sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (k,))
+    if isinstance(sigma, NoiseProfile):
+        sig = sigma.at(probes)  # (P, k)
+    else:
+        sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (len(probes), k))
     # per candidate degree: (final degree, h per knot, error per knot) for every column
     candidates: list[list[tuple[int, FloatArray, FloatArray]]] = [[] for _ in range(k)]
     for p in degrees:
@@ -198,7 +203,7 @@ def select_local_lepskii(
         lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
         for c in range(k):
             candidates[c] += _candidates(
-                x, f[:, c : c + 1], probes, hs, levels[:, c], stoch[:, :, c], sig[c], p,
+                x, f[:, c : c + 1], probes, hs, levels[:, c], stoch[:, :, c], sig[:, c], p,
                 degree_shift if lift else 0, lift_bias, kappa, window,
             )  # fmt: skip
     if not candidates[0]:
@@ -213,7 +218,7 @@ def _candidates(
     hs: FloatArray,
     levels: IntArray,
     stoch: FloatArray,
-    sigma: float,
+    sigma: FloatArray,
     degree: int,
     shift: int,
     lift_bias: float,
@@ -237,7 +242,7 @@ def _candidates(
         out = [(degree, h, np.where(at_end, plain, np.inf))]
         lifted = corrected_1d(x, f, probes, h, FitSettings(degree + shift, window))
         s = stochastic_error(
-            np.array([sigma]), lifted.weight_norm[:, 0, None], lifted.rounding[:, 0, :]
+            sigma[:, None], lifted.weight_norm[:, 0, None], lifted.rounding[:, 0, :]
         )[:, 0]
         out.append((degree + shift, h, s * (1 + lift_bias)))
     return out

@@ -25,6 +25,8 @@ evenly by rank.  An estimate below ``RELATIVE_FLOOR * rms(f)`` is reported as 0 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
@@ -239,3 +241,74 @@ def noise_std_nd(
         return np.zeros(f.shape[1])
     falling = estimates[-1] * PLATEAU_RATIO < estimates[-2]
     return exact_to_zero(np.where(falling, 0.0, np.min(estimates, axis=0)), f)
+
+
+@dataclass(frozen=True)
+class NoiseProfile:
+    """A noise level that varies along x, ``sigma(x)`` per column (1-D).
+
+    Linear between the knots, constant beyond them.  Built by
+    :meth:`from_scale` from the local robust scale of pilot residuals
+    (:func:`sph3learn.selection.robust.clip_residuals`), normalised so that its
+    median is the global estimate :func:`noise_std`.
+
+    Parameters
+    ----------
+    knots : ndarray (R,)
+        Sorted positions.
+    sigma : ndarray (R, k)
+        Noise standard deviation at the knots, per column.
+
+    Examples
+    --------
+    >>> prof = NoiseProfile(np.array([0.0, 1.0]), np.array([[1.0], [3.0]]))
+    >>> prof.at(np.array([0.5, 2.0])).ravel().tolist()
+    [2.0, 3.0]
+    """
+
+    knots: FloatArray
+    sigma: FloatArray
+
+    @classmethod
+    def from_scale(cls, x: FloatArray, scale: FloatArray, sigma: FloatArray) -> NoiseProfile:
+        """``sigma * scale / median(scale)`` at up to :data:`MAX_RESIDUALS` knots.
+
+        Parameters
+        ----------
+        x : ndarray (n,)
+            Sorted positions.
+        scale : ndarray (n, k)
+            Local robust scale of the residuals (its shape along x is used).
+        sigma : ndarray (k,)
+            Global noise standard deviation per column.
+
+        Returns
+        -------
+        NoiseProfile
+        """
+        n = len(x)
+        rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
+        s = scale[rows]
+        middle = np.median(s, axis=0)
+        shape = np.where(middle > 0, s / np.where(middle > 0, middle, 1.0), 1.0)
+        return cls(x[rows].copy(), np.asarray(sigma)[None, :] * shape)
+
+    def at(self, points: FloatArray) -> FloatArray:
+        """``sigma`` at ``points (Q,)``: ``(Q, k)``.
+
+        Parameters
+        ----------
+        points : ndarray (Q,)
+            Positions.
+
+        Returns
+        -------
+        ndarray (Q, k)
+        """
+        return np.stack(
+            [np.interp(points, self.knots, col) for col in self.sigma.T], axis=1
+        ).reshape(len(points), -1)
+
+    def columns(self, cols: NDArray[np.intp]) -> NoiseProfile:
+        """The profile of the columns ``cols`` only."""
+        return NoiseProfile(self.knots, self.sigma[:, cols])

@@ -9,7 +9,8 @@ winsorized (Huber's clipping, as robust LOWESS iterations do with weights):
     r_i = f_i - \\tilde f(x_i), \\qquad \\hat\\sigma = 1.4826\\,\\mathrm{median}|r_i|,
     \\qquad f_i \\leftarrow \\tilde f(x_i) + \\mathrm{clip}(r_i, -c\\hat\\sigma, c\\hat\\sigma),
 
-with ``c`` = :data:`CLIP` by default.  The pilot ``\\tilde f`` is a degree-4 fit
+with ``c`` = :data:`CLIP` by default, where the residual stands out alone
+(:func:`clip_residuals`).  The pilot ``\\tilde f`` is a degree-6 fit
 over :data:`PILOT_PARTICLES` particles, refitted after a first clip so that
 an outlier no longer drags it.  Samples inside ``c \\hat\\sigma`` are left as
 they are: on Gaussian noise 0.05 % of the samples move, each by the excess
@@ -19,8 +20,11 @@ over ``c \\hat\\sigma`` only.  ``robust=True`` repeats the clip with ``c`` =
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import median_filter
 
 from ..local.estimate import FitSettings
 from ..local.window1d import corrected_1d
@@ -35,53 +39,93 @@ ROBUST_CLIP = 2.5
 """Clip level of ``robust=True``'s iterations."""
 
 PILOT_PARTICLES = 32
-PILOT_DEGREE = 4
+PILOT_DEGREE = 6
+ISOLATION = 2.0
+"""A clipped residual exceeds the robust scale of its neighbourhood by this factor."""
+NEIGHBOURHOOD = 7
+SCALE_WINDOW = 101
+"""Residuals in the running median that gives the local noise scale ``sigma_i``."""
+"""Residuals (the one tested among them) in the running median of :data:`ISOLATION`."""
+
+
+@dataclass(frozen=True)
+class Cleaned:
+    """Samples after the clip, and what the residuals told about the noise.
+
+    Attributes
+    ----------
+    f : ndarray (n, k)
+        The samples, outliers replaced by the pilot (the input itself when none were).
+    moved : int
+        Samples replaced.
+    tails : ndarray (k,)
+        RMS of the clipped residuals over their local robust scale, at least 1:
+        how much heavier than Gaussian the noise is (about 1 for Gaussian noise,
+        1.2 for Student-t(3)).
+    scale : ndarray (n, k)
+        Local robust scale of one sample's residual (the shape of ``sigma(x)``).
+    """
+
+    f: FloatArray
+    moved: int
+    tails: FloatArray
+    scale: FloatArray
 
 
 def clip_residuals(
-    f: FloatArray, fitted: FloatArray, level: float
-) -> tuple[FloatArray, int, FloatArray]:
-    """``fitted + clip(f - fitted, +-level sigma)`` per column, what moved, the tail factor.
+    f: FloatArray, fitted: FloatArray, level: float, counts: FloatArray | None = None
+) -> Cleaned:
+    """``fitted + clip(f - fitted, +-level sigma_i)`` where a residual stands out alone.
+
+    A merged particle of multiplicity ``c_i`` is a mean of ``c_i`` samples, so
+    its residual is compared with ``sigma / sqrt(c_i)``.  ``sigma_i`` is local: the
+    robust scale of the :data:`SCALE_WINDOW` residuals around ``i``, so that
+    noise that grows along x is not read as outliers.  Only residuals that
+    stand out from their neighbours are clipped: beyond ``level sigma_i`` and
+    beyond :data:`ISOLATION` times the robust scale of the
+    :data:`NEIGHBOURHOOD` residuals around it.  Bias of the pilot at a feature
+    it cannot follow moves neighbouring residuals together; an outlier (or a
+    pair of them) does not.
 
     Parameters
     ----------
     f, fitted : ndarray (n, k)
-        Samples and a smooth fit at the same points.
+        Samples and a smooth fit at the same (sorted) points.
     level : float
         Clip level ``c`` in robust standard deviations of the residuals.
+    counts : ndarray (n,), optional
+        Multiplicities of merged duplicates.
 
     Returns
     -------
-    clipped : ndarray (n, k)
-    moved : int
-    tails : ndarray (k,)
-        RMS of the clipped residuals over their robust ``sigma``, at least 1: how
-        much heavier than Gaussian the noise left after clipping is (about 1 for
-        Gaussian noise, 1.5 for Student-t(3)).
+    Cleaned
 
     Examples
     --------
-    >>> f = np.array([[0.0], [1.0], [-1.0], [0.5], [100.0]])
-    >>> out, moved, _ = clip_residuals(f, np.zeros_like(f), 3.5)
-    >>> moved, bool(out[-1, 0] < 10)
-    (1, True)
+    >>> f = np.array([[0.0], [1.0], [-1.0], [0.5], [100.0], [0.2], [-0.4], [0.3]])
+    >>> out = clip_residuals(f, np.zeros_like(f), 3.5)
+    >>> out.moved, float(out.f[4, 0])
+    (1, 0.0)
     """
-    r = f - fitted
-    scale = MAD_TO_SIGMA * np.median(np.abs(r), axis=0)
-    bound = level * scale[None, :]
-    clipped = np.clip(r, -bound, bound)
-    rms = np.sqrt(np.mean(clipped**2, axis=0))
-    tails = np.where(scale > 0, rms / np.where(scale > 0, scale, 1.0), 1.0)
-    outside = np.abs(r) > bound
+    root = np.ones((len(f), 1)) if counts is None else np.sqrt(counts)[:, None]
+    z = (f - fitted) * root  # residuals in units of one sample's noise
+    size = np.abs(z)
+    window = min(len(f), SCALE_WINDOW)
+    local = MAD_TO_SIGMA * median_filter(size, size=(window, 1), mode="mirror")
+    bound = level * local  # sigma(x): heteroscedastic noise is not an outlier
+    clipped = np.clip(z, -bound, bound)
+    ratio = np.where(local > 0, clipped / np.where(local > 0, local, 1.0), 0.0)
+    tails = np.maximum(np.sqrt(np.mean(ratio**2, axis=0)), 1.0)
+    around = median_filter(size, size=(NEIGHBOURHOOD, 1), mode="mirror")
+    outside = (size > bound) & (size > ISOLATION * MAD_TO_SIGMA * around)
     if not outside.any():
-        return f, 0, np.maximum(tails, 1.0)
-    moved = int(outside.sum())
-    return np.where(outside, fitted + clipped, f), moved, np.maximum(tails, 1.0)
+        return Cleaned(f, 0, tails, local)
+    return Cleaned(np.where(outside, fitted, f), int(outside.sum()), tails, local)
 
 
 def prefit_clip(
     x: FloatArray, f: FloatArray, window: str = "triweight", counts: FloatArray | None = None
-) -> tuple[FloatArray, int, FloatArray]:
+) -> Cleaned | None:
     """The default clip before the choice (module docstring): two pilot passes.
 
     Parameters
@@ -95,23 +139,19 @@ def prefit_clip(
 
     Returns
     -------
-    f : ndarray (n, k)
-        The samples, gross outliers clipped (the input itself when none are).
-    moved : int
-        Samples clipped.
-    tails : ndarray (k,)
-        Tail factor of :func:`clip_residuals` (the noise level to use is
-        ``sigma * tails``: a median-based ``sigma`` misses heavy tails).
+    Cleaned or None
+        ``None`` with fewer than ``4 PILOT_PARTICLES`` particles (nothing clipped).
     """
     n = len(x)
     if n < 4 * PILOT_PARTICLES:
-        return f, 0, np.ones(f.shape[1])
+        return None
     h = 0.5 * PILOT_PARTICLES * float(x[-1] - x[0]) / (n - 1)
     fit = FitSettings(PILOT_DEGREE, window, counts=counts)
-    out, moved, tails = f, 0, np.ones(f.shape[1])
+    out = f
     for _ in range(2):
         pilot = corrected_1d(x, out, x, h, fit, (0,), need_norm=False).values[:, 0, :]
-        out, moved, tails = clip_residuals(f, pilot, CLIP)
-        if moved == 0:
+        cleaned = clip_residuals(f, pilot, CLIP, counts)
+        if cleaned.moved == 0:
             break
-    return out, moved, tails
+        out = cleaned.f
+    return cleaned
