@@ -248,7 +248,10 @@ def select_bandwidth(
     sigma = np.broadcast_to(np.asarray(noise_std, dtype=np.float64), (f.shape[1],))
     needed = [degrees[0], degrees[0] + 2] if fixed_degree else list(degrees)
     ladder = h_ladder(x, needed[0], support=TAPER)
-    spec = LadderSpec(sigma, window, max_neighbours, as_predicted=not fixed_degree)
+    spec = LadderSpec(
+        sigma, window, max_neighbours, as_predicted=not fixed_degree,
+        check_residual=not np.any(sigma > 0),
+    )  # fmt: skip
     spacing = float(x[-1] - x[0]) / max(len(x) - 1, 1)
     # typical window size per level (all levels at once if the data have no span)
     particles = 2 * TAPER * ladder / spacing if spacing > 0 else np.zeros_like(ladder)

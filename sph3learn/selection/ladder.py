@@ -38,6 +38,10 @@ scores it: between the standard deviation ``1/sqrt(12)``, which lets ``h="auto"`
 overshoot on some functions, and larger factors, which make it too cautious on
 others (measured: docs/measurements.md)."""
 
+RESIDUAL_ROUNDING = 8.0
+"""Misfit at a probe below this many order-0 rounding bounds counts as rounding
+(:func:`residual_error`)."""
+
 WIDENED_SHARE = 0.125
 """Largest share of probes whose window ``predict`` widens, for a level still to be scored."""
 
@@ -92,12 +96,18 @@ class LadderSpec:
         replaced by its typical size ``ROUNDING_RMS r / sqrt(m)``
         (:func:`window_counts`), and a level keeps the widened estimates of up
         to :data:`WIDENED_SHARE` of its probes.
+    check_residual : bool
+        Exact data: add the fit's own misfit at the probe to the error
+        (:func:`residual_error`), so a window too wide to follow ``f`` (an
+        oscillation, a narrow bump, a gap) cannot look accurate because every
+        degree agrees on a wrong, smooth value.
     """
 
     sigma: FloatArray
     window: str = "triweight"
     max_neighbours: int | None | str = None
     as_predicted: bool = False
+    check_residual: bool = False
 
 
 def stochastic_error(
@@ -260,24 +270,58 @@ def ladder_estimates(
     P = len(probes)
     h_all = np.repeat(hs[levels], P)
     fit = FitSettings(degree, window, cap)
+    orders = (3, 0) if spec.check_residual else (3,)
+    at = f[np.searchsorted(x, probes)] if spec.check_residual else None  # probes are particles
     try:  # every (level, probe) pair in one batched call
-        r = corrected_1d(x, f, np.tile(probes, len(levels)), h_all, fit)
+        r = corrected_1d(x, f, np.tile(probes, len(levels)), h_all, fit, orders)
     except ValueError:  # some level is singular even when widened: score level by level
         for i in levels:
             try:
-                one = corrected_1d(x, f, probes, hs[i], fit)
+                one = corrected_1d(x, f, probes, hs[i], fit, orders)
             except ValueError:
                 continue
             shrink = (
                 ROUNDING_RMS / np.sqrt(window_counts(x, probes, hs[i], cap)) if as_predicted else 1
             )
-            _store(est, stoch, np.array([i]), one, hs[i] * np.ones(P), sigma, shrink, as_predicted)
+            _store(est, stoch, np.array([i]), one, hs[i] * np.ones(P), sigma, shrink,
+                   as_predicted, at, spacing)  # fmt: skip
         return est, stoch
     shrink = 1.0
     if as_predicted:
         shrink = ROUNDING_RMS / np.sqrt(window_counts(x, np.tile(probes, len(levels)), h_all, cap))
-    _store(est, stoch, levels, r, h_all, sigma, shrink, as_predicted)
+    _store(est, stoch, levels, r, h_all, sigma, shrink, as_predicted, at, spacing)
     return est, stoch
+
+
+def residual_error(r: LocalEstimate, f_at: FloatArray, spacing: float) -> FloatArray:
+    """The third-derivative error that a fit's misfit at its own query point implies.
+
+    With ``e = |f(x_q) - fit(x_q)|`` beyond its rounding (:data:`RESIDUAL_ROUNDING`
+    times the order-0 bound ``r_0`` plus ``eps |f(x_q)|``), the error is scored
+    as ``e / dx^3`` (``dx`` the mean spacing): the window missed structure it
+    cannot resolve, which may be as fine as the sampling.  On exact data a
+    window up to the truncation-rounding optimum leaves ``e`` at rounding (the
+    value's truncation is ``h^3`` times smaller than the derivative's), so the
+    term only rules out windows too wide to follow ``f``.
+
+    Parameters
+    ----------
+    r : LocalEstimate
+        Fits for the orders ``(3, 0)``, with norms and rounding.
+    f_at : ndarray (Q, k)
+        ``f`` at the query points (particles).
+    spacing : float
+        Mean particle spacing ``dx``.
+
+    Returns
+    -------
+    ndarray (Q, k)
+    """
+    assert r.rounding is not None
+    eps = np.finfo(np.float64).eps
+    misfit = np.abs(f_at - r.values[:, 1, :])
+    floor = RESIDUAL_ROUNDING * (r.rounding[:, 1, :] + eps * np.abs(f_at))
+    return np.maximum(misfit - floor, 0.0) / spacing**3
 
 
 def window_counts(
@@ -326,6 +370,8 @@ def _store(
     sigma: FloatArray,
     shrink: FloatArray | float = 1.0,
     tolerate: bool = False,
+    f_at: FloatArray | None = None,
+    spacing: float = 1.0,
 ) -> None:
     """Write a batched ladder result into ``est``/``stoch``; widened windows stay ``inf``.
 
@@ -343,5 +389,7 @@ def _store(
     s = stochastic_error(
         sigma if sigma.ndim == 2 else sigma[None, :], r.weight_norm[:, 0, None], rounding
     )
+    if f_at is not None:  # exact data: the misfit of a window too wide to follow f
+        s = s + residual_error(r, np.tile(f_at, (len(levels), 1)), spacing)
     est[levels] = np.where(widened[:, :, None], np.inf, values)
     stoch[levels] = np.where(widened[:, :, None], np.inf, s.reshape(len(levels), P, -1))
