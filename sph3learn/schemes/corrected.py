@@ -360,7 +360,7 @@ def fit_corrected(
                 p = p.with_samples(cleaned.f)
                 _warn_clipped(cleaned.moved, p.f.size)
             noise = noise * cleaned.tails  # heavy tails: the median-based sigma is too small
-            profile = NoiseProfile.from_scale(p.x1, cleaned.scale, noise)
+            profile = cleaned.noise
         if adapt == "local" and np.any(noise > 0):
             local = _fit_local_1d(p, noise, profile, degree, window, n_jobs)
             if local is not None:

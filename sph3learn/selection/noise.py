@@ -270,17 +270,28 @@ class NoiseProfile:
     sigma: FloatArray
 
     @classmethod
-    def from_scale(cls, x: FloatArray, scale: FloatArray, sigma: FloatArray) -> NoiseProfile:
-        """``sigma * scale / median(scale)`` at up to :data:`MAX_RESIDUALS` knots.
+    def from_residuals(
+        cls, x: FloatArray, scale: FloatArray, pilot_h: float, fit: FitSettings, tails: FloatArray
+    ) -> NoiseProfile:
+        """``sigma(x)`` at up to :data:`MAX_RESIDUALS` knots from a pilot's residual scale.
+
+        A pilot residual ``e_i = f_i - sum_j w_ij f_j`` has variance
+        ``sigma_i^2 v_i`` with ``v_i = 1 - 2 w_ii + sum_j w_ij^2`` (module
+        docstring), so ``sigma_i = scale_i / sqrt(v_i)``, times the tail factor
+        (a robust scale misses heavy tails).
 
         Parameters
         ----------
         x : ndarray (n,)
             Sorted positions.
         scale : ndarray (n, k)
-            Local robust scale of the residuals (its shape along x is used).
-        sigma : ndarray (k,)
-            Global noise standard deviation per column.
+            Local robust scale of the pilot residuals (one sample's).
+        pilot_h : float
+            The pilot's half-width.
+        fit : FitSettings
+            The pilot's settings.
+        tails : ndarray (k,)
+            Tail factor per column (at least 1).
 
         Returns
         -------
@@ -288,10 +299,12 @@ class NoiseProfile:
         """
         n = len(x)
         rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
-        s = scale[rows]
-        middle = np.median(s, axis=0)
-        shape = np.where(middle > 0, s / np.where(middle > 0, middle, 1.0), 1.0)
-        return cls(x[rows].copy(), np.asarray(sigma)[None, :] * shape)
+        w = corrected_weights_1d(x, x[rows], pilot_h, fit, (0,))
+        weights = w.weights[:, :, 0]
+        self_weight = np.where(w.index == rows[:, None], weights, 0.0).sum(axis=1)
+        v = 1.0 - 2.0 * self_weight + np.einsum("qm,qm->q", weights, weights)
+        v = np.clip(v, 1e-3, None)
+        return cls(x[rows].copy(), scale[rows] / np.sqrt(v)[:, None] * tails[None, :])
 
     def at(self, points: FloatArray) -> FloatArray:
         """``sigma`` at ``points (Q,)``: ``(Q, k)``.

@@ -20,7 +20,7 @@ over ``c \\hat\\sigma`` only.  ``robust=True`` repeats the clip with ``c`` =
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +28,7 @@ from scipy.ndimage import median_filter
 
 from ..local.estimate import FitSettings
 from ..local.window1d import corrected_1d
-from .noise import MAD_TO_SIGMA
+from .noise import MAD_TO_SIGMA, NoiseProfile
 
 FloatArray = NDArray[np.float64]
 
@@ -63,13 +63,16 @@ class Cleaned:
         how much heavier than Gaussian the noise is (about 1 for Gaussian noise,
         1.2 for Student-t(3)).
     scale : ndarray (n, k)
-        Local robust scale of one sample's residual (the shape of ``sigma(x)``).
+        Local robust scale of one sample's residual.
+    noise : NoiseProfile or None
+        ``sigma(x)`` from ``scale`` (set by :func:`prefit_clip`).
     """
 
     f: FloatArray
     moved: int
     tails: FloatArray
     scale: FloatArray
+    noise: NoiseProfile | None = None
 
 
 def clip_residuals(
@@ -154,4 +157,5 @@ def prefit_clip(
         if cleaned.moved == 0:
             break
         out = cleaned.f
-    return cleaned
+    profile = NoiseProfile.from_residuals(x, cleaned.scale, h, fit, cleaned.tails)
+    return replace(cleaned, noise=profile)
