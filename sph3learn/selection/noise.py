@@ -248,9 +248,8 @@ class NoiseProfile:
     """A noise level that varies along x, ``sigma(x)`` per column (1-D).
 
     Linear between the knots, constant beyond them.  Built by
-    :meth:`from_scale` from the local robust scale of pilot residuals
-    (:func:`sph3learn.selection.robust.clip_residuals`), normalised so that its
-    median is the global estimate :func:`noise_std`.
+    :meth:`from_residuals` from the local robust scale of pilot residuals
+    (:func:`sph3learn.selection.robust.clip_residuals`).
 
     Parameters
     ----------
