@@ -41,7 +41,7 @@ from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
 from ..selection.local import group_columns, select_local_lepskii
-from ..selection.noise import NoiseProfile, noise_std, noise_std_nd
+from ..selection.noise import NoiseProfile, noise_std, noise_std_nd, residual_correlation
 from ..selection.robust import CLIP, prefit_clip
 from .base import Estimate, QueryFrame, SparseWeights
 from .columns import ColumnGroups, DegreeBlend
@@ -55,6 +55,14 @@ DEFAULT_DEGREE = 6
 QUERY_FLOPS = 2e8
 """``degree="auto"`` in N-D is lowered while one fit costs more than this (about 0.1 s):
 in 10-D degree 4 needs 2022 neighbours and 1001 basis functions (2e9 flops a query)."""
+
+CLIP_WARN_COUNT = 5
+"""Clipped samples that always pass without a warning (more are warned about when they
+are also over 4x what Gaussian noise puts beyond the clip level)."""
+
+UNRESOLVED_CORRELATION = 0.0
+"""Lag-1 correlation of pilot residuals above which the noise estimate is warned about
+(:func:`sph3learn.selection.noise.residual_correlation`; white noise: about -0.3)."""
 
 DEFAULT_DEGREE_ND = {2: 6, 3: 5}
 """Default total degree per dimension on exact N-D data (4 beyond 3-D)."""
@@ -264,10 +272,28 @@ def _warn_widened(reach: FloatArray, h: float, dim: int) -> None:
         )
 
 
+def _warn_unresolved(correlation: FloatArray, noise: FloatArray) -> None:
+    """Warn when the noise pilots' residuals follow each other (signal read as noise)."""
+    bad = np.flatnonzero((correlation > UNRESOLVED_CORRELATION) & (noise > 0))
+    if len(bad):
+        c = int(bad[0])
+        which = "" if len(noise) == 1 else f" in {len(bad)} of {len(noise)} columns"
+        warnings.warn(
+            f"the residuals of the noise estimate are correlated{which} (lag-1 correlation "
+            f"{correlation[c]:.2f}; white noise gives about -0.3): the data vary faster than a "
+            "local fit resolves (fewer than about 10 samples per oscillation) or carry a "
+            f"structured error such as rounded x, so noise_std_ = {noise[c]:.3g} reads signal "
+            "as noise and the third derivative may be smoothed away; sample more densely, "
+            "or pass a fixed h",
+            Sph3learnWarning,
+            stacklevel=5,
+        )
+
+
 def _warn_clipped(moved: int, samples: int) -> None:
     """Warn when more samples were clipped than Gaussian noise puts beyond :data:`CLIP`."""
     expected = samples * 2 * norm.sf(CLIP)
-    if moved > 3 * expected + 2:
+    if moved > max(CLIP_WARN_COUNT, 4 * expected):
         warnings.warn(
             f"{moved} of {samples} samples lay beyond {CLIP} robust standard deviations of a "
             f"local fit (Gaussian noise puts about {expected:.1f} there) and were clipped as "
@@ -354,6 +380,8 @@ def fit_corrected(
     if h == "auto":
         noise = estimate_noise(p, window)
         profile = None
+        if np.any(noise > 0):
+            _warn_unresolved(residual_correlation(p.x1, p.f, window, p.counts), noise)
         cleaned = prefit_clip(p.x1, p.f, window, p.counts) if np.any(noise > 0) else None
         if cleaned is not None:
             if outliers == "clip" and cleaned.moved:  # outliers would collapse h

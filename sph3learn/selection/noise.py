@@ -34,7 +34,7 @@ from scipy.spatial import cKDTree
 from ..local.basis import RCOND_MIN
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, knn_weights
-from ..local.window1d import corrected_weights_1d, min_particles
+from ..local.window1d import corrected_1d, corrected_weights_1d, min_particles
 from ..local.windows import chunks
 
 FloatArray = NDArray[np.float64]
@@ -324,3 +324,64 @@ class NoiseProfile:
     def columns(self, cols: NDArray[np.intp]) -> NoiseProfile:
         """The profile of the columns ``cols`` only."""
         return NoiseProfile(self.knots, self.sigma[:, cols])
+
+
+CORRELATION_PAIRS = 5000
+"""Neighbour pairs whose residuals :func:`residual_correlation` correlates."""
+
+CORRELATION_PILOT = (10, 22)
+"""Degree and particles of the pilot whose residuals :func:`residual_correlation` tests:
+the least biased one at fine scales."""
+
+
+def residual_correlation(
+    x: FloatArray, f: FloatArray, window: str = "triweight", counts: FloatArray | None = None
+) -> FloatArray:
+    """Lag-1 correlation of narrow-pilot residuals per column: are the residuals noise?
+
+    White noise leaves residuals ``e = (I - W) eps`` of a local fit that are
+    negatively correlated between neighbours (about -0.3 to -0.5 for the
+    :data:`CORRELATION_PILOT` fit).  Structure the pilot cannot resolve -- an
+    oscillation of fewer than about 10 samples per period at the noise level,
+    a rounding pattern -- leaves residuals that follow each other, a positive
+    correlation: then ``noise_std`` reads signal as noise.
+
+    Parameters
+    ----------
+    x, f : ndarray (n,), (n, k)
+        Sorted distinct positions and samples.
+    window : str
+        Window of the pilot.
+    counts : ndarray (n,), optional
+        Multiplicities of merged duplicates.
+
+    Returns
+    -------
+    ndarray (k,)
+        The correlation per column (``nan`` with too few particles).
+
+    Examples
+    --------
+    >>> x = np.linspace(0, 1, 300)
+    >>> noise = 0.1 * np.random.default_rng(0).normal(size=300)
+    >>> fast = np.sin(2 * np.pi * x / (6 * x[1])) + noise  # 6 samples per period
+    >>> slow = np.sin(2 * np.pi * x) + noise
+    >>> residual_correlation(x, np.column_stack([fast, slow])).round(1).tolist()
+    [0.5, -0.3]
+    """
+    n = len(x)
+    degree, particles = CORRELATION_PILOT
+    while degree > 2 and n < 2 * particles:
+        degree, particles = degree - 2, particles - 4
+    if n < max(2 * particles, 20):
+        return np.full(f.shape[1], np.nan)
+    first = np.unique(np.linspace(0, n - 2, min(n - 1, CORRELATION_PAIRS)).round().astype(np.intp))
+    rows = np.concatenate([first, first + 1])
+    h = 0.5 * particles * float(x[-1] - x[0]) / (n - 1)
+    fit = FitSettings(degree, window, counts=counts)
+    fitted = corrected_1d(x, f, x[rows], h, fit, (0,), need_norm=False).values[:, 0, :]
+    e = f[rows] - fitted
+    a, b = e[: len(first)], e[len(first) :]
+    a, b = a - a.mean(axis=0), b - b.mean(axis=0)
+    denom = np.sqrt(np.einsum("ij,ij->j", a, a) * np.einsum("ij,ij->j", b, b))
+    return np.where(denom > 0, np.einsum("ij,ij->j", a, b) / np.where(denom > 0, denom, 1), np.nan)
