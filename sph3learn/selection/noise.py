@@ -83,7 +83,6 @@ def noise_std(
     """
     n = len(x)
     rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
-    spacing = float(x[-1] - x[0]) / max(n - 1, 1)
     by_degree = []  # best estimate of each pilot degree, highest degree first
     # the least biased pilots first: on exact data the first one already reaches
     # the floor, and the minimum over the rest could only stay at 0
@@ -92,7 +91,7 @@ def noise_std(
         for neighbours in PILOT_NEIGHBOURS:
             if n < max(min_particles(degree) + 2, neighbours // 2):
                 continue
-            h = 0.5 * max(neighbours, 2 * min_particles(degree)) * spacing
+            h = rank_half_widths(x, rows, max(neighbours, 2 * min_particles(degree)))
             try:
                 w = corrected_weights_1d(x, x[rows], h, FitSettings(degree, window), (0,))
             except ValueError:
@@ -110,6 +109,24 @@ def noise_std(
     if len(by_degree) >= 2:  # still falling with the degree: bias, not noise
         best = np.where(by_degree[0] * PLATEAU_RATIO < by_degree[1], 0.0, best)
     return exact_to_zero(best, f)
+
+
+def rank_half_widths(x: FloatArray, rows: NDArray[np.intp], count: int) -> FloatArray:
+    """Half-widths ``0.5 count dx_i`` with ``dx_i`` the mean spacing of the ``count`` particles
+    around ``rows`` (by rank): on a uniform grid ``0.5 count`` spacings everywhere, and on
+    a fine-then-coarse grid as many particles per window in both parts.
+
+    Examples
+    --------
+    >>> x = np.concatenate([np.linspace(0, 1, 21), np.arange(2.0, 11.0)])
+    >>> rank_half_widths(x, np.array([0, 29]), 4).round(3).tolist()
+    [0.1, 2.0]
+    """
+    n = len(x)
+    count = min(count, n)
+    lo = np.clip(rows - count // 2, 0, n - count)
+    hi = lo + count - 1
+    return 0.5 * count * (x[hi] - x[lo]) / max(count - 1, 1)
 
 
 def pilot_sigma(
