@@ -139,3 +139,42 @@ def test_return_std_per_column_with_column_groups():
     single = ThirdDerivativeEstimator().fit(case.x, case.f[:, 3])
     _, s3 = single.predict(case.x[::20], return_std=True)
     np.testing.assert_allclose(s[:, 3], s3, rtol=1e-9)
+
+
+# ---------------------------------------------------------------- exact data
+@pytest.mark.parametrize(
+    ("name", "ratio"),
+    [("oscillation", 2.0), ("narrow_bump", 2.0)],
+)
+def test_exact_data_follow_fine_structure(name, ratio):
+    # 20 samples per period / a bump 5 samples wide: at wide windows every degree
+    # agrees on a smooth, wrong value; the window's own misfit now counts as error
+    # (issue: relative MAE 1.0 on both; measured 0.04x and 1.5x the best fixed setting)
+    case = CASES[name]()
+    _, err = _auto(case)
+    assert err <= ratio * _best_global(case, degrees=(8, 10, 12), count=16)
+
+
+@pytest.mark.parametrize(("name", "bound"), [("arctanh", 1e-6), ("gaps", 1e-3)])
+def test_exact_data_near_a_singular_end_or_across_a_gap(name, bound):
+    # issue: 186 (arctanh at x = 0.1) and 1.0 (two blocks 100 apart, h_ = 51);
+    # measured 5.5e-8 and 8.3e-5 -- far better, still above the best fixed
+    # setting in hindsight (1.6e-10, 3.5e-10): one global h for both parts
+    case = CASES[name]()
+    _, err = _auto(case)
+    assert err <= bound
+
+
+def test_float32_samples_are_read_as_rounding_noise():
+    # a cubic computed in float32 (issue: 195% of scale); sigma(x) follows the rounding
+    case = CASES["float32"]()
+    _, err = _auto(case)
+    assert err <= 1e-4  # measured 2.4e-7
+
+
+def test_undersampled_oscillation_is_reported():
+    # 3 sin 2 pi x with 6 samples per period, sigma = 0.3: the pilots read the
+    # signal as noise (noise_std_ 3.7); this cannot be fixed from the data, so it is said
+    case = CASES["undersampled_periodic"]()
+    with pytest.warns(Sph3learnWarning, match="residuals of the noise estimate are correlated"):
+        ThirdDerivativeEstimator().fit(case.x, case.f)
