@@ -424,9 +424,8 @@ def _fit_local_1d(
 ) -> CorrectedScheme | DegreeBlend | ColumnGroups | None:
     """Noisy 1-D ``h="auto"``: ``h(x)`` and degree per column; ``None`` with too few particles."""
     degrees = NOISY_DEGREES if degree == "auto" else (int(degree),)
-    choices = select_local_lepskii(
-        p.x1, p.f, noise if profile is None else profile, degrees, window
-    )
+    sigma = noise if profile is None else profile
+    choices = select_local_lepskii(p.x1, p.f, sigma, degrees, window, counts=p.counts)
     if choices is None:
         return None
     groups = group_columns(choices)
@@ -457,7 +456,7 @@ def _select_1d(
     """``h="auto"`` in 1-D: Lepskii on noisy data, truncation against rounding on exact data."""
     if np.any(noise > 0):
         degrees = NOISY_DEGREES if degree == "auto" else (int(degree),)
-        return select_bandwidth_lepskii(p.x1, p.f, noise, degrees, window=window)
+        return select_bandwidth_lepskii(p.x1, p.f, noise, degrees, window=window, counts=p.counts)
     degrees = DEGREES if degree == "auto" else (int(degree),)
     try:
         return select_bandwidth(

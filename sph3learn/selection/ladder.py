@@ -96,6 +96,9 @@ class LadderSpec:
         replaced by its typical size ``ROUNDING_RMS r / sqrt(m)``
         (:func:`window_counts`), and a level keeps the widened estimates of up
         to :data:`WIDENED_SHARE` of its probes.
+    counts : ndarray (n,) or None
+        Multiplicities of merged duplicates: the fits weight by them, as the
+        fitted scheme does.
     check_residual : bool
         Exact data: add the fit's own misfit at the probe to the error
         (:func:`residual_error`), so a window too wide to follow ``f`` (an
@@ -107,6 +110,7 @@ class LadderSpec:
     window: str = "triweight"
     max_neighbours: int | None | str = None
     as_predicted: bool = False
+    counts: FloatArray | None = field(default=None, repr=False)
     check_residual: bool = False
 
 
@@ -269,7 +273,7 @@ def ladder_estimates(
         cap = spec.max_neighbours  # type: ignore[assignment]
     P = len(probes)
     h_all = np.repeat(hs[levels], P)
-    fit = FitSettings(degree, window, cap)
+    fit = FitSettings(degree, window, cap, spec.counts)
     orders = (3, 0) if spec.check_residual else (3,)
     at = f[np.searchsorted(x, probes)] if spec.check_residual else None  # probes are particles
     try:  # every (level, probe) pair in one batched call

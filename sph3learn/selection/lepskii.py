@@ -77,6 +77,7 @@ def select_bandwidth_lepskii(
     quantile: float = 0.5,
     degree_shift: int = 2,
     lift_bias: float = 1.0,
+    counts: FloatArray | None = None,
 ) -> BandwidthChoice:
     """Choose ``(h, degree)`` for noisy data by Lepskii's method.
 
@@ -118,6 +119,8 @@ def select_bandwidth_lepskii(
         Degrees added after the choice of ``h`` (0 for plain Lepskii).
     lift_bias : float
         Bias allowance of the lifted estimate, in units of its noise.
+    counts : ndarray (n,), optional
+        Multiplicities of merged duplicates (the fits weight by them).
 
     Returns
     -------
@@ -136,7 +139,7 @@ def select_bandwidth_lepskii(
         if len(x) < 2 * min_particles(p):
             continue
         hs = h_ladder(x, p, ratio=1.2)
-        est, stoch = ladder_estimates(x, f, probes, hs, p, LadderSpec(sig, window))
+        est, stoch = ladder_estimates(x, f, probes, hs, p, LadderSpec(sig, window, counts=counts))
         valid = np.all(np.isfinite(est), axis=(1, 2))
         if not valid.any():
             continue
@@ -148,7 +151,8 @@ def select_bandwidth_lepskii(
         if degree_shift and k < len(hs) - 1 and len(x) >= 2 * min_particles(p + degree_shift):
             # undersmooth by degree: keep h, raise the degree, so the bias that
             # Lepskii allows (up to kappa * s) drops below the noise
-            lifted = corrected_1d(x, f, probes, hs[k], FitSettings(p + degree_shift, window))
+            fit = FitSettings(p + degree_shift, window, counts=counts)
+            lifted = corrected_1d(x, f, probes, hs[k], fit)
             s_lift = stochastic_error(
                 sig[None, :], lifted.weight_norm[:, 0, None], lifted.rounding[:, 0, :]
             ).max(axis=1)

@@ -145,6 +145,7 @@ def select_local_lepskii(
     kappa: float = 3.0,
     degree_shift: int = 2,
     lift_bias: float = 1.0,
+    counts: FloatArray | None = None,
 ) -> list[ColumnChoice] | None:
     """Choose ``h_c(x)`` and a degree per column by Lepskii's rule at every probe.
 
@@ -170,6 +171,8 @@ def select_local_lepskii(
         :func:`~sph3learn.selection.lepskii.select_bandwidth_lepskii`).
     lift_bias : float
         Bias allowance of the lifted estimate, in units of its noise.
+    counts : ndarray (n,), optional
+        Multiplicities of merged duplicates (the fits weight by them).
 
     Returns
     -------
@@ -188,7 +191,7 @@ def select_local_lepskii(
         if len(x) < 2 * min_particles(p):
             continue
         hs = h_ladder(x, p, ratio=1.2)
-        est, stoch = ladder_estimates(x, f, probes, hs, p, LadderSpec(sig, window))
+        est, stoch = ladder_estimates(x, f, probes, hs, p, LadderSpec(sig, window, counts=counts))
         valid = np.all(np.isfinite(est), axis=(1, 2))
         if not valid.any():
             continue
@@ -203,8 +206,9 @@ def select_local_lepskii(
         lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
         for c in range(k):
             candidates[c] += _candidates(
-                x, f[:, c : c + 1], probes, hs, levels[:, c], stoch[:, :, c], sig[:, c], p,
-                degree_shift if lift else 0, lift_bias, kappa, window,
+                x, f[:, c : c + 1], probes, hs, levels[:, c], est[:, :, c], stoch[:, :, c],
+                sig[:, c], p,
+                degree_shift if lift else 0, lift_bias, kappa, window, counts,
             )  # fmt: skip
     if not candidates[0]:
         return None
@@ -217,6 +221,7 @@ def _candidates(
     probes: FloatArray,
     hs: FloatArray,
     levels: IntArray,
+    est: FloatArray,
     stoch: FloatArray,
     sigma: FloatArray,
     degree: int,
@@ -224,6 +229,7 @@ def _candidates(
     lift_bias: float,
     kappa: float,
     window: str,
+    counts: FloatArray | None,
 ) -> list[tuple[int, FloatArray, FloatArray]]:
     """One column at one base degree: ``(degree, h per knot, error per knot)`` options.
 
@@ -232,18 +238,23 @@ def _candidates(
     ``lift_bias``).  Where both exist the plain estimate competes only at knots
     whose window reaches an end: there the lift's extra variance is largest
     (one-sided fits), in the interior the lift is the better choice (measured:
-    docs/measurements.md).
+    docs/measurements.md).  At an end Lepskii's allowance is loose (the narrower
+    one-sided windows it compares with are very noisy), so the plain estimate's
+    error there is at least its disagreement with the lifted one plus its noise.
     """
+    rows = np.arange(len(levels))
     h = hs[levels]
-    plain = stoch[levels, np.arange(len(levels))] * (1 + kappa)
+    s_plain = stoch[levels, rows]
+    plain = s_plain * (1 + kappa)
     out = [(degree, h, plain)]
     if shift and np.median(levels) < len(hs) - 1:
         at_end = np.minimum(probes - x[0], x[-1] - probes) < TAPER * h
-        out = [(degree, h, np.where(at_end, plain, np.inf))]
-        lifted = corrected_1d(x, f, probes, h, FitSettings(degree + shift, window))
+        lifted = corrected_1d(x, f, probes, h, FitSettings(degree + shift, window, counts=counts))
         s = stochastic_error(
             sigma[:, None], lifted.weight_norm[:, 0, None], lifted.rounding[:, 0, :]
         )[:, 0]
+        gap = np.abs(est[levels, rows] - lifted.values[:, 0, 0]) + s_plain
+        out = [(degree, h, np.where(at_end, np.maximum(plain, gap), np.inf))]
         out.append((degree + shift, h, s * (1 + lift_bias)))
     return out
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import median_filter
 from scipy.spatial import cKDTree
 
 from ..local.basis import RCOND_MIN
@@ -287,25 +288,27 @@ class NoiseProfile:
 
     @classmethod
     def from_residuals(
-        cls, x: FloatArray, scale: FloatArray, pilot_h: float, fit: FitSettings, tails: FloatArray
+        cls, x: FloatArray, f: FloatArray, pilot_h: float, fit: FitSettings, tails: FloatArray
     ) -> NoiseProfile:
-        """``sigma(x)`` at up to :data:`MAX_RESIDUALS` knots from a pilot's residual scale.
+        """``sigma(x)`` at up to :data:`MAX_RESIDUALS` knots from a pilot's residuals.
 
-        A pilot residual ``e_i = f_i - sum_j w_ij f_j`` has variance
-        ``sigma_i^2 v_i`` with ``v_i = 1 - 2 w_ii + sum_j w_ij^2`` (module
-        docstring), so ``sigma_i = scale_i / sqrt(v_i)``, times the tail factor
-        (a robust scale misses heavy tails).
+        At each knot row ``i`` the residual ``e_i = f_i - sum_j w_ij f_j`` has
+        variance ``sigma_i^2 v_i``, ``v_i = (1 - 2 w_ii) / c_i + sum_j w_ij^2 / c_j``
+        (:func:`pilot_sigma`; ``c`` the multiplicities), so ``|e_i| / sqrt(v_i)``
+        are draws of one sample's noise scale.  Their running median over
+        :data:`PROFILE_WINDOW` knots, times ``1.4826`` and the tail factor (a
+        robust scale misses heavy tails), is ``sigma(x)``.
 
         Parameters
         ----------
         x : ndarray (n,)
             Sorted positions.
-        scale : ndarray (n, k)
-            Local robust scale of the pilot residuals (one sample's).
+        f : ndarray (n, k)
+            Samples (outliers already clipped).
         pilot_h : float
             The pilot's half-width.
         fit : FitSettings
-            The pilot's settings.
+            The pilot's settings (degree, window, counts).
         tails : ndarray (k,)
             Tail factor per column (at least 1).
 
@@ -317,10 +320,18 @@ class NoiseProfile:
         rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
         w = corrected_weights_1d(x, x[rows], pilot_h, fit, (0,))
         weights = w.weights[:, :, 0]
+        fitted = np.einsum("qm,qmk->qk", weights, f[w.index])
         self_weight = np.where(w.index == rows[:, None], weights, 0.0).sum(axis=1)
-        v = 1.0 - 2.0 * self_weight + np.einsum("qm,qm->q", weights, weights)
-        v = np.clip(v, 1e-3, None)
-        return cls(x[rows].copy(), scale[rows] / np.sqrt(v)[:, None] * tails[None, :])
+        counts = fit.counts
+        if counts is None:
+            v = 1.0 - 2.0 * self_weight + np.einsum("qm,qm->q", weights, weights)
+        else:
+            spread = np.einsum("qm,qm->q", weights, weights / counts[w.index])
+            v = (1.0 - 2.0 * self_weight) / counts[rows] + spread
+        z = np.abs(f[rows] - fitted) / np.sqrt(np.clip(v, 1e-3, None))[:, None]
+        size = min(len(rows), PROFILE_WINDOW)
+        local = MAD_TO_SIGMA * median_filter(z, size=(size, 1), mode="mirror")
+        return cls(x[rows].copy(), local * tails[None, :])
 
     def at(self, points: FloatArray) -> FloatArray:
         """``sigma`` at ``points (Q,)``: ``(Q, k)``.
@@ -342,6 +353,9 @@ class NoiseProfile:
         """The profile of the columns ``cols`` only."""
         return NoiseProfile(self.knots, self.sigma[:, cols])
 
+
+PROFILE_WINDOW = 51
+"""Knots in the running median of :meth:`NoiseProfile.from_residuals`."""
 
 CORRELATION_PAIRS = 5000
 """Neighbour pairs whose residuals :func:`residual_correlation` correlates."""

@@ -157,5 +157,5 @@ def prefit_clip(
         if cleaned.moved == 0:
             break
         out = cleaned.f
-    profile = NoiseProfile.from_residuals(x, cleaned.scale, h, fit, cleaned.tails)
+    profile = NoiseProfile.from_residuals(x, cleaned.f, h, fit, cleaned.tails)
     return replace(cleaned, noise=profile)
