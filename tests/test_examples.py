@@ -20,6 +20,7 @@ SCRIPTS = [
     "beam_shear.py",
     "derivative_spectroscopy.py",
     "groupby_trajectories.py",
+    "local_bandwidth.py",
 ]
 
 
