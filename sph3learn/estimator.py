@@ -29,6 +29,7 @@ from .schemes import (
     ColumnGroups,
     CorrectedScheme,
     CSPMScheme,
+    DegreeBlend,
     GriddedScheme,
     Scheme,
     fit_corrected,
@@ -294,8 +295,17 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
 
     @property
     def bandwidth_(self) -> Any:
-        """Diagnostics of the automatic choice (``None`` for a fixed setting)."""
+        """Diagnostics of the automatic choice (``None`` for a fixed setting).
+
+        A :class:`~sph3learn.selection.ladder.BandwidthChoice` (with ``profile``,
+        ``h(x)``, for the local choice on noisy 1-D data), or one per column
+        when the columns chose differently.
+        """
         scheme = self._fitted()
+        if isinstance(scheme, DegreeBlend):
+            return scheme.choice.as_bandwidth()
+        if isinstance(scheme, ColumnGroups):
+            return [c.as_bandwidth() if hasattr(c, "as_bandwidth") else c for c in scheme.choice]
         return scheme.choice if isinstance(scheme, CorrectedScheme) else None
 
     @property

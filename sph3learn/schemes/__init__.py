@@ -10,7 +10,7 @@ from typing import Any
 
 from ..particles import ParticleSet
 from .base import Estimate, Scheme, SparseWeights, rows_weight_matrix
-from .columns import ColumnGroups
+from .columns import ColumnGroups, DegreeBlend
 from .corrected import CorrectedScheme, fit_corrected
 from .cspm import CSPMScheme, fit_cspm
 from .gridded import GriddedScheme, fit_gridded
@@ -50,6 +50,7 @@ __all__ = [
     "ColumnGroups",
     "CSPMScheme",
     "CorrectedScheme",
+    "DegreeBlend",
     "Estimate",
     "GriddedScheme",
     "Scheme",
