@@ -86,7 +86,7 @@ def test_outliers_cost_little_against_the_outlier_free_fit():
     clean = np.sin(2 * np.pi * case.x) + 1e-3 * rng.standard_normal(len(case.x))
     _, with_outliers = _auto(case)
     free = _rel(ThirdDerivativeEstimator().fit(case.x, clean).predict(case.x), case.truth)
-    assert with_outliers <= 2.5 * free  # measured ratio below; the issue asks 1.5x
+    assert with_outliers <= 1.5 * free  # measured 1.03 (issue: within 1.5x)
 
 
 def test_clipping_warns_and_can_be_switched_off():

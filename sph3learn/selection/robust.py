@@ -1,21 +1,25 @@
-"""Gross outliers clipped before the automatic choice (1-D noisy data).
+"""Gross outliers removed before the automatic choice (1-D noisy data).
 
 One outlier of 50 noise standard deviations makes every window that holds it
 disagree with its neighbours, so Lepskii's rule stops early everywhere near it
-and ``h`` collapses.  Before choosing, the residuals of a local pilot fit are
-winsorized (Huber's clipping, as robust LOWESS iterations do with weights):
+and ``h`` collapses.  Before choosing, a sample whose residual from a local
+pilot fit stands out is replaced by the pilot (a hard rejection, as robust
+LOWESS gives such points zero weight):
 
 .. math::
-    r_i = f_i - \\tilde f(x_i), \\qquad \\hat\\sigma = 1.4826\\,\\mathrm{median}|r_i|,
-    \\qquad f_i \\leftarrow \\tilde f(x_i) + \\mathrm{clip}(r_i, -c\\hat\\sigma, c\\hat\\sigma),
+    z_i = \\sqrt{c_i}\\,(f_i - \\tilde f(x_i)), \\qquad
+    \\hat\\sigma_i = 1.4826\\,\\mathrm{median}_{j \\sim i}|z_j|, \\qquad
+    f_i \\leftarrow \\tilde f(x_i) \\ \\text{where}\\ |z_i| > c\\,\\hat\\sigma_i
+    \\ \\text{and}\\ |z_i| > 2 \\cdot 1.4826\\,\\mathrm{median}_{|j - i| \\le 3}|z_j|,
 
-with ``c`` = :data:`CLIP` by default, where the residual stands out alone
-(:func:`clip_residuals`).  The pilot ``\\tilde f`` is a degree-6 fit
-over :data:`PILOT_PARTICLES` particles, refitted after a first clip so that
-an outlier no longer drags it.  Samples inside ``c \\hat\\sigma`` are left as
-they are: on Gaussian noise 0.05 % of the samples move, each by the excess
-over ``c \\hat\\sigma`` only.  ``robust=True`` repeats the clip with ``c`` =
-:data:`ROBUST_CLIP` after the fit, with the fit itself as the pilot.
+with ``c`` = :data:`CLIP`, ``c_i`` the multiplicity of a merged duplicate and
+``sigma_i`` local (:data:`SCALE_WINDOW` residuals), so that growing noise is not
+read as outliers (:func:`clip_residuals`).  The pilot ``\\tilde f`` is a degree-6
+fit over :data:`PILOT_PARTICLES` particles, refitted once after the first pass
+so that an outlier no longer drags it.  On Gaussian noise a few samples in a
+thousand move.  With 1% gross outliers the default's error stays near the
+outlier-free fit's (measured: docs/measurements.md).  The same pilot gives ``sigma(x)``
+(:meth:`~sph3learn.selection.noise.NoiseProfile.from_residuals`).
 """
 
 from __future__ import annotations
@@ -34,9 +38,6 @@ FloatArray = NDArray[np.float64]
 
 CLIP = 3.5
 """Clip level of the default pre-fit clip, in robust standard deviations."""
-
-ROBUST_CLIP = 2.5
-"""Clip level of ``robust=True``'s iterations."""
 
 PILOT_PARTICLES = 32
 PILOT_DEGREE = 6
