@@ -4,7 +4,9 @@ Usage::
 
     python benchmarks/run.py            # full suite + target ratios (long)
     python benchmarks/run.py --quick    # < 2 min; also rewrites benchmarks/latest_quick.md
-    python benchmarks/run.py --targets  # only the target ratios
+    python benchmarks/run.py --targets  # only the target ratios, (a)-(d)
+    python benchmarks/run.py --cost     # only group (d), the cost of the automatic choice
+                                        # (about 8 min); writes cost_targets.md/.json
     python benchmarks/run.py --matrix   # every problem at n = 1e2 and 1e4 (7 min);
                                         # also rewrites benchmarks/latest_matrix.md
     python benchmarks/run.py --out DIR  # results directory (default benchmarks/results/)
@@ -149,11 +151,26 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="reduced suite, < 2 minutes")
     ap.add_argument("--targets", action="store_true", help="only the target ratios")
+    ap.add_argument("--cost", action="store_true", help="only target group (d), the cost of auto")
     ap.add_argument("--matrix", action="store_true", help="every problem at n = 1e2, 1e4")
     ap.add_argument("--out", type=Path, default=HERE / "results", help="output directory")
     args = ap.parse_args(argv)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    if args.cost:
+        from cost_targets import cost_markdown, run_cost_targets
+
+        t0 = time.perf_counter()
+        res = run_cost_targets()
+        (out / "cost_targets.json").write_text(json.dumps(res, indent=1, default=str))
+        md = cost_markdown(res)
+        md += (
+            f"\nRun {time.strftime('%Y-%m-%d %H:%M')}, {time.perf_counter() - t0:.0f} s "
+            "(`python benchmarks/run.py --cost`).\n"
+        )
+        (out / "cost_targets.md").write_text(md)
+        print(md)
+        return 0
     if args.matrix:
         t0 = time.perf_counter()
         rows = run_suite("matrix", out)

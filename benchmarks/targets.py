@@ -5,7 +5,9 @@
 (b) 1e5 and 1e6 i.i.d. particles, exact data, sph3learn defaults: fit+predict
     at all particles vs ``make_interp_spline(k=5)`` and findiff's non-uniform
     path; relative MAE of each; sph3learn's time ratio 1e5 -> 1e6;
-(c) 1e7 particles: predict 10 queries vs predict all (after one fit).
+(c) 1e7 particles: predict 10 queries vs predict all (after one fit);
+(d) the cost of the automatic choice (auto vs fixed, fixed vs savgol_filter,
+    a groupby of 1000 series): see :mod:`cost_targets`.
 
 Stages that would exceed the time limit are estimated from a subset of
 queries (marked ``estimated``); a subprocess killed at its limit still reports
@@ -18,6 +20,8 @@ import time
 from typing import Any
 
 import numpy as np
+from cost_targets import TASKS as COST_TASKS
+from cost_targets import cost_markdown, run_cost_targets
 from problems import Problem, make_data
 from timing import median_time, run_worker
 
@@ -161,11 +165,12 @@ def few_queries(n: int = 10_000_000, limit: float = LIMIT) -> dict[str, Any]:
     return res
 
 
-TASKS = {"gridded": gridded, "scattered": scattered, "few_queries": few_queries}
+TASKS = {"gridded": gridded, "scattered": scattered, "few_queries": few_queries, **COST_TASKS}
 
 
-def run_targets() -> dict[str, Any]:
-    """Run (a), (b) at 1e5 and 1e6, (c), each in a time-limited subprocess."""
+def run_targets(cost: bool = True) -> dict[str, Any]:
+    """Run (a), (b) at 1e5 and 1e6, (c) and (with ``cost``) (d), each in a time-limited
+    subprocess."""
     out: dict[str, Any] = {}
     jobs = [
         ("a_gridded_1e7", "gridded", {}),
@@ -179,6 +184,8 @@ def run_targets() -> dict[str, Any]:
     b5, b6 = out["b_scattered_1e5"].get("sph", {}), out["b_scattered_1e6"].get("sph", {})
     if "total_s" in b5 and "total_s" in b6:
         out["b_sph_ratio_1e5_to_1e6"] = b6["total_s"] / b5["total_s"]
+    if cost:
+        out.update(run_cost_targets())
     return out
 
 
@@ -242,6 +249,8 @@ def targets_markdown(res: dict[str, Any]) -> str:
         f"{_fmt(c.get('predict_all_s'))} s{' (estimated)' * bool(c.get('predict_all_estimated'))}"
         f", ratio {_fmt(c.get('ratio_predict10_vs_all'))}"
     )
+    if any(k.startswith(("d1_", "d2_", "d3_")) for k in res):
+        lines += ["", cost_markdown(res)]
     return "\n".join(lines) + "\n"
 
 
