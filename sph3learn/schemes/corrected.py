@@ -29,6 +29,7 @@ from scipy.stats import norm
 
 from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights
+from ..local.convolve1d import MIN_NODES, grid_filter_estimate, interior_nodes
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, default_neighbours
 from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
@@ -41,7 +42,13 @@ from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
 from ..selection.local import group_columns, select_local_lepskii
-from ..selection.noise import NoiseProfile, noise_std, noise_std_nd, residual_correlation
+from ..selection.noise import (
+    NoiseProfile,
+    looks_exact,
+    noise_std,
+    noise_std_nd,
+    residual_correlation,
+)
 from ..selection.robust import CLIP, prefit_clip
 from .base import Estimate, QueryFrame, SparseWeights
 from .columns import ColumnGroups, DegreeBlend
@@ -231,12 +238,38 @@ class CorrectedScheme:
         if top > self.degree:
             raise ValueError(f"derivative order {top} exceeds degree {self.degree}")
         nb, f = self.neighbourhood(), self.particles.f
+        fast = self._grid_filter(queries, orders, need_norm)
+        rest = queries
+        if fast is not None:
+            keep = np.ones(len(queries), dtype=bool)
+            keep[fast[0]] = False
+            rest = queries[keep]
         est = map_queries(
-            lambda chunk: anchored_estimate(nb, f, chunk, orders, need_norm), queries, self.n_jobs
+            lambda chunk: anchored_estimate(nb, f, chunk, orders, need_norm), rest, self.n_jobs
         )
+        if fast is not None:
+            est = _merge(len(queries), fast[0], fast[1], est)
         if self.user_h and est.reach is not None and not self.neighbours:
             _warn_widened(est.reach, self.h, self.particles.dim)
         return est
+
+    def _grid_filter(
+        self, queries: FloatArray, orders: IntArray, need_norm: bool
+    ) -> tuple[IntArray, Estimate] | None:
+        """Interior nodes of a uniform grid at a fixed ``h``: one correlation
+        (:mod:`sph3learn.local.convolve1d`); ``None`` where it does not apply."""
+        p = self.particles
+        if p.dim != 1 or self.profile is not None or p.counts is not None:
+            return None
+        if self.max_neighbours is not None or p.grid is None:
+            return None
+        rows, nodes, _ = interior_nodes(p.x1, queries[:, 0], self.h)
+        if len(rows) < MIN_NODES:
+            return None
+        fit = FitSettings(self.degree, self.window)
+        orders_1d = tuple(int(o) for o in orders[:, 0])
+        est = grid_filter_estimate(p.x1, p.f, nodes, self.h, fit, orders_1d, need_norm)
+        return None if est is None else (rows, est)
 
     def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
         """``W (Q, n)`` with ``W.apply(particles.f)`` equal to :meth:`evaluate`.
@@ -256,6 +289,23 @@ class CorrectedScheme:
         """
         factors = anchored_weights(self.neighbourhood(), queries, order, self.particles.n)
         return SparseWeights(factors)
+
+
+def _merge(total: int, rows: IntArray, fast: Estimate, rest: Estimate) -> Estimate:
+    """The filter's estimates at ``rows`` and the general path's at the other queries."""
+    other = np.ones(total, dtype=bool)
+    other[rows] = False
+    values = np.empty((total, *fast.values.shape[1:]))
+    values[rows], values[other] = fast.values, rest.values
+    norm = None
+    if fast.weight_norm is not None and rest.weight_norm is not None:
+        norm = np.empty((total, fast.weight_norm.shape[1]))
+        norm[rows], norm[other] = fast.weight_norm, rest.weight_norm
+    reach = None
+    if fast.reach is not None and rest.reach is not None:
+        reach = np.empty(total)
+        reach[rows], reach[other] = fast.reach, rest.reach
+    return Estimate(values, norm, reach=reach)
 
 
 def _warn_widened(reach: FloatArray, h: float, dim: int) -> None:
@@ -404,10 +454,10 @@ def fit_corrected(
         )
     cap = exact_data_neighbours(degree_used, p.n)
     if cap is not None and 2 * TAPER * h_used / p.mean_spacing > cap:
-        if noise is None:
-            noise = estimate_noise(p, window)
-        if np.any(noise > 0):
-            cap = None  # noisy data are never thinned: every sample lowers the variance
+        # noisy data are never thinned: every sample lowers the variance
+        exact = noise == 0 if noise is not None else looks_exact(p.x1, p.f, window, p.counts)
+        if not np.all(exact):
+            cap = None
     return CorrectedScheme(
         p, float(h_used), int(degree_used), window, max_neighbours=cap, choice=choice,
         noise=noise, n_jobs=n_jobs, user_h=h != "auto",

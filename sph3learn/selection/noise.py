@@ -112,6 +112,43 @@ def noise_std(
     return exact_to_zero(best, f)
 
 
+def looks_exact(
+    x: FloatArray, f: FloatArray, window: str = "triweight", counts: FloatArray | None = None
+) -> NDArray[np.bool_]:
+    """Whether each column is exact to rounding by the least biased pilot alone.
+
+    The first test :func:`noise_std` makes (degree 10 over 16 neighbours),
+    without the further pilots that measure a noise level: enough to decide
+    whether exact data may be thinned.
+
+    Returns
+    -------
+    ndarray (k,) of bool
+        ``False`` where the pilot cannot run or its residuals exceed rounding.
+
+    Examples
+    --------
+    >>> x = np.linspace(0, 1, 500)
+    >>> noisy = np.sin(3 * x) + 1e-6 * np.random.default_rng(0).normal(size=500)
+    >>> looks_exact(x, np.column_stack([np.sin(3 * x), noisy])).tolist()
+    [True, False]
+    """
+    n, k = len(x), f.shape[1]
+    degree, neighbours = PILOT_DEGREES[-1], PILOT_NEIGHBOURS[0]
+    if n < max(min_particles(degree) + 2, neighbours // 2):
+        return np.zeros(k, dtype=bool)
+    rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
+    h = rank_half_widths(x, rows, max(neighbours, 2 * min_particles(degree)))
+    try:
+        w = corrected_weights_1d(x, x[rows], h, FitSettings(degree, window), (0,))
+    except ValueError:
+        return np.zeros(k, dtype=bool)
+    sigma = pilot_sigma(f, rows, w.index, w.weights[:, :, 0], counts=counts)
+    if sigma is None:
+        return np.zeros(k, dtype=bool)
+    return exact_to_zero(sigma, f) == 0
+
+
 def rank_half_widths(x: FloatArray, rows: NDArray[np.intp], count: int) -> FloatArray:
     """Half-widths ``0.5 count dx_i`` with ``dx_i`` the mean spacing of the ``count`` particles
     around ``rows`` (by rank): on a uniform grid ``0.5 count`` spacings everywhere, and on
