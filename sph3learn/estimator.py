@@ -39,6 +39,10 @@ from .schemes.base import QueryFrame
 from .selection.exact import BandwidthChoice
 
 FloatArray = NDArray[np.float64]
+
+LOCAL_FITS = (CorrectedScheme, DegreeBlend, ColumnGroups)
+"""The fitted forms of ``scheme="corrected"``: one setting, degrees blended along x,
+or a choice per column."""
 IntArray = NDArray[np.intp]
 
 
@@ -309,9 +313,15 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         return scheme.choice if isinstance(scheme, CorrectedScheme) else None
 
     @property
-    def neighbours_(self) -> int | None:
-        """N-D with ``h="auto"``: ``K``, the nearest particles per fit; else ``None``."""
+    def neighbours_(self) -> int | NDArray[np.int64] | None:
+        """N-D with ``h="auto"``: ``K``, the nearest particles per fit (per column when
+        the columns of noisy data chose differently); else ``None``."""
         scheme = self._fitted()
+        if isinstance(scheme, ColumnGroups) and scheme.particles.dim > 1:
+            out = np.zeros(scheme.particles.f.shape[1], dtype=np.int64)
+            for cols, sub in scheme.groups:
+                out[cols] = sub.neighbours or 0
+            return out
         return scheme.neighbours if isinstance(scheme, CorrectedScheme) else None
 
     @property
@@ -336,7 +346,8 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         V.check_in_range(q, p.lower, p.upper)
         if p.dim > 1:
             distances, _ = p.tree.query(q, k=1)
-            V.check_near_particles(np.asarray(distances, dtype=np.float64), float(scheme.h))
+            reach = float(np.min(scheme.h))  # per column: the smallest neighbourhood counts
+            V.check_near_particles(np.asarray(distances, dtype=np.float64), reach)
         return q
 
     def _time_queries(self, X: Any) -> Any:
@@ -391,10 +402,10 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         std = (norm if norm.ndim == 2 else norm[:, None]) * sigma
         return values, self._out(std)
 
-    def _local_scheme(self) -> CorrectedScheme | ColumnGroups:
+    def _local_scheme(self) -> CorrectedScheme | DegreeBlend | ColumnGroups:
         """The corrected fit behind ``score`` and the lower derivatives."""
         scheme = self._fitted()
-        if isinstance(scheme, (CorrectedScheme, ColumnGroups)):
+        if isinstance(scheme, LOCAL_FITS):
             return scheme
         if isinstance(scheme, GriddedScheme) and scheme.fallback is not None:
             return scheme.fallback
@@ -462,7 +473,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             From one solve per query (or per anchor).
         """
         scheme = self._fitted()
-        if not isinstance(scheme, CorrectedScheme):
+        if not isinstance(scheme, LOCAL_FITS):
             raise ValueError("predict_derivatives needs scheme='corrected'")
         q = self._queries(X)
         alphas = _check_orders(orders, q.shape[1])
@@ -470,7 +481,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
 
     def _partials(self, X: Any, orders: IntArray) -> tuple[FloatArray, FloatArray]:
         scheme = self._fitted()
-        if not isinstance(scheme, CorrectedScheme):
+        if not isinstance(scheme, LOCAL_FITS):
             raise ValueError("partial derivatives need scheme='corrected'")
         q = self._queries(X)
         return q, scheme.evaluate(q, orders, need_norm=False).values

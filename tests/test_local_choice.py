@@ -178,3 +178,36 @@ def test_undersampled_oscillation_is_reported():
     case = CASES["undersampled_periodic"]()
     with pytest.warns(Sph3learnWarning, match="residuals of the noise estimate are correlated"):
         ThirdDerivativeEstimator().fit(case.x, case.f)
+
+
+def test_noisy_nd_columns_choose_their_own_neighbourhood():
+    # two 2-D fields of different scales and noise 1e-3: each column's K is the one it
+    # gets alone (joint, the rougher field set K for both)
+    rng = np.random.default_rng(0)
+    X = rng.uniform(size=(3000, 2))
+    smooth = np.sin(2 * X[:, 0]) * np.cos(3 * X[:, 1])
+    rough = np.sin(8 * X[:, 0]) * np.cos(6 * X[:, 1])
+    Y = np.column_stack([smooth, rough]) + 1e-3 * rng.normal(size=(3000, 2))
+    est = ThirdDerivativeEstimator().fit(X, Y)
+    joint = est.predict_partials(X[::60])
+    for c in range(2):
+        alone = ThirdDerivativeEstimator().fit(X, Y[:, c])
+        assert est.neighbours_[c] == alone.neighbours_
+        np.testing.assert_allclose(joint[..., c], alone.predict_partials(X[::60]), rtol=1e-12)
+    assert est.neighbours_[0] > 2 * est.neighbours_[1]  # measured 1817 against 489
+
+
+def test_lower_derivatives_and_score_work_on_the_local_choice():
+    # the default fit of noisy 1-D data is a blend of degrees (or a group per column):
+    # predict_derivatives and score must serve it as they serve one setting
+    x = np.linspace(0, 1, 400)
+    y = np.sin(6 * x) + 1e-3 * np.random.default_rng(0).normal(size=400)
+    est = ThirdDerivativeEstimator().fit(x, y)
+    d = est.predict_derivatives(x[50:-50:50])
+    q = x[50:-50:50]
+    np.testing.assert_allclose(d[:, 0], np.sin(6 * q), atol=1e-3)
+    np.testing.assert_allclose(d[:, 1], 6 * np.cos(6 * q), atol=2e-2)
+    np.testing.assert_allclose(d[:, 3], est.predict(q), rtol=1e-12)
+    assert est.score(x, y) > 0.999
+    both = ThirdDerivativeEstimator().fit(x, np.column_stack([y, 2 * y]))
+    assert both.predict_derivatives(q).shape == (len(q), 4, 2)

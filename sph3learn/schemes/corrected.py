@@ -71,6 +71,10 @@ UNRESOLVED_CORRELATION = 0.0
 """Lag-1 correlation of pilot residuals above which the noise estimate is warned about
 (:func:`sph3learn.selection.noise.residual_correlation`; white noise: about -0.3)."""
 
+MAX_ND_COLUMNS = 16
+"""Noisy N-D data: columns up to which each column chooses its own ``(K, degree)``
+(each choice climbs its own ``K`` ladder)."""
+
 DEFAULT_DEGREE_ND = {2: 6, 3: 5}
 """Default total degree per dimension on exact N-D data (4 beyond 3-D)."""
 
@@ -532,8 +536,12 @@ def _check_enough(n: int, dim: int, degree: int) -> None:
 
 def _fit_nd(
     p: ParticleSet, h: float | str, degree: int | str, window: str, n_jobs: int
-) -> CorrectedScheme:
-    """N-D: a ball of radius ``h``, or ``K`` nearest (Lepskii's ``K`` on noisy data)."""
+) -> CorrectedScheme | ColumnGroups:
+    """N-D: a ball of radius ``h``, or ``K`` nearest (Lepskii's ``K`` on noisy data).
+
+    Noisy data with several columns: each column chooses its own ``(K, degree)``
+    (up to :data:`MAX_ND_COLUMNS` columns; beyond, one joint choice and a warning).
+    """
     dim = p.dim
     noise = estimate_noise(p, window) if h == "auto" else None
     choice: NeighbourChoice | None = None
@@ -542,6 +550,17 @@ def _fit_nd(
         if degree == "auto":  # the noisy candidates the dimension can afford
             degrees = tuple(d for d in degrees if query_cost(dim, d) <= QUERY_FLOPS) or (3,)
         _check_enough(p.n, dim, min(degrees))
+        k = p.f.shape[1]
+        if 1 < k <= MAX_ND_COLUMNS:
+            return _per_column_nd(p, noise, degrees, window, n_jobs)
+        if k > MAX_ND_COLUMNS:
+            warnings.warn(
+                f"{k} columns of noisy {dim}-D data share one choice of K and degree (each "
+                f"column chooses its own up to {MAX_ND_COLUMNS} columns): a column that needs "
+                "a smaller K than the others is over-smoothed; fit such columns separately",
+                Sph3learnWarning,
+                stacklevel=5,
+            )
         choice = select_neighbours_lepskii(p.tree, p.x, p.f, noise, degrees, window)
         degree_used, neighbours = choice.degree, choice.neighbours
     else:
@@ -555,13 +574,49 @@ def _fit_nd(
             p, float(h), degree_used, window, radius=float(h), noise=noise, n_jobs=n_jobs,
             user_h=True,
         )  # fmt: skip
+    return _knn_scheme(p, degree_used, neighbours, choice, noise, window, n_jobs)
+
+
+def _knn_scheme(
+    p: ParticleSet,
+    degree: int,
+    neighbours: int,
+    choice: NeighbourChoice | None,
+    noise: FloatArray | None,
+    window: str,
+    n_jobs: int,
+) -> CorrectedScheme:
+    """The ``K``-nearest scheme; ``h`` is the median ``K``-th-neighbour distance."""
     sample = p.x[np.linspace(0, p.n - 1, min(p.n, 256)).astype(np.intp)]
     radius, _ = p.tree.query(sample, k=[neighbours])
     typical = float(np.median(radius))
     scheme = CorrectedScheme(
-        p, typical, degree_used, window, neighbours=neighbours, choice=choice, noise=noise,
+        p, typical, degree, window, neighbours=neighbours, choice=choice, noise=noise,
         n_jobs=n_jobs,
     )  # fmt: skip
     lattice = Lattice.for_box(p.lower, p.upper, typical)
     scheme.anchored = scheme.neighbourhood().anchors_pay(lattice.nodes)
     return scheme
+
+
+def _per_column_nd(
+    p: ParticleSet, noise: FloatArray, degrees: tuple[int, ...], window: str, n_jobs: int
+) -> CorrectedScheme | ColumnGroups:
+    """Noisy N-D columns: ``(K, degree)`` per column; columns that agree share a scheme."""
+    choices = [
+        select_neighbours_lepskii(p.tree, p.x, p.f[:, c : c + 1], noise[c : c + 1], degrees, window)
+        for c in range(p.f.shape[1])
+    ]
+    groups: dict[tuple[int, int], list[int]] = {}
+    for c, ch in enumerate(choices):
+        groups.setdefault((ch.degree, ch.neighbours), []).append(c)
+    schemes = []
+    for (deg, k), cols in groups.items():
+        idx = np.array(cols, dtype=np.intp)
+        sub = p if len(groups) == 1 else p.with_columns(idx)
+        schemes.append(
+            (idx, _knn_scheme(sub, deg, k, choices[cols[0]], noise[idx], window, n_jobs))
+        )
+    if len(schemes) == 1:
+        return schemes[0][1]
+    return ColumnGroups(p, schemes, noise)
