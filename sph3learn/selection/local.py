@@ -135,6 +135,57 @@ def local_levels(est: FloatArray, stoch: FloatArray, kappa: float) -> IntArray:
     return levels
 
 
+def extend_end_levels(
+    x: FloatArray,
+    probes: FloatArray,
+    hs: FloatArray,
+    levels: IntArray,
+    est: FloatArray,
+    stoch: FloatArray,
+    kappa: float,
+) -> IntArray:
+    """End knots take the level of the nearest interior knot where that estimate agrees.
+
+    At a knot whose window reaches an end the narrow one-sided estimates are very
+    noisy, and among the many nested comparisons one often rejects by chance.
+    Such a knot takes the level ``L_j`` of the nearest knot ``j`` whose window
+    stays inside the data, if ``L_j`` is higher and its estimate agrees with the
+    knot's own Lepskii estimate, ``|f_{L_j} - f_{L_i}| <= kappa s_{L_i}``.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted positions.
+    probes : ndarray (P,)
+        Knot positions.
+    hs : ndarray (L,)
+        The ``h`` ladder.
+    levels : ndarray (P, k) of int
+        Lepskii levels per knot and column.
+    est, stoch : ndarray (L, P, k)
+        Ladder estimates and stochastic errors.
+    kappa : float
+        Agreement threshold.
+
+    Returns
+    -------
+    ndarray (P, k) of int
+    """
+    out = levels.copy()
+    room = np.minimum(probes - x[0], x[-1] - probes)
+    for c in range(levels.shape[1]):
+        inside = room >= TAPER * hs[levels[:, c]]
+        if not inside.any():
+            continue
+        interior = np.flatnonzero(inside)
+        for i in np.flatnonzero(~inside):
+            j = interior[np.argmin(np.abs(interior - i))]
+            lj, li = levels[j, c], levels[i, c]
+            if lj > li and np.abs(est[lj, i, c] - est[li, i, c]) <= kappa * stoch[li, i, c]:
+                out[i, c] = lj
+    return out
+
+
 def select_local_lepskii(
     x: FloatArray,
     f: FloatArray,
@@ -203,6 +254,7 @@ def select_local_lepskii(
         levels = median_filter(
             local_levels(est, stoch, kappa), size=(LEVEL_SMOOTHING, 1), mode="mirror"
         )
+        levels = extend_end_levels(x, probes, hs, levels, est, stoch, kappa)
         lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
         for c in range(k):
             candidates[c] += _candidates(
