@@ -47,6 +47,13 @@ IntArray = NDArray[np.intp]
 LEVEL_SMOOTHING = 5
 """Probes in the running median of the Lepskii levels."""
 
+REFERENCE_PARTICLES = 4
+"""Windows of fewer than this many particles per basis function are no reference of
+the local Lepskii comparisons (their noise excursions persist over nested levels)."""
+
+LEPSKII_SPAN = 8
+"""Narrower ladder levels each level is compared with (ratio 1.2^8 = 4.3 in h)."""
+
 
 @dataclass(frozen=True)
 class ColumnChoice:
@@ -107,8 +114,16 @@ class ColumnChoice:
         return BandwidthChoice(profile.typical, self.degree, self.expected_error, profile=profile)
 
 
-def local_levels(est: FloatArray, stoch: FloatArray, kappa: float) -> IntArray:
-    """Per probe and column, the last level that agrees with every narrower one.
+def local_levels(
+    est: FloatArray, stoch: FloatArray, kappa: float, span: int | None = None, first: int = 0
+) -> IntArray:
+    """Per probe and column, the last level that agrees with the narrower ones.
+
+    With ``span`` a level is compared with the ``span`` levels below it only: a
+    narrow level whose noise happens to exceed ``kappa s_j`` would otherwise
+    reject every later level once they converge, and over a long ladder one of
+    many narrow levels nearly always does (at one probe; the global rule's
+    median over probes absorbs it).
 
     Parameters
     ----------
@@ -116,6 +131,11 @@ def local_levels(est: FloatArray, stoch: FloatArray, kappa: float) -> IntArray:
         Estimates and stochastic errors on a ladder of ``L`` widening windows.
     kappa : float
         Agreement threshold in units of the stochastic error.
+    span : int, optional
+        Narrower levels each level is compared with (all when ``None``).
+    first : int
+        Levels below ``first`` are no reference (a window of a few particles
+        has noise excursions that persist over the next nested levels).
 
     Returns
     -------
@@ -127,10 +147,12 @@ def local_levels(est: FloatArray, stoch: FloatArray, kappa: float) -> IntArray:
     >>> local_levels(est, np.ones_like(est), kappa=1.0).tolist()
     [[2, 0]]
     """
-    levels = np.zeros(est.shape[1:], dtype=np.intp)
+    levels = np.full(est.shape[1:], min(first, len(est) - 1), dtype=np.intp)
     alive = np.ones(est.shape[1:], dtype=bool)
-    for k in range(1, len(est)):
-        alive &= np.all(np.abs(est[k][None] - est[:k]) <= kappa * stoch[:k], axis=0)
+    span = len(est) if span is None else span
+    for k in range(first + 1, len(est)):
+        j = max(first, k - span)
+        alive &= np.all(np.abs(est[k][None] - est[j:k]) <= kappa * stoch[j:k], axis=0)
         levels[alive] = k
     return levels
 
@@ -146,11 +168,12 @@ def extend_end_levels(
 ) -> IntArray:
     """End knots take the level of the nearest interior knot where that estimate agrees.
 
-    At a knot whose window reaches an end the narrow one-sided estimates are very
-    noisy, and among the many nested comparisons one often rejects by chance.
-    Such a knot takes the level ``L_j`` of the nearest knot ``j`` whose window
-    stays inside the data, if ``L_j`` is higher and its estimate agrees with the
-    knot's own Lepskii estimate, ``|f_{L_j} - f_{L_i}| <= kappa s_{L_i}``.
+    At a knot within a typical window (the median level's) of an end the narrow
+    one-sided estimates are very noisy, and among the many nested comparisons
+    one often rejects by chance.  Such a knot takes the level ``L_j`` of the
+    nearest knot ``j`` beyond that distance, if ``L_j`` is higher and its
+    estimate agrees with the knot's own Lepskii estimate,
+    ``|f_{L_j} - f_{L_i}| <= kappa s_{L_i}``.
 
     Parameters
     ----------
@@ -174,7 +197,8 @@ def extend_end_levels(
     out = levels.copy()
     room = np.minimum(probes - x[0], x[-1] - probes)
     for c in range(levels.shape[1]):
-        inside = room >= TAPER * hs[levels[:, c]]
+        typical = hs[int(np.median(levels[:, c]))]  # end knots: within a typical window
+        inside = room >= TAPER * typical
         if not inside.any():
             continue
         interior = np.flatnonzero(inside)
@@ -251,8 +275,12 @@ def select_local_lepskii(
         # a probe alone that stops early is noise (its neighbours' windows see the same
         # function): the running median over LEVEL_SMOOTHING probes keeps features
         # that several adjacent probes see
+        windows = 2 * TAPER * hs / (float(x[-1] - x[0]) / (len(x) - 1))
+        first = min(int(np.searchsorted(windows, REFERENCE_PARTICLES * (p + 1))), len(hs) - 1)
         levels = median_filter(
-            local_levels(est, stoch, kappa), size=(LEVEL_SMOOTHING, 1), mode="mirror"
+            local_levels(est, stoch, kappa, LEPSKII_SPAN, first),
+            size=(LEVEL_SMOOTHING, 1),
+            mode="mirror",
         )
         levels = extend_end_levels(x, probes, hs, levels, est, stoch, kappa)
         lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
@@ -312,18 +340,31 @@ def _candidates(
 
 
 def _combine(probes: FloatArray, options: list[tuple[int, FloatArray, FloatArray]]) -> ColumnChoice:
-    """Per knot, the degree of smallest error (median-smoothed along the knots)."""
-    errors = np.stack([err for _, _, err in options])  # (D, P)
-    pick = np.argmin(np.where(np.isfinite(errors), errors, np.inf), axis=0)
-    pick = median_filter(pick, size=LEVEL_SMOOTHING, mode="mirror")
+    """Per knot, the option of smallest error (median-smoothed along the knots).
+
+    A smoothed pick that is not allowed at its knot (infinite error) falls back
+    to that knot's own best.  Each part's ``h(x)`` keeps its own ``h`` at the
+    knots that use it and takes the used ``h`` at the others: between two knots
+    the blend evaluates both parts, and a part's ``h`` from a knot that did not
+    choose it (an early Lepskii stop of that degree) must not enter there.
+    """
+    errors = np.where(np.isfinite(np.stack([err for _, _, err in options])), 0.0, np.inf)
+    errors = errors + np.nan_to_num(np.stack([err for _, _, err in options]), posinf=0.0)
+    own = np.argmin(errors, axis=0)
+    cols = np.arange(len(probes))
+    pick = median_filter(own, size=LEVEL_SMOOTHING, mode="mirror")
+    pick = np.where(np.isfinite(errors[pick, cols]), pick, own)
     used = np.unique(pick)
     remap = np.full(len(options), -1)
     remap[used] = np.arange(len(used))
-    parts = tuple((options[d][0], HProfile(probes, options[d][1])) for d in used)
-    chosen = errors[pick, np.arange(len(probes))]
+    h_used = np.array([options[d][1][i] for i, d in enumerate(pick)])
+    parts = tuple(
+        (options[d][0], HProfile(probes, np.where(pick == d, options[d][1], h_used))) for d in used
+    )
+    chosen = errors[pick, cols]
     key = tuple(
         [len(used), *pick.tolist()]
-        + [int(v) for d in used for v in np.round(np.log(options[d][1]) * 1e6)]
+        + [int(v) for _, prof in parts for v in np.round(np.log(prof.h) * 1e6)]
     )
     return ColumnChoice(probes, parts, remap[pick], float(np.median(chosen)), key)
 

@@ -391,7 +391,7 @@ class NoiseProfile:
         return NoiseProfile(self.knots, self.sigma[:, cols])
 
 
-PROFILE_WINDOW = 51
+PROFILE_WINDOW = 201
 """Knots in the running median of :meth:`NoiseProfile.from_residuals`."""
 
 CORRELATION_PAIRS = 5000
