@@ -51,6 +51,9 @@ REFERENCE_PARTICLES = 4
 """Windows of fewer than this many particles per basis function are no reference of
 the local Lepskii comparisons (their noise excursions persist over nested levels)."""
 
+PICK_TOLERANCE = 4.0
+"""A smoothed choice may be at most this much worse at its knot than the knot's best."""
+
 LEPSKII_SPAN = 8
 """Narrower ladder levels each level is compared with (ratio 1.2^8 = 4.3 in h)."""
 
@@ -342,8 +345,9 @@ def _candidates(
 def _combine(probes: FloatArray, options: list[tuple[int, FloatArray, FloatArray]]) -> ColumnChoice:
     """Per knot, the option of smallest error (median-smoothed along the knots).
 
-    A smoothed pick that is not allowed at its knot (infinite error) falls back
-    to that knot's own best.  Each part's ``h(x)`` keeps its own ``h`` at the
+    A smoothed pick that is not allowed at its knot (infinite error), or whose
+    error there exceeds :data:`PICK_TOLERANCE` times the knot's own best, falls
+    back to that knot's own best.  Each part's ``h(x)`` keeps its own ``h`` at the
     knots that use it and takes the used ``h`` at the others: between two knots
     the blend evaluates both parts, and a part's ``h`` from a knot that did not
     choose it (an early Lepskii stop of that degree) must not enter there.
@@ -353,7 +357,9 @@ def _combine(probes: FloatArray, options: list[tuple[int, FloatArray, FloatArray
     own = np.argmin(errors, axis=0)
     cols = np.arange(len(probes))
     pick = median_filter(own, size=LEVEL_SMOOTHING, mode="mirror")
-    pick = np.where(np.isfinite(errors[pick, cols]), pick, own)
+    # the smoothed pick stands unless it is far worse at its knot than the knot's own best
+    worse = errors[pick, cols] > PICK_TOLERANCE * errors[own, cols]
+    pick = np.where(np.isfinite(errors[pick, cols]) & ~worse, pick, own)
     used = np.unique(pick)
     remap = np.full(len(options), -1)
     remap[used] = np.arange(len(used))
