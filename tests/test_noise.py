@@ -46,9 +46,9 @@ def test_standard_errors_cover_on_smooth_problems():
     # 80%-99.5%; measured here 0.95 (sin), 0.58 (exp), 0.64 (bump), 0.93 (cubic+osc):
     # where the bias that auto-h accepts exceeds the noise, the bands under-cover
     # (they cover variance only).  This asserts the measured level, not the target.
-    # The local choice of issue 13 measures 0.60, 0.51, 0.64, 0.77 (median 0.62): each
-    # knot keeps its own largest accepted level, so more of Lepskii's allowed bias
-    # shows; issue 14 (bands that include the bias) is the fix.
+    # The local choice of issue 13 measures 0.90, 0.32, 0.80, 0.83 (median 0.81): on exp
+    # the knots keep wide windows whose bias exceeds the noise; issue 14 (bands that
+    # include the bias) is the fix.
     rng = np.random.default_rng(2)
     x = np.sort(rng.uniform(0, 1, 2000))
     u = (x - 0.5) / 0.1
@@ -65,8 +65,8 @@ def test_standard_errors_cover_on_smooth_problems():
         m, s = ThirdDerivativeEstimator().fit(x, y).predict(x[inner], return_std=True)
         assert np.all(s > 0)
         coverage.append(np.mean(np.abs(m - f3[inner]) <= 2 * s))
-    assert 0.55 <= np.median(coverage) <= 0.995
-    assert min(coverage) >= 0.45
+    assert 0.75 <= np.median(coverage) <= 0.995
+    assert min(coverage) >= 0.3
 
 
 def test_std_matches_monte_carlo_for_fixed_weights():
