@@ -328,6 +328,40 @@ def residual_error(r: LocalEstimate, f_at: FloatArray, spacing: float) -> FloatA
     return np.maximum(misfit - floor, 0.0) / spacing**3
 
 
+def noisy_ladder(
+    x: FloatArray, f: FloatArray, probes: FloatArray, degree: int, spec: LadderSpec
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """The noisy rules' ladder of one degree: ``h`` (ratio 1.2), estimates, stochastic errors.
+
+    Levels below the first whose every probe could be fitted are dropped.
+
+    Parameters
+    ----------
+    x, f : ndarray (n,), (n, k)
+        Sorted distinct positions and samples.
+    probes : ndarray (P,)
+        Probe positions.
+    degree : int
+        Polynomial degree.
+    spec : LadderSpec
+        Noise, window and counts.
+
+    Returns
+    -------
+    (hs (L,), est (L, P, k), stoch (L, P, k)), or None
+        ``None`` with too few particles for the degree or no usable level.
+    """
+    if len(x) < 2 * min_particles(degree):
+        return None
+    hs = h_ladder(x, degree, ratio=1.2)
+    est, stoch = ladder_estimates(x, f, probes, hs, degree, spec)
+    valid = np.all(np.isfinite(est), axis=(1, 2))
+    if not valid.any():
+        return None
+    first = int(np.argmax(valid))
+    return hs[first:], est[first:], stoch[first:]
+
+
 def window_counts(
     x: FloatArray, queries: FloatArray, h: float | FloatArray, cap: int | None
 ) -> FloatArray:

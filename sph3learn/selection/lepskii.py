@@ -21,8 +21,7 @@ from .ladder import (
     N_PROBES,
     BandwidthChoice,
     LadderSpec,
-    h_ladder,
-    ladder_estimates,
+    noisy_ladder,
     probe_indices,
     stochastic_error,
 )
@@ -136,15 +135,10 @@ def select_bandwidth_lepskii(
     best: BandwidthChoice | None = None
     ladders: dict[int, dict[str, FloatArray]] = {}
     for p in degrees:
-        if len(x) < 2 * min_particles(p):
+        ladder = noisy_ladder(x, f, probes, p, LadderSpec(sig, window, counts=counts))
+        if ladder is None:
             continue
-        hs = h_ladder(x, p, ratio=1.2)
-        est, stoch = ladder_estimates(x, f, probes, hs, p, LadderSpec(sig, window, counts=counts))
-        valid = np.all(np.isfinite(est), axis=(1, 2))
-        if not valid.any():
-            continue
-        first = int(np.argmax(valid))
-        est, stoch, hs = est[first:], stoch[first:], hs[first:]
+        hs, est, stoch = ladder
         k = int(np.quantile(lepskii_levels(est, stoch, kappa), quantile, method="lower"))
         ladders[p] = {"h": hs, "error": np.median(stoch.max(axis=2), axis=1)}
         degree, err = p, float(np.median(stoch[k].max(axis=1))) * (1 + kappa)

@@ -33,8 +33,7 @@ from .ladder import (
     N_PROBES,
     BandwidthChoice,
     LadderSpec,
-    h_ladder,
-    ladder_estimates,
+    noisy_ladder,
     probe_indices,
     stochastic_error,
 )
@@ -266,15 +265,10 @@ def select_local_lepskii(
     # per candidate degree: (final degree, h per knot, error per knot) for every column
     candidates: list[list[tuple[int, FloatArray, FloatArray]]] = [[] for _ in range(k)]
     for p in degrees:
-        if len(x) < 2 * min_particles(p):
+        ladder = noisy_ladder(x, f, probes, p, LadderSpec(sig, window, counts=counts))
+        if ladder is None:
             continue
-        hs = h_ladder(x, p, ratio=1.2)
-        est, stoch = ladder_estimates(x, f, probes, hs, p, LadderSpec(sig, window, counts=counts))
-        valid = np.all(np.isfinite(est), axis=(1, 2))
-        if not valid.any():
-            continue
-        first = int(np.argmax(valid))
-        est, stoch, hs = est[first:], stoch[first:], hs[first:]
+        hs, est, stoch = ladder
         # a probe alone that stops early is noise (its neighbours' windows see the same
         # function): the running median over LEVEL_SMOOTHING probes keeps features
         # that several adjacent probes see
