@@ -201,8 +201,8 @@ def extend_end_levels(
     for c in range(levels.shape[1]):
         typical = hs[int(np.median(levels[:, c]))]  # end knots: within a typical window
         inside = room >= TAPER * typical
-        if not inside.any():
-            continue
+        if not inside.any():  # windows of half the span: the middle knots are the reference
+            inside = room >= room.max() * (1 - 1e-9)
         interior = np.flatnonzero(inside)
         for i in np.flatnonzero(~inside):
             j = interior[np.argmin(np.abs(interior - i))]
