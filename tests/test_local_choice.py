@@ -98,11 +98,17 @@ def test_outliers_cost_little_against_the_outlier_free_fit():
 def test_clipping_warns_and_can_be_switched_off():
     case = CASES["heavy_tails_outliers"]()
     with pytest.warns(Sph3learnWarning, match="clipped as outliers"):
-        ThirdDerivativeEstimator().fit(case.x, case.f)
+        clipped = ThirdDerivativeEstimator().fit(case.x, case.f)
     with warnings.catch_warnings():
         warnings.simplefilter("error", Sph3learnWarning)
         kept = ThirdDerivativeEstimator(outliers="keep").fit(case.x, case.f)
-    assert kept.h_ < 0.2  # every sample as given: the outliers shrink the windows
+    # every sample as given, and sigma(x) / return_std count the outliers' spread
+    np.testing.assert_array_equal(kept.particles_.f[:, 0], case.f)  # x is a sorted grid
+    assert not np.array_equal(clipped.particles_.f, kept.particles_.f)
+    assert kept.noise_std_ > 3 * clipped.noise_std_  # measured 6.6e-3 against 1.2e-3
+    _, s_kept = kept.predict(case.x[::50], return_std=True)
+    _, s_clip = clipped.predict(case.x[::50], return_std=True)
+    assert np.median(s_kept) > np.median(s_clip)
 
 
 def test_gaussian_noise_is_not_clipped_with_a_warning():

@@ -28,6 +28,8 @@ from .windows import TAPER
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
+EPS = np.finfo(np.float64).eps
+
 UNIFORM_RTOL = 1e-13
 """Largest deviation from ``x_0 + i dx``, per ``dx``, of a grid the filter may serve."""
 
@@ -37,6 +39,10 @@ FILTER_RTOL = 1e-9
 MIN_NODES = 64
 """Fewer interior queries than this are not worth the filter's set-up."""
 
+SPARSE_NODES = 8
+"""The filter reads every sample between the first and last node: it is used only
+while that span is at most this many times the number of nodes."""
+
 
 def interior_nodes(x: FloatArray, queries: FloatArray, h: float) -> tuple[IntArray, IntArray, int]:
     """Queries that are grid nodes whose window lies inside the data.
@@ -44,7 +50,8 @@ def interior_nodes(x: FloatArray, queries: FloatArray, h: float) -> tuple[IntArr
     Parameters
     ----------
     x : ndarray (n,)
-        Sorted positions (checked for uniformity here).
+        Sorted positions on a grid (checked for uniformity to rounding over the
+        windows of the returned nodes only).
     queries : ndarray (Q,)
         Query positions.
     h : float
@@ -71,17 +78,20 @@ def interior_nodes(x: FloatArray, queries: FloatArray, h: float) -> tuple[IntArr
     if n < 3:
         return empty, empty, 0
     dx = (x[-1] - x[0]) / (n - 1)
-    ideal = x[0] + np.arange(n) * dx
-    if (
-        not np.max(np.abs(x - ideal))
-        <= UNIFORM_RTOL * dx + 8 * np.finfo(float).eps * np.abs(x).max()
-    ):
-        return empty, empty, 0
     reach = int(np.floor(TAPER * min(h, 0.5 * (x[-1] - x[0])) / dx * (1 + 1e-12)))
     node = np.rint((queries - x[0]) / dx).astype(np.intp)
     on = (node >= reach + 1) & (node <= n - 2 - reach)
     on &= np.abs(queries - x[np.clip(node, 0, n - 1)]) <= 4 * np.finfo(float).eps * np.abs(queries)
     rows = np.flatnonzero(on)
+    if len(rows) == 0:
+        return empty, empty, 0
+    # uniform to rounding over the windows the nodes use (not the whole grid: a few
+    # queries must not touch every particle)
+    lo, hi = int(node[rows].min()) - reach - 1, int(node[rows].max()) + reach + 1
+    span = x[lo : hi + 1]
+    ideal = x[0] + np.arange(lo, hi + 1) * dx
+    if not np.max(np.abs(span - ideal)) <= UNIFORM_RTOL * dx + 8 * EPS * np.abs(span).max():
+        return empty, empty, 0
     return rows, node[rows], reach
 
 
@@ -140,11 +150,12 @@ def grid_filter_estimate(
     for other in (filters[0], filters[2]):
         if np.any(np.abs(other - middle).max(axis=0) > FILTER_RTOL * scale):
             return None
+    start, stop = first + offset, last + top + 1  # the samples the nodes' windows read
     values = np.empty((len(nodes), len(orders), f.shape[1]))
     for t in range(len(orders)):
         for c in range(f.shape[1]):
-            full = np.correlate(f[:, c], middle[:, t], mode="valid")  # node i at i + offset
-            values[:, t, c] = full[nodes + offset]
+            full = np.correlate(f[start:stop, c], middle[:, t], mode="valid")  # node i at i - first
+            values[:, t, c] = full[nodes - first]
     norm = None
     if need_norm:
         norm = np.broadcast_to(np.sqrt(np.sum(middle**2, axis=0)), (len(nodes), len(orders)))

@@ -37,7 +37,7 @@ class ColumnGroups:
     ----------
     particles : ParticleSet
         The fitted particles (all columns).
-    groups : list of (ndarray of int, CorrectedScheme)
+    groups : list of (ndarray of int, CorrectedScheme or DegreeBlend)
         Column indices and the scheme fitted to them.
     noise : ndarray (k,)
         Noise standard deviation per column.
@@ -48,7 +48,7 @@ class ColumnGroups:
     """
 
     particles: ParticleSet
-    groups: list[tuple[IntArray, CorrectedScheme]]
+    groups: list[tuple[IntArray, CorrectedScheme | DegreeBlend]]
     noise: FloatArray = field(repr=False)
     frame: QueryFrame | None = field(default=None, repr=False)
     neighbours: None = None
@@ -241,7 +241,15 @@ class DegreeBlend:
         SparseWeights
         """
         share = self.choice.shares(queries[:, 0])
-        total = sparse.csr_array((len(queries), self.particles.n))
+        Q = len(queries)
+        total = sparse.csr_array((Q, self.particles.n))
         for d, part in enumerate(self.parts):
-            total = total + sparse.diags_array(share[:, d]) @ part.weights(queries, order).matrix()
+            rows = np.flatnonzero(share[:, d] > 0)  # as evaluate: only where the part counts
+            if len(rows) == 0:
+                continue
+            W = part.weights(queries[rows], order).matrix()
+            place = sparse.csr_array(
+                (share[rows, d], (rows, np.arange(len(rows)))), shape=(Q, len(rows))
+            )
+            total = total + place @ W
         return SparseWeights((sparse.csr_array(total),))

@@ -29,7 +29,7 @@ from scipy.stats import norm
 
 from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights
-from ..local.convolve1d import MIN_NODES, grid_filter_estimate, interior_nodes
+from ..local.convolve1d import MIN_NODES, SPARSE_NODES, grid_filter_estimate, interior_nodes
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, default_neighbours
 from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
@@ -263,13 +263,15 @@ class CorrectedScheme:
         """Interior nodes of a uniform grid at a fixed ``h``: one correlation
         (:mod:`sph3learn.local.convolve1d`); ``None`` where it does not apply."""
         p = self.particles
-        if p.dim != 1 or self.profile is not None or p.counts is not None:
+        if len(queries) < MIN_NODES or p.dim != 1 or self.profile is not None:
+            return None
+        if p.counts is not None:
             return None
         if self.max_neighbours is not None or p.grid is None:
             return None
         rows, nodes, _ = interior_nodes(p.x1, queries[:, 0], self.h)
-        if len(rows) < MIN_NODES:
-            return None
+        if len(rows) < MIN_NODES or np.ptp(nodes) > SPARSE_NODES * len(rows):
+            return None  # few or scattered nodes: per-node fits read fewer samples
         fit = FitSettings(self.degree, self.window)
         orders_1d = tuple(int(o) for o in orders[:, 0])
         est = grid_filter_estimate(p.x1, p.f, nodes, self.h, fit, orders_1d, need_norm)
@@ -434,11 +436,12 @@ def fit_corrected(
     if h == "auto":
         noise = estimate_noise(p, window)
         profile = None
+        cleaned = None
         if np.any(noise > 0):
             _warn_unresolved(residual_correlation(p.x1, p.f, window, p.counts), noise)
-        cleaned = prefit_clip(p.x1, p.f, window, p.counts) if np.any(noise > 0) else None
+            cleaned = prefit_clip(p.x1, p.f, window, p.counts, clip=outliers == "clip")
         if cleaned is not None:
-            if outliers == "clip" and cleaned.moved:  # outliers would collapse h
+            if cleaned.moved:  # outliers would collapse h
                 p = p.with_samples(cleaned.f)
                 _warn_clipped(cleaned.moved, p.f.size)
             noise = noise * cleaned.tails  # heavy tails: the median-based sigma is too small
@@ -486,17 +489,17 @@ def _fit_local_1d(
     schemes: list[tuple[IntArray, CorrectedScheme | DegreeBlend]] = []
     for cols, choice in groups:
         sub = p if len(groups) == 1 else p.with_columns(cols)
+        sub_noise = None if profile is None else profile.columns(cols)
         parts = [
             CorrectedScheme(
                 sub, prof.typical, deg, window, choice=choice.as_bandwidth(), noise=noise[cols],
                 n_jobs=n_jobs, profile=None if prof.constant else prof, noise_profile=sub_noise,
             )
             for deg, prof in choice.parts
-            for sub_noise in [None if profile is None else profile.columns(cols)]
         ]  # fmt: skip
         one = (
             parts[0] if len(parts) == 1
-            else DegreeBlend(sub, parts, choice, noise[cols], noise_profile=parts[0].noise_profile)
+            else DegreeBlend(sub, parts, choice, noise[cols], noise_profile=sub_noise)
         )  # fmt: skip
         schemes.append((cols, one))
     if len(schemes) == 1:

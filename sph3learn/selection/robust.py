@@ -128,7 +128,11 @@ def clip_residuals(
 
 
 def prefit_clip(
-    x: FloatArray, f: FloatArray, window: str = "triweight", counts: FloatArray | None = None
+    x: FloatArray,
+    f: FloatArray,
+    window: str = "triweight",
+    counts: FloatArray | None = None,
+    clip: bool = True,
 ) -> Cleaned | None:
     """The default clip before the choice (module docstring): two pilot passes.
 
@@ -140,6 +144,9 @@ def prefit_clip(
         Window of the pilot fits.
     counts : ndarray (n,), optional
         Multiplicities of merged duplicates.
+    clip : bool
+        ``False`` (``outliers="keep"``): nothing is replaced, and ``sigma(x)`` and
+        the tail factor describe the samples as given, outliers included.
 
     Returns
     -------
@@ -158,5 +165,10 @@ def prefit_clip(
         if cleaned.moved == 0:
             break
         out = cleaned.f
+    if not clip:  # the samples as given: the tails of the unclipped residuals
+        z = (f - pilot) * (1.0 if counts is None else np.sqrt(counts)[:, None])
+        local = np.where(cleaned.scale > 0, cleaned.scale, 1.0)
+        tails = np.maximum(np.sqrt(np.mean((z / local) ** 2, axis=0)), 1.0)
+        cleaned = Cleaned(f, 0, tails, cleaned.scale)
     profile = NoiseProfile.from_residuals(x, cleaned.f, h, fit, cleaned.tails)
     return replace(cleaned, noise=profile)
