@@ -247,6 +247,29 @@ class ParticleSet:
         out.f = f
         return out
 
+    def with_positions(self, x1: FloatArray) -> ParticleSet:
+        """The same samples at 1-D positions ``x1 (n,)`` (sorted; e.g. rounding undone).
+
+        The bounds stay those of both position sets together, so a query at a
+        given end is still inside the data.
+
+        Parameters
+        ----------
+        x1 : ndarray (n,)
+            New sorted distinct positions, one per particle.
+
+        Returns
+        -------
+        ParticleSet
+        """
+        out = copy.copy(self)
+        for cached in ("grid", "volumes", "tree", "mean_spacing"):
+            out.__dict__.pop(cached, None)
+        out.x = np.asarray(x1, dtype=np.float64).reshape(-1, 1).copy()
+        out.lower = np.minimum(self.lower, out.x[0])
+        out.upper = np.maximum(self.upper, out.x[-1])
+        return out
+
     def row_matrix(self) -> sparse.csr_array | None:
         """Sparse ``A (n, n_rows)`` with ``A @ f_rows`` the particles' (merged, sorted) samples.
 

@@ -49,6 +49,12 @@ from ..selection.noise import (
     noise_std_nd,
     residual_correlation,
 )
+from ..selection.positions import (
+    FLOOR_MATTERS,
+    apply_position_floor,
+    position_quantum,
+    restore_positions,
+)
 from ..selection.robust import CLIP, prefit_clip
 from .base import Estimate, QueryFrame, SparseWeights
 from .columns import ColumnGroups, DegreeBlend
@@ -328,6 +334,53 @@ def _warn_widened(reach: FloatArray, h: float, dim: int) -> None:
         )
 
 
+def _restore_rounded_positions(p: ParticleSet, window: str) -> ParticleSet:
+    """``p`` at its design's positions when x is a rounded regular design and ``f`` fits them.
+
+    :func:`~sph3learn.selection.positions.restore_positions` proposes the
+    design; it is used when the samples look exact there but not at the
+    rounded x (``f`` was computed before x was rounded), or, with noise either
+    way, when the residual noise level at least halves.  Otherwise ``p`` is
+    returned (``f`` computed at the rounded x is exact as given).
+    """
+    quantum = position_quantum(p.x1)
+    if quantum is None:
+        return p
+    restored = restore_positions(p.x1, quantum)
+    if restored is None or np.all(looks_exact(p.x1, p.f, window, p.counts)):
+        return p
+    moved = p.with_positions(restored)
+    if not np.all(looks_exact(moved.x1, moved.f, window, p.counts)):
+        before = noise_std(p.x1, p.f, window=window, counts=p.counts)
+        after = noise_std(moved.x1, moved.f, window=window, counts=p.counts)
+        if not np.all(after <= 0.5 * before):
+            return p
+    warnings.warn(
+        f"x is a regular design rounded to {float(np.median(quantum)):.3g}: the samples fit "
+        f"the unrounded design (moved by up to {float(np.abs(restored - p.x1).max()):.3g}) "
+        "far better than the rounded x, so h was chosen and the fit made there. Pass x at "
+        "full precision to silence this",
+        Sph3learnWarning,
+        stacklevel=5,
+    )
+    return moved
+
+
+def _warn_rounded_positions(ratio: FloatArray) -> None:
+    """Warn when the rounding of x dominates the noise (:mod:`sph3learn.selection.positions`)."""
+    raised = ratio > FLOOR_MATTERS
+    if not np.any(raised):
+        return
+    warnings.warn(
+        f"x is rounded (a few decimals, or float32): the rounding of x acts as noise "
+        f"|f'| q / sqrt(12) in f, {float(np.max(ratio[raised])):.3g}x the noise the residuals "
+        f"show, in {int(raised.sum())} of {len(ratio)} column(s); h was chosen for it. Pass x "
+        "at full precision for a more accurate third derivative",
+        Sph3learnWarning,
+        stacklevel=5,
+    )
+
+
 def _warn_unresolved(correlation: FloatArray, noise: FloatArray) -> None:
     """Warn when the noise pilots' residuals follow each other (signal read as noise)."""
     bad = np.flatnonzero((correlation > UNRESOLVED_CORRELATION) & (noise > 0))
@@ -434,6 +487,7 @@ def fit_corrected(
     noise = None
     choice: BandwidthChoice | None = None
     if h == "auto":
+        p = _restore_rounded_positions(p, window)
         noise = estimate_noise(p, window)
         profile = None
         cleaned = None
@@ -446,6 +500,9 @@ def fit_corrected(
                 _warn_clipped(cleaned.moved, p.f.size)
             noise = noise * cleaned.tails  # heavy tails: the median-based sigma is too small
             profile = cleaned.noise
+            if profile is not None:  # x written with few decimals or in float32
+                noise, profile, ratio = apply_position_floor(p.x1, p.f, noise, profile)
+                _warn_rounded_positions(ratio)
         if adapt == "local" and np.any(noise > 0):
             local = _fit_local_1d(p, noise, profile, degree, window, n_jobs)
             if local is not None:

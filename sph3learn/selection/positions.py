@@ -1,0 +1,243 @@
+"""Rounded positions: x written with few decimals, or stored in float32.
+
+A sample ``f_i = f(t_i)`` taken at a true position ``t_i`` but recorded at
+``x_i = t_i + d_i``, with ``d_i`` the rounding of ``t_i`` to a lattice of
+quantum ``q_i`` (``10^-D`` for ``D`` decimals; the float32 spacing of ``x_i``),
+carries the error
+
+.. math:: f(t_i) - f(x_i) \\approx -f'(x_i)\\, d_i, \\qquad
+    \\mathrm{sd} \\approx |f'(x_i)|\\, q_i / \\sqrt{12}.
+
+It is not white: on a regular design the rounding pattern repeats along x, so
+the pilot fits of :mod:`sph3learn.selection.noise` partly follow it and read a
+noise level far below its size, while a third derivative amplifies it by
+``h^-3``.  :func:`position_quantum` recognises such positions;
+:func:`position_noise` gives the floor ``|f'| q / sqrt(12)`` that the noise level
+``sigma(x)`` may not fall below.
+
+Positions on an exactly uniform grid are a design, not rounding (the grid
+itself lies on the lattice), and are not reported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .noise import NoiseProfile
+
+FloatArray = NDArray[np.float64]
+
+EPS = np.finfo(np.float64).eps
+MAX_DECIMALS = 12
+"""Most decimals :func:`position_quantum` tests."""
+
+LATTICE_TOL = 1e-6
+"""Largest distance of ``x 10^D`` from an integer, in lattice units beyond the
+float64 rounding of the product, for ``x`` to count as written with ``D`` decimals."""
+
+QUANTUM_SHARE = 0.1
+"""A lattice coarser than this share of the mean spacing is the sampling design
+(integer days, clock ticks), not the rounding of continuous positions."""
+
+SLOPE_STRIDE = 8
+"""Particles each side of the central difference that estimates ``|f'|``."""
+
+UNIFORM_RTOL = 1e-13
+"""Deviation from ``x_0 + i dx``, per ``dx``, below which x is a uniform grid (a design)."""
+
+
+def _uniform(x: FloatArray) -> bool:
+    n = len(x)
+    dx = (x[-1] - x[0]) / (n - 1)
+    ideal = x[0] + np.arange(n) * dx
+    return bool(np.max(np.abs(x - ideal)) <= UNIFORM_RTOL * dx + 8 * EPS * np.abs(x).max())
+
+
+def position_quantum(x: FloatArray) -> FloatArray | None:
+    """Rounding quantum ``q_i`` of each position, or ``None`` when x is not rounded.
+
+    ``x`` is *rounded* when every value lies on the decimal lattice ``10^-D``
+    for some ``D <= MAX_DECIMALS`` (to the float64 rounding of ``x 10^D``), or
+    is exactly representable in float32 -- and the lattice is finer than
+    :data:`QUANTUM_SHARE` of the mean spacing (coarser lattices are the
+    design), and ``x`` is not an exactly uniform grid.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted distinct positions.
+
+    Returns
+    -------
+    ndarray (n,) or None
+        ``q_i``: ``10^-D`` for decimals, the float32 spacing at ``x_i`` for
+        float32 positions.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 5000)
+    >>> float(position_quantum(np.round(t, 6))[0])
+    1e-06
+    >>> days = np.array([0.0, 1, 2, 4, 5, 7, 8, 9])  # a lattice coarser than the spacing
+    >>> position_quantum(t) is None, position_quantum(days) is None
+    (True, True)
+    """
+    n = len(x)
+    if n < 4:
+        return None
+    spacing = float(x[-1] - x[0]) / (n - 1)
+    if not spacing > 0 or _uniform(x):
+        return None
+    big = float(np.abs(x).max())
+    for decimals in range(MAX_DECIMALS + 1):  # the coarsest decimal lattice x lies on
+        quantum = 10.0**-decimals
+        if 8 * EPS * big / quantum > LATTICE_TOL:
+            break  # the product itself is no longer resolved to the tolerance
+        scaled = x / quantum
+        if np.all(np.abs(scaled - np.rint(scaled)) <= LATTICE_TOL + 8 * EPS * np.abs(scaled)):
+            return np.full(n, quantum) if quantum <= QUANTUM_SHARE * spacing else None
+    single = x.astype(np.float32)
+    if np.all(single.astype(np.float64) == x):
+        quantum32 = np.spacing(np.abs(single)).astype(np.float64)
+        if np.median(quantum32) <= QUANTUM_SHARE * spacing:
+            return quantum32
+    return None
+
+
+def position_noise(
+    x: FloatArray, f: FloatArray, quantum: FloatArray, rows: NDArray[np.intp]
+) -> FloatArray:
+    """The noise floor ``|f'(x_i)| q_i / sqrt(12)`` at particles ``rows``, per column.
+
+    ``f'`` is a central difference over :data:`SLOPE_STRIDE` particles each
+    side (one-sided at the ends): its error from the rounding itself is about
+    ``q / (SLOPE_STRIDE dx)`` relative, and noise in ``f`` inflates it only
+    where the floor is far below that noise anyway.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted positions.
+    f : ndarray (n, k)
+        Samples.
+    quantum : ndarray (n,)
+        From :func:`position_quantum`.
+    rows : ndarray (R,) of int
+        Particles to evaluate at.
+
+    Returns
+    -------
+    ndarray (R, k)
+    """
+    n = len(x)
+    lo = np.clip(rows - SLOPE_STRIDE, 0, n - 1)
+    hi = np.clip(rows + SLOPE_STRIDE, 0, n - 1)
+    slope = (f[hi] - f[lo]) / (x[hi] - x[lo])[:, None]
+    return np.abs(slope) * (quantum[rows] / np.sqrt(12.0))[:, None]
+
+
+FLOOR_MATTERS = 2.0
+"""The floor replaces ``sigma(x)`` of a column only where its median is this many
+times the noise the residuals show: below, the residuals already carry it."""
+
+
+def apply_position_floor(
+    x: FloatArray, f: FloatArray, noise: FloatArray, profile: NoiseProfile
+) -> tuple[FloatArray, NoiseProfile, FloatArray]:
+    """Raise ``sigma(x)`` to the rounding floor of rounded positions, where it dominates.
+
+    For each column whose floor (:func:`position_noise` at the profile's
+    knots) has a median above :data:`FLOOR_MATTERS` times the profile's,
+    ``sigma(x) = max(sigma(x), floor(x))`` and the column's noise level is at
+    least the floor's median.
+
+    Parameters
+    ----------
+    x, f : ndarray (n,), (n, k)
+        Sorted positions and samples.
+    noise : ndarray (k,)
+        Noise level per column.
+    profile : NoiseProfile
+        ``sigma(x)``; its knots are particles.
+
+    Returns
+    -------
+    noise : ndarray (k,)
+    profile : NoiseProfile
+    ratio : ndarray (k,)
+        Median floor over median ``sigma(x)`` per column (0 when x is not rounded).
+    """
+    quantum = position_quantum(x)
+    if quantum is None:
+        return noise, profile, np.zeros(f.shape[1])
+    rows = np.clip(np.searchsorted(x, profile.knots), 0, len(x) - 1)
+    floor = position_noise(x, f, quantum, rows)
+    typical = np.median(profile.sigma, axis=0)
+    ratio = np.median(floor, axis=0) / np.where(typical > 0, typical, np.inf)
+    ratio = np.where(typical > 0, ratio, np.where(np.median(floor, axis=0) > 0, np.inf, 0.0))
+    raise_ = ratio > FLOOR_MATTERS
+    if not np.any(raise_):
+        return noise, profile, ratio
+    sigma = np.where(raise_[None, :], np.maximum(profile.sigma, floor), profile.sigma)
+    noise = np.where(raise_, np.maximum(noise, np.median(floor, axis=0)), noise)
+    return noise, NoiseProfile(profile.knots, sigma), ratio
+
+
+GLOBAL_DEGREES = (1, 2, 3, 5, 8)
+"""Degrees of the global fits of x against its rank that :func:`restore_positions` tries first."""
+
+ROUNDING_SLACK = 1.05
+"""How far beyond ``q / 2`` a residual of the rank fit may lie and still be rounding."""
+
+
+def restore_positions(x: FloatArray, quantum: FloatArray) -> FloatArray | None:
+    """The regular design behind rounded positions, or ``None`` if x is not one.
+
+    A design that is smooth in the rank (``linspace``, or any design that a
+    low-degree polynomial of the rank describes to within ``q / 2``) and then
+    rounded to the lattice ``q`` is recovered by a least-squares fit of ``x_i``
+    against ``i``: a global Legendre fit of the lowest degree in
+    :data:`GLOBAL_DEGREES` that is accepted.  A fit is accepted
+    when every residual is within ``q_i / 2`` (times :data:`ROUNDING_SLACK`,
+    plus float64 rounding) and the fit is increasing.  Random designs leave
+    residuals of the order of the spacing and are refused.  The fit's own
+    error is a smooth function of the rank (a slightly different smooth
+    design), which the local fits of ``f`` absorb; a local fit of x against
+    rank was tried and left errors near ``0.4 q`` at the ends of a rounded
+    geometric grid.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted rounded positions.
+    quantum : ndarray (n,)
+        Their quantum (:func:`position_quantum`).
+
+    Returns
+    -------
+    ndarray (n,) or None
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 5000)
+    >>> x = np.round(t, 6)
+    >>> bool(np.abs(restore_positions(x, position_quantum(x)) - t).max() < 1e-7)
+    True
+    """
+    n = len(x)
+    bound = ROUNDING_SLACK * 0.5 * quantum + 64 * EPS * np.abs(x)
+
+    def accepted(smooth: FloatArray) -> bool:
+        return bool(np.all(np.abs(smooth - x) <= bound) and np.all(np.diff(smooth) > 0))
+
+    u = np.linspace(-1.0, 1.0, n)
+    centre, half = 0.5 * (x[0] + x[-1]), 0.5 * (x[-1] - x[0])
+    for degree in GLOBAL_DEGREES:
+        if n < 4 * (degree + 1):
+            break
+        coef = np.polynomial.legendre.legfit(u, (x - centre) / half, degree)
+        smooth = centre + half * np.polynomial.legendre.legval(u, coef)
+        if accepted(smooth):
+            return smooth
+    return None
