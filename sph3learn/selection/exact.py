@@ -44,7 +44,7 @@ polynomial theory favours for a third derivative (same interior order as
 
 KAPPA = 2.0
 ERROR_QUANTILE = 0.9
-FIRST_STAGE_WINDOW = 2048
+FIRST_STAGE_WINDOW = 128
 """The ladder is first climbed to windows of about this many particles, then in
 stages of 4x wider windows while some degree's error has not clearly risen
 (:func:`_risen`); exact-data optima sit at a few hundred particles, so wide
