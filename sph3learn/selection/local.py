@@ -35,7 +35,6 @@ from .ladder import (
     LadderSpec,
     noisy_ladder,
     probe_indices,
-    stochastic_error,
 )
 from .lepskii import NOISY_DEGREES
 from .noise import NoiseProfile
@@ -281,56 +280,105 @@ def select_local_lepskii(
         )
         levels = extend_end_levels(x, probes, hs, levels, est, stoch, kappa)
         lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
+        lifted = None
+        if lift:
+            fit = FitSettings(p + degree_shift, window, counts=counts)
+            lifted = lifted_estimates(x, f, probes, hs, levels, sig, fit)
         for c in range(k):
             candidates[c] += _candidates(
-                x, f[:, c : c + 1], probes, hs, levels[:, c], est[:, :, c], stoch[:, :, c],
-                sig[:, c], p,
-                degree_shift if lift else 0, lift_bias, kappa, window, counts,
+                x, probes, hs, levels[:, c], est[:, :, c], stoch[:, :, c], p,
+                degree_shift if lift else 0, lift_bias, kappa,
+                None if lifted is None else (lifted[0][:, c], lifted[1][:, c]),
             )  # fmt: skip
     if not candidates[0]:
         return None
     return [_combine(probes, options) for options in candidates]
 
 
-def _candidates(
+def lifted_estimates(
     x: FloatArray,
     f: FloatArray,
     probes: FloatArray,
     hs: FloatArray,
     levels: IntArray,
+    sigma: FloatArray,
+    fit: FitSettings,
+) -> tuple[FloatArray, FloatArray]:
+    """Estimates and stochastic errors ``(P, k)`` at each knot's own level, every column at once.
+
+    Column ``c`` at knot ``i`` is fitted with ``h = hs[levels[i, c]]``.  The
+    distinct (knot, level) pairs over all columns are fitted in one batched
+    call, each for every column (the fit's weights do not depend on the
+    column), and each column reads its own pair: ``k`` columns cost about one
+    column's fits when they choose alike.
+
+    Parameters
+    ----------
+    x, f : ndarray (n,), (n, k)
+        Sorted distinct positions and samples.
+    probes : ndarray (P,)
+        Knot positions.
+    hs : ndarray (L,)
+        The ``h`` ladder.
+    levels : ndarray (P, k) of int
+        Level per knot and column.
+    sigma : ndarray (P, k)
+        Noise level at the knots.
+    fit : FitSettings
+        The lifted fit (degree, window, counts).
+
+    Returns
+    -------
+    values, stoch : ndarray (P, k)
+    """
+    P, k = levels.shape
+    keys = np.arange(P)[:, None] * len(hs) + levels  # (P, k)
+    pairs, where = np.unique(keys, return_inverse=True)
+    where = where.reshape(P, k)
+    r = corrected_1d(x, f, probes[pairs // len(hs)], hs[pairs % len(hs)], fit)
+    assert r.weight_norm is not None and r.rounding is not None
+    cols = np.arange(k)[None, :]
+    values = r.values[where, 0, cols]
+    norm = r.weight_norm[where, 0]
+    stoch = np.sqrt((sigma * norm) ** 2 + r.rounding[where, 0, cols] ** 2)
+    return values, stoch
+
+
+def _candidates(
+    x: FloatArray,
+    probes: FloatArray,
+    hs: FloatArray,
+    levels: IntArray,
     est: FloatArray,
     stoch: FloatArray,
-    sigma: FloatArray,
     degree: int,
     shift: int,
     lift_bias: float,
     kappa: float,
-    window: str,
-    counts: FloatArray | None,
+    lifted: tuple[FloatArray, FloatArray] | None,
 ) -> list[tuple[int, FloatArray, FloatArray]]:
     """One column at one base degree: ``(degree, h per knot, error per knot)`` options.
 
     The Lepskii estimate itself (bias allowance ``kappa``) and, where the
     ladder rejected a level, the same ``h`` at ``degree + shift`` (allowance
-    ``lift_bias``).  Where both exist the plain estimate competes only at knots
-    whose window reaches an end: there the lift's extra variance is largest
-    (one-sided fits), in the interior the lift is the better choice (measured:
-    docs/measurements.md).  At an end Lepskii's allowance is loose (the narrower
-    one-sided windows it compares with are very noisy), so the plain estimate's
-    error there is at least its disagreement with the lifted one plus its noise.
+    ``lift_bias``; ``lifted`` holds its estimates and stochastic errors,
+    :func:`lifted_estimates`).  Where both exist the plain estimate competes
+    only at knots whose window reaches an end: there the lift's extra variance
+    is largest (one-sided fits), in the interior the lift is the better choice
+    (measured: docs/measurements.md).  At an end Lepskii's allowance is loose
+    (the narrower one-sided windows it compares with are very noisy), so the
+    plain estimate's error there is at least its disagreement with the lifted
+    one plus its noise.
     """
     rows = np.arange(len(levels))
     h = hs[levels]
     s_plain = stoch[levels, rows]
     plain = s_plain * (1 + kappa)
     out = [(degree, h, plain)]
-    if shift and np.median(levels) < len(hs) - 1:
+    if shift and lifted is not None and np.median(levels) < len(hs) - 1:
         at_end = np.minimum(probes - x[0], x[-1] - probes) < TAPER * h
-        lifted = corrected_1d(x, f, probes, h, FitSettings(degree + shift, window, counts=counts))
-        s = stochastic_error(
-            sigma[:, None], lifted.weight_norm[:, 0, None], lifted.rounding[:, 0, :]
-        )[:, 0]
-        gap = np.abs(est[levels, rows] - lifted.values[:, 0, 0]) + s_plain
+        values, s = lifted
+        gap = np.abs(est[levels, rows] - values) + s_plain
         out = [(degree, h, np.where(at_end, np.maximum(plain, gap), np.inf))]
         out.append((degree + shift, h, s * (1 + lift_bias)))
     return out
