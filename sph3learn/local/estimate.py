@@ -40,6 +40,10 @@ class FitSettings:
         estimates ``unit^|alpha| d^alpha f`` (``None``: x units).  The anchored
         evaluation asks for its lattice scale, so that no ``h^-p`` is formed
         (no overflow at extreme scales: work in local, scaled coordinates).
+    moment_degree : int or None
+        1-D: highest degree of the moment path for wide windows (``None``:
+        :data:`sph3learn.local.moments1d.MAX_DEGREE`).  The noisy selectors
+        raise it: the digits the monomial moments lose lie far below the noise.
     """
 
     degree: int
@@ -48,6 +52,7 @@ class FitSettings:
     counts: FloatArray | None = None
     block: int = DEFAULT_BLOCK
     unit: float | None = None
+    moment_degree: int | None = None
 
     @classmethod
     def of(cls, fit: FitSettings | int) -> FitSettings:

@@ -173,7 +173,8 @@ def _fit_block(
     """
     fr = _windows(x, queries, h, fit)
     wide = fr.index.shape[1] > moments1d.MIN_WIDTH_FACTOR * (fit.degree + 1)
-    if not (wide and fit.degree <= moments1d.MAX_DEGREE):
+    top = moments1d.MAX_DEGREE if fit.moment_degree is None else fit.moment_degree
+    if not (wide and fit.degree <= top):
         return _direct_fit(x, f, queries, h, fit, orders, need_norm)
     values, norm, rounding, rcond = moments1d.moment_fit(x, f, fr, queries, fit, orders, need_norm)
     ok = _usable(fr, np.count_nonzero(fr.valid, axis=1), fit.degree)

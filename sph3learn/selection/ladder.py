@@ -42,6 +42,14 @@ RESIDUAL_ROUNDING = 8.0
 """Misfit at a probe below this many order-0 rounding bounds counts as rounding
 (:func:`residual_error`)."""
 
+NOISY_MOMENT_DEGREE = 12
+NOISY_MOMENT_RTOL = 1e-7
+"""Noisy ladders fit wide windows up to degree ``NOISY_MOMENT_DEGREE`` by their moments
+(:mod:`sph3learn.local.moments1d`) when every column's noise is at least
+``NOISY_MOMENT_RTOL`` of its RMS: the moment path then differs from the direct one by
+about 5e-9 of a standard error at degrees 8-10 and is 1.5-3x faster (measured:
+docs/measurements.md)."""
+
 WIDENED_SHARE = 0.125
 """Largest share of probes whose window ``predict`` widens, for a level still to be scored."""
 
@@ -223,6 +231,28 @@ def h_ladder(
     return np.minimum(h0 * ratio ** np.arange(-below, count), top)
 
 
+def noisy_moment_degree(sigma: FloatArray, f: FloatArray) -> int | None:
+    """:data:`NOISY_MOMENT_DEGREE` when every column's noise is at least
+    :data:`NOISY_MOMENT_RTOL` of its RMS, else ``None`` (the default moment path).
+
+    Parameters
+    ----------
+    sigma : ndarray (k,) or (P, k)
+        Noise level per column (per probe and column).
+    f : ndarray (n, k)
+        Samples.
+
+    Returns
+    -------
+    int or None
+    """
+    low = np.min(sigma, axis=0) if np.ndim(sigma) == 2 else np.asarray(sigma)
+    rms = np.sqrt(np.mean(f * f, axis=0))
+    if np.all(low > 0) and np.all(low >= NOISY_MOMENT_RTOL * rms):
+        return NOISY_MOMENT_DEGREE
+    return None
+
+
 def ladder_estimates(
     x: FloatArray,
     f: FloatArray,
@@ -273,7 +303,7 @@ def ladder_estimates(
         cap = spec.max_neighbours  # type: ignore[assignment]
     P = len(probes)
     h_all = np.repeat(hs[levels], P)
-    fit = FitSettings(degree, window, cap, spec.counts)
+    fit = FitSettings(degree, window, cap, spec.counts, moment_degree=noisy_moment_degree(sigma, f))
     orders = (3, 0) if spec.check_residual else (3,)
     at = f[np.searchsorted(x, probes)] if spec.check_residual else None  # probes are particles
     try:  # every (level, probe) pair in one batched call

@@ -34,6 +34,7 @@ from .ladder import (
     BandwidthChoice,
     LadderSpec,
     noisy_ladder,
+    noisy_moment_degree,
     probe_indices,
 )
 from .lepskii import NOISY_DEGREES
@@ -282,7 +283,9 @@ def select_local_lepskii(
         lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
         lifted = None
         if lift:
-            fit = FitSettings(p + degree_shift, window, counts=counts)
+            fit = FitSettings(
+                p + degree_shift, window, counts=counts, moment_degree=noisy_moment_degree(sig, f)
+            )
             lifted = lifted_estimates(x, f, probes, hs, levels, sig, fit)
         for c in range(k):
             candidates[c] += _candidates(
