@@ -49,13 +49,15 @@ from ..selection.noise import (
     noise_std_nd,
     residual_correlation,
 )
-from ..selection.positions import (
+from ..selection.robust import CLIP, prefit_clip
+from ..selection.rounding import (
     FLOOR_MATTERS,
     apply_position_floor,
+    apply_sample_floor,
+    lattice_quantum,
     position_quantum,
     restore_positions,
 )
-from ..selection.robust import CLIP, prefit_clip
 from .base import Estimate, QueryFrame, SparseWeights
 from .columns import ColumnGroups, DegreeBlend
 
@@ -337,7 +339,7 @@ def _warn_widened(reach: FloatArray, h: float, dim: int) -> None:
 def _restore_rounded_positions(p: ParticleSet, window: str) -> ParticleSet:
     """``p`` at its design's positions when x is a rounded regular design and ``f`` fits them.
 
-    :func:`~sph3learn.selection.positions.restore_positions` proposes the
+    :func:`~sph3learn.selection.rounding.restore_positions` proposes the
     design; it is used when the samples look exact there but not at the
     rounded x (``f`` was computed before x was rounded), or, with noise either
     way, when the residual noise level at least halves.  Otherwise ``p`` is
@@ -367,7 +369,7 @@ def _restore_rounded_positions(p: ParticleSet, window: str) -> ParticleSet:
 
 
 def _warn_rounded_positions(ratio: FloatArray) -> None:
-    """Warn when the rounding of x dominates the noise (:mod:`sph3learn.selection.positions`)."""
+    """Warn when the rounding of x dominates the noise (:mod:`sph3learn.selection.rounding`)."""
     raised = ratio > FLOOR_MATTERS
     if not np.any(raised):
         return
@@ -491,8 +493,10 @@ def fit_corrected(
         noise = estimate_noise(p, window)
         profile = None
         cleaned = None
+        quanta: list[FloatArray | None] = []
         if np.any(noise > 0):
             _warn_unresolved(residual_correlation(p.x1, p.f, window, p.counts), noise)
+            quanta = [lattice_quantum(col) for col in p.f.T]  # float32, counts, decimals
             cleaned = prefit_clip(p.x1, p.f, window, p.counts, clip=outliers == "clip")
         if cleaned is not None:
             if cleaned.moved:  # outliers would collapse h
@@ -500,9 +504,10 @@ def fit_corrected(
                 _warn_clipped(cleaned.moved, p.f.size)
             noise = noise * cleaned.tails  # heavy tails: the median-based sigma is too small
             profile = cleaned.noise
-            if profile is not None:  # x written with few decimals or in float32
+            if profile is not None:  # x or f written with few decimals or in float32
                 noise, profile, ratio = apply_position_floor(p.x1, p.f, noise, profile)
                 _warn_rounded_positions(ratio)
+                noise, profile = apply_sample_floor(quanta, noise, profile, p.x1)
         if adapt == "local" and np.any(noise > 0):
             local = _fit_local_1d(p, noise, profile, degree, window, n_jobs)
             if local is not None:

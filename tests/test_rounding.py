@@ -1,4 +1,4 @@
-"""Rounded positions (issue 13's hostile review: x written with 6 decimals, float32 x).
+"""Rounded data (issue 13's hostile review: x written with 6 decimals, float32 x).
 
 ``x = round(linspace(0, 1, 5000), 6)`` with ``f = exp`` at the unrounded positions
 gave a relative MAE of 214 with no warning; the rounding of x is a structured
@@ -14,8 +14,9 @@ from auto_cases import CASES
 from sph3learn import ThirdDerivativeEstimator
 from sph3learn.exceptions import Sph3learnWarning
 from sph3learn.selection.noise import NoiseProfile
-from sph3learn.selection.positions import (
+from sph3learn.selection.rounding import (
     apply_position_floor,
+    lattice_quantum,
     position_noise,
     position_quantum,
     restore_positions,
@@ -82,3 +83,28 @@ def test_samples_computed_at_the_rounded_x_are_left_alone():
         warnings.simplefilter("error", Sph3learnWarning)  # exact as given: no warning
         est = ThirdDerivativeEstimator().fit(x, np.exp(x))
     assert _rel(est.predict(x), np.exp(x)) < 1e-7
+
+
+def test_lattice_quantum_of_samples():
+    assert lattice_quantum(np.array([3.0, 0.0, 12.0])).tolist() == [1.0, 1.0, 1.0]  # counts
+    f32 = np.array([0.1, 0.7, 1.3], dtype=np.float32).astype(np.float64)
+    np.testing.assert_array_equal(lattice_quantum(f32), np.spacing(np.float32([0.1, 0.7, 1.3])))
+    assert lattice_quantum(np.sqrt(np.arange(2.0, 9.0))) is None
+    assert lattice_quantum(np.zeros(4)) is None
+
+
+def test_float32_samples_on_a_uniform_grid_keep_their_rounding_as_noise():
+    # the noisy study's worst interior case (issue 13): x^3 + 0.01 sin 20x computed in
+    # float32 on a 1e4-point grid; the rounding pattern is not white there, the pilots
+    # read 2.4e-9 and the choice was 57x the best fixed setting (now about 1.2x)
+    x = np.linspace(0.0, 1.0, 10_000)
+    f = (x**3 + 0.01 * np.sin(20 * x)).astype(np.float32).astype(np.float64)
+    inner = (x >= 0.05) & (x <= 0.95)
+    truth = 6.0 - 80.0 * np.cos(20 * x[inner])
+    scale = np.mean(np.abs(6.0 - 80.0 * np.cos(20 * np.linspace(0.05, 0.95, 20001))))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        est = ThirdDerivativeEstimator().fit(x, f)
+    value, std = est.predict(x[inner], return_std=True)
+    assert np.mean(np.abs(value - truth)) / scale < 1.5e-5  # measured 5.7e-6 (was 2.7e-4)
+    assert np.mean(np.abs(value - truth) <= 1.96 * std) > 0.9  # measured 0.96

@@ -1,8 +1,8 @@
-"""Rounded positions: x written with few decimals, or stored in float32.
+"""Rounded data: x or f written with few decimals, or stored in float32.
 
-A sample ``f_i = f(t_i)`` taken at a true position ``t_i`` but recorded at
-``x_i = t_i + d_i``, with ``d_i`` the rounding of ``t_i`` to a lattice of
-quantum ``q_i`` (``10^-D`` for ``D`` decimals; the float32 spacing of ``x_i``),
+**Positions.** A sample ``f_i = f(t_i)`` taken at a true position ``t_i`` but
+recorded at ``x_i = t_i + d_i``, with ``d_i`` the rounding of ``t_i`` to a lattice
+of quantum ``q_i`` (``10^-D`` for ``D`` decimals; the float32 spacing of ``x_i``),
 carries the error
 
 .. math:: f(t_i) - f(x_i) \\approx -f'(x_i)\\, d_i, \\qquad
@@ -13,10 +13,15 @@ the pilot fits of :mod:`sph3learn.selection.noise` partly follow it and read a
 noise level far below its size, while a third derivative amplifies it by
 ``h^-3``.  :func:`position_quantum` recognises such positions;
 :func:`position_noise` gives the floor ``|f'| q / sqrt(12)`` that the noise level
-``sigma(x)`` may not fall below.
+``sigma(x)`` may not fall below, and :func:`restore_positions` the regular
+design behind a rounded one.  Positions on an exactly uniform grid are a
+design, not rounding (the grid itself lies on the lattice), and are not reported.
 
-Positions on an exactly uniform grid are a design, not rounding (the grid
-itself lies on the lattice), and are not reported.
+**Samples.** Samples on a lattice (:func:`lattice_quantum`: float32 values,
+integer counts, a CSV with a few decimals) carry at least the rounding error
+``q_i / sqrt(12)`` (the spacing of float32 grows with ``|f|``: heteroscedastic).
+It, too, is not white on a regular design, and the pilots read less;
+:func:`apply_sample_floor` keeps ``sigma(x)`` at or above it.
 """
 
 from __future__ import annotations
@@ -33,8 +38,9 @@ MAX_DECIMALS = 12
 """Most decimals :func:`position_quantum` tests."""
 
 LATTICE_TOL = 1e-6
-"""Largest distance of ``x 10^D`` from an integer, in lattice units beyond the
-float64 rounding of the product, for ``x`` to count as written with ``D`` decimals."""
+"""Decimal lattices are tested while the float64 rounding of ``v 10^D`` stays below
+this many lattice units (a value counts as on the lattice when ``v 10^D`` is an
+integer to 16 ulps: a float32 value is about 1e-8 relative off its decimal)."""
 
 QUANTUM_SHARE = 0.1
 """A lattice coarser than this share of the mean spacing is the sampling design
@@ -54,14 +60,54 @@ def _uniform(x: FloatArray) -> bool:
     return bool(np.max(np.abs(x - ideal)) <= UNIFORM_RTOL * dx + 8 * EPS * np.abs(x).max())
 
 
+def lattice_quantum(values: FloatArray) -> FloatArray | None:
+    """Rounding quantum of each value: its coarsest lattice, or ``None``.
+
+    The coarsest decimal lattice ``10^-D``, ``D <= MAX_DECIMALS``, that every
+    value lies on (to the float64 rounding of ``v 10^D``), else the float32
+    spacing of each value if all are exactly representable in float32, else
+    ``None`` (full precision, or all zero).
+
+    Parameters
+    ----------
+    values : ndarray (n,)
+
+    Returns
+    -------
+    ndarray (n,) or None
+
+    Examples
+    --------
+    >>> float(lattice_quantum(np.array([0.25, 1.5, 3.0]))[0])  # every value on 0.01
+    0.01
+    >>> lattice_quantum(np.array([1.0, 2.0, 7.0])).tolist()  # integer counts
+    [1.0, 1.0, 1.0]
+    >>> lattice_quantum(np.sqrt(np.array([2.0, 3.0]))) is None
+    True
+    """
+    big = float(np.abs(values).max()) if len(values) else 0.0
+    if not big > 0:
+        return None
+    for decimals in range(MAX_DECIMALS + 1):  # the coarsest decimal lattice
+        quantum = 10.0**-decimals
+        if 8 * EPS * big / quantum > LATTICE_TOL:
+            break  # the product itself is no longer resolved to the tolerance
+        scaled = values / quantum
+        if np.all(np.abs(scaled - np.rint(scaled)) <= 16 * EPS * np.maximum(np.abs(scaled), 1.0)):
+            return np.full(len(values), quantum)
+    single = values.astype(np.float32)
+    if np.all(single.astype(np.float64) == values):
+        return np.spacing(np.abs(single)).astype(np.float64)
+    return None
+
+
 def position_quantum(x: FloatArray) -> FloatArray | None:
     """Rounding quantum ``q_i`` of each position, or ``None`` when x is not rounded.
 
-    ``x`` is *rounded* when every value lies on the decimal lattice ``10^-D``
-    for some ``D <= MAX_DECIMALS`` (to the float64 rounding of ``x 10^D``), or
-    is exactly representable in float32 -- and the lattice is finer than
-    :data:`QUANTUM_SHARE` of the mean spacing (coarser lattices are the
-    design), and ``x`` is not an exactly uniform grid.
+    ``x`` is *rounded* when it lies on a lattice (:func:`lattice_quantum`)
+    finer than :data:`QUANTUM_SHARE` of the mean spacing (coarser lattices are
+    the design; for float32, the median spacing counts) and is not an exactly
+    uniform grid.
 
     Parameters
     ----------
@@ -89,20 +135,10 @@ def position_quantum(x: FloatArray) -> FloatArray | None:
     spacing = float(x[-1] - x[0]) / (n - 1)
     if not spacing > 0 or _uniform(x):
         return None
-    big = float(np.abs(x).max())
-    for decimals in range(MAX_DECIMALS + 1):  # the coarsest decimal lattice x lies on
-        quantum = 10.0**-decimals
-        if 8 * EPS * big / quantum > LATTICE_TOL:
-            break  # the product itself is no longer resolved to the tolerance
-        scaled = x / quantum
-        if np.all(np.abs(scaled - np.rint(scaled)) <= LATTICE_TOL + 8 * EPS * np.abs(scaled)):
-            return np.full(n, quantum) if quantum <= QUANTUM_SHARE * spacing else None
-    single = x.astype(np.float32)
-    if np.all(single.astype(np.float64) == x):
-        quantum32 = np.spacing(np.abs(single)).astype(np.float64)
-        if np.median(quantum32) <= QUANTUM_SHARE * spacing:
-            return quantum32
-    return None
+    quantum = lattice_quantum(x)
+    if quantum is None or not np.median(quantum) <= QUANTUM_SHARE * spacing:
+        return None
+    return quantum
 
 
 def position_noise(
@@ -140,6 +176,43 @@ def position_noise(
 FLOOR_MATTERS = 2.0
 """The floor replaces ``sigma(x)`` of a column only where its median is this many
 times the noise the residuals show: below, the residuals already carry it."""
+
+
+def apply_sample_floor(
+    quanta: list[FloatArray | None], noise: FloatArray, profile: NoiseProfile, x: FloatArray
+) -> tuple[FloatArray, NoiseProfile]:
+    """Keep ``sigma(x)`` at or above the samples' own rounding ``q_i / sqrt(12)``.
+
+    Parameters
+    ----------
+    quanta : list of (ndarray (n,) or None)
+        Per column, :func:`lattice_quantum` of the samples as given (before
+        any outlier clip).
+    noise : ndarray (k,)
+        Noise level per column.
+    profile : NoiseProfile
+        ``sigma(x)``; its knots are particles.
+    x : ndarray (n,)
+        Sorted positions.
+
+    Returns
+    -------
+    noise : ndarray (k,)
+        At least the median floor of each rounded column.
+    profile : NoiseProfile
+    """
+    if all(q is None for q in quanta):
+        return noise, profile
+    rows = np.clip(np.searchsorted(x, profile.knots), 0, len(x) - 1)
+    sigma = profile.sigma.copy()
+    noise = np.array(noise, dtype=np.float64, copy=True)
+    for c, quantum in enumerate(quanta):
+        if quantum is None:
+            continue
+        floor = quantum[rows] / np.sqrt(12.0)
+        sigma[:, c] = np.maximum(sigma[:, c], floor)
+        noise[c] = max(noise[c], float(np.median(floor)))
+    return noise, NoiseProfile(profile.knots, sigma)
 
 
 def apply_position_floor(
