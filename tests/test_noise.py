@@ -113,3 +113,16 @@ def test_score_reconstructs_f_and_drives_gridsearch():
     )
     search.fit(x[:, None], y)
     assert search.best_params_["h"] == 0.2
+
+
+def test_pilot_windows_do_not_stretch_across_a_gap():
+    # two blocks 100 apart (issue 13's gaps reproducer): the rows next to the gap had
+    # h = 50.9, a pilot of the whole record that padded every row to 1000 neighbours
+    # (noise estimate 1.1 s); a fine-then-coarse grid keeps its coarse windows
+    from sph3learn.selection.noise import rank_half_widths
+
+    x = np.concatenate([np.linspace(0.0, 1.0, 500), np.linspace(101.0, 102.0, 500)])
+    h = rank_half_widths(x, np.arange(0, 1000, 10), 64)
+    assert h.max() < 0.1  # 0.064 in the blocks, 0.084 at the gap (was 50.9)
+    y = np.concatenate([np.arange(0.0, 1.0, 0.01), np.arange(1.0, 60.0, 1.0)])
+    np.testing.assert_allclose(rank_half_widths(y, np.array([0, 150]), 16), [0.08, 8.0])

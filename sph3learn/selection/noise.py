@@ -164,7 +164,25 @@ def rank_half_widths(x: FloatArray, rows: NDArray[np.intp], count: int) -> Float
     count = min(count, n)
     lo = np.clip(rows - count // 2, 0, n - count)
     hi = lo + count - 1
-    return 0.5 * count * (x[hi] - x[lo]) / max(count - 1, 1)
+    h = 0.5 * count * (x[hi] - x[lo]) / max(count - 1, 1)
+    # a gap inside the count particles would stretch the window across it (a pilot
+    # of the whole record, and every row padded to its width): a spacing beyond
+    # GAP_SPACINGS times the median spacing of the row's own count particles counts
+    # as that many (a fine-then-coarse grid keeps its coarse windows: there the
+    # median is the coarse spacing)
+    step = np.diff(x)
+    if count > 2 and len(step) and step.max() > GAP_SPACINGS * np.median(step):
+        own = np.lib.stride_tricks.sliding_window_view(step, count - 1)[lo]  # (R, count - 1)
+        typical = np.median(own, axis=1, keepdims=True)
+        spread = np.minimum(own, GAP_SPACINGS * typical).sum(axis=1)
+        h = np.minimum(h, 0.5 * count * spread / (count - 1))
+    return h
+
+
+GAP_SPACINGS = 20.0
+"""A spacing above this many median spacings (of the row's own particles) is a gap for
+:func:`rank_half_widths`: i.i.d. uniform spacings exceed it with probability
+``e^(-20 ln 2)``, about 1e-6."""
 
 
 def pilot_sigma(
