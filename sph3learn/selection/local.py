@@ -36,6 +36,7 @@ from .ladder import (
     noisy_ladder,
     noisy_moment_degree,
     probe_indices,
+    stochastic_error,
 )
 from .lepskii import NOISY_DEGREES
 from .noise import NoiseProfile
@@ -282,7 +283,8 @@ def select_local_lepskii(
         levels = extend_end_levels(x, probes, hs, levels, est, stoch, kappa)
         lift = degree_shift > 0 and len(x) >= 2 * min_particles(p + degree_shift)
         lifted = None
-        if lift:
+        # _candidates lifts only a column whose median level is below the top
+        if lift and np.any(np.median(levels, axis=0) < len(hs) - 1):
             fit = FitSettings(
                 p + degree_shift, window, counts=counts, moment_degree=noisy_moment_degree(sig, f)
             )
@@ -343,8 +345,7 @@ def lifted_estimates(
     cols = np.arange(k)[None, :]
     values = r.values[where, 0, cols]
     norm = r.weight_norm[where, 0]
-    stoch = np.sqrt((sigma * norm) ** 2 + r.rounding[where, 0, cols] ** 2)
-    return values, stoch
+    return values, stochastic_error(sigma, norm, r.rounding[where, 0, cols])
 
 
 def _candidates(

@@ -170,12 +170,12 @@ def rank_half_widths(x: FloatArray, rows: NDArray[np.intp], count: int) -> Float
     # GAP_SPACINGS times the median spacing of the row's own count particles counts
     # as that many (a fine-then-coarse grid keeps its coarse windows: there the
     # median is the coarse spacing)
-    step = np.diff(x)
-    if count > 2 and len(step) and step.max() > GAP_SPACINGS * np.median(step):
-        own = np.lib.stride_tricks.sliding_window_view(step, count - 1)[lo]  # (R, count - 1)
+    if count > 2:
+        own = np.diff(x[lo[:, None] + np.arange(count)], axis=1)  # (R, count - 1): the rows' only
         typical = np.median(own, axis=1, keepdims=True)
+        gap = np.any(own > GAP_SPACINGS * typical, axis=1)
         spread = np.minimum(own, GAP_SPACINGS * typical).sum(axis=1)
-        h = np.minimum(h, 0.5 * count * spread / (count - 1))
+        h = np.where(gap, np.minimum(h, 0.5 * count * spread / (count - 1)), h)
     return h
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ..particles import grid_deviation
 from .noise import NoiseProfile
 
 FloatArray = NDArray[np.float64]
@@ -46,6 +47,9 @@ QUANTUM_SHARE = 0.1
 """A lattice coarser than this share of the mean spacing is the sampling design
 (integer days, clock ticks), not the rounding of continuous positions."""
 
+LATTICE_SAMPLE = 1024
+"""Values :func:`lattice_quantum` tests first, before all of them."""
+
 SLOPE_STRIDE = 8
 """Particles each side of the central difference that estimates ``|f'|``."""
 
@@ -54,10 +58,9 @@ UNIFORM_RTOL = 1e-13
 
 
 def _uniform(x: FloatArray) -> bool:
-    n = len(x)
-    dx = (x[-1] - x[0]) / (n - 1)
-    ideal = x[0] + np.arange(n) * dx
-    return bool(np.max(np.abs(x - ideal)) <= UNIFORM_RTOL * dx + 8 * EPS * np.abs(x).max())
+    dx = (x[-1] - x[0]) / (len(x) - 1)
+    bound = UNIFORM_RTOL * dx + 8 * EPS * max(abs(x[0]), abs(x[-1]))
+    return bool(grid_deviation(x, float(x[0]), float(dx), 0) <= bound)
 
 
 def lattice_quantum(values: FloatArray) -> FloatArray | None:
@@ -88,16 +91,27 @@ def lattice_quantum(values: FloatArray) -> FloatArray | None:
     big = float(np.abs(values).max()) if len(values) else 0.0
     if not big > 0:
         return None
+    # every test runs first on an evenly strided sample (a necessary condition), so
+    # full-precision data cost a few small passes, not one pass over all values per D
+    sample = values[:: max(1, len(values) // LATTICE_SAMPLE)]
+
+    def on_lattice(v: FloatArray, quantum: float) -> bool:
+        scaled = v / quantum
+        return bool(
+            np.all(np.abs(scaled - np.rint(scaled)) <= 16 * EPS * np.maximum(np.abs(scaled), 1.0))
+        )
+
+    def in_float32(v: FloatArray) -> bool:
+        return bool(np.all(v.astype(np.float32).astype(np.float64) == v))
+
     for decimals in range(MAX_DECIMALS + 1):  # the coarsest decimal lattice
         quantum = 10.0**-decimals
         if 8 * EPS * big / quantum > LATTICE_TOL:
             break  # the product itself is no longer resolved to the tolerance
-        scaled = values / quantum
-        if np.all(np.abs(scaled - np.rint(scaled)) <= 16 * EPS * np.maximum(np.abs(scaled), 1.0)):
+        if on_lattice(sample, quantum) and on_lattice(values, quantum):
             return np.full(len(values), quantum)
-    single = values.astype(np.float32)
-    if np.all(single.astype(np.float64) == values):
-        return np.spacing(np.abs(single)).astype(np.float64)
+    if in_float32(sample) and in_float32(values):
+        return np.spacing(np.abs(values.astype(np.float32))).astype(np.float64)
     return None
 
 
