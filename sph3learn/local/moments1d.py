@@ -29,9 +29,10 @@ from numpy.typing import NDArray
 from ..kernels import window_weight
 from .basis import basis_derivatives, batched_cholesky, cholesky_solve
 from .estimate import FitSettings
-from .windows import WindowFrame
+from .windows import WindowRanges
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 MAX_DEGREE = 6
 """Highest degree of the moment path: higher degrees lose digits to the monomial
@@ -63,10 +64,56 @@ def legendre_monomial_matrix(degree: int) -> FloatArray:
     return T
 
 
+def unique_windows(ranges: WindowRanges) -> tuple[IntArray, IntArray]:
+    """Representatives of the distinct windows of a block, and each query's window.
+
+    A window is fixed by its frame ``(centre, scale)``: queries within ``h`` of
+    an end share the clipped centre ``x_0 + h`` (``x_{n-1} - h``), so a ladder
+    level whose ``h`` reaches past the middle holds one window for all its probes.
+
+    Parameters
+    ----------
+    ranges : WindowRanges
+        The block's windows.
+
+    Returns
+    -------
+    rep : ndarray (U,) of int
+        One query per distinct window.
+    inverse : ndarray (Q,) of int
+        ``inverse[q]``: the position in ``rep`` of query ``q``'s window.
+
+    Examples
+    --------
+    >>> from sph3learn.local.windows import WindowRanges
+    >>> one = np.zeros(4, dtype=np.intp)
+    >>> c = np.array([0.5, 0.2, 0.5, 0.5])
+    >>> rep, inv = unique_windows(WindowRanges(one, one, one, c, np.ones(4), c, c))
+    >>> rep.tolist(), inv.tolist()
+    ([1, 0], [1, 0, 1, 1])
+    """
+    centre, scale = ranges.centre, ranges.scale
+    order = np.lexsort((centre, scale))
+    c, s = centre[order], scale[order]
+    new = np.ones(len(order), dtype=bool)
+    new[1:] = (c[1:] != c[:-1]) | (s[1:] != s[:-1])
+    inverse = np.empty(len(order), dtype=np.intp)
+    inverse[order] = np.cumsum(new) - 1
+    return order[new], inverse
+
+
+def _segment_sum(values: FloatArray, starts: IntArray, nonempty: NDArray[np.bool_]) -> FloatArray:
+    """Sums of consecutive segments of ``values`` (axis 0) starting at ``starts``; 0 if empty."""
+    out = np.zeros((len(nonempty),) + values.shape[1:])
+    if len(starts):
+        out[nonempty] = np.add.reduceat(values, starts, axis=0)
+    return out
+
+
 def moment_fit(
     x: FloatArray,
     f: FloatArray,
-    frame: WindowFrame,
+    ranges: WindowRanges,
     queries: FloatArray,
     fit: FitSettings,
     orders: tuple[int, ...],
@@ -74,13 +121,18 @@ def moment_fit(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Values ``(Q, T, k)``, weight norms ``(Q, T)``, rounding ``(Q, T, k)`` and ``rcond``.
 
+    The moments ``S, S^(2), B``, the Gram matrix and its factor depend on the
+    window only, so they are formed once per distinct window
+    (:func:`unique_windows`) and from its ``count`` particles only (no
+    padding); the query enters through ``d`` alone.
+
     Parameters
     ----------
     x, f : ndarray (n,), (n, k)
         Sorted particles and samples.
-    frame : WindowFrame
-        The block's padded windows, window frame ``(centre, scale)`` and basis
-        frame ``(mid, rad)``: weights ``W(|x_j - c|/s)``, ``v = (x_j - mid)/rad``.
+    ranges : WindowRanges
+        The block's windows, window frame ``(centre, scale)`` and basis frame
+        ``(mid, rad)``: weights ``W(|x_j - c|/s)``, ``v = (x_j - mid)/rad``.
     queries : ndarray (Q,)
         Query positions.
     fit : FitSettings
@@ -102,12 +154,20 @@ def moment_fit(
     rcond : ndarray (Q,)
         Pivot ratio of each equilibrated Gram matrix.
     """
-    index, valid = frame.index, frame.valid
     degree, window, counts = fit.degree, fit.window, fit.counts
-    centre, scale, mid, rad = frame.centre, frame.scale, frame.mid, frame.rad
+    rep, inverse = unique_windows(ranges)
+    count = ranges.count[rep]
+    nonempty = count > 0
+    ends = np.cumsum(count)
+    starts = (ends - count)[nonempty]
+    row = np.repeat(np.arange(len(rep)), count)  # the window of each flat entry
+    first = ranges.lo[rep]
+    pos = np.arange(int(ends[-1]) if len(ends) else 0) - (ends - count)[row]
+    index = first[row] + pos * ranges.stride[rep][row]
     xn = x[index]
-    W = window_weight(np.abs(xn - centre[:, None]) / scale[:, None], window) * valid
-    V = (xn - mid[:, None]) / rad[:, None]
+    centre, scale = ranges.centre[rep][row], ranges.scale[rep][row]
+    W = window_weight(np.abs(xn - centre) / scale, window)
+    V = (xn - ranges.mid[rep][row]) / ranges.rad[rep][row]
     if counts is not None:
         c = counts[index]
         W2 = W * W * c
@@ -116,9 +176,10 @@ def moment_fit(
         W2 = W * W
     F = f[index]
     nb = degree + 1
-    S = np.empty((len(V), 2 * degree + 1))
+    U = len(rep)
+    S = np.empty((U, 2 * degree + 1))
     S2 = np.empty_like(S)
-    B = np.empty((len(V), nb, f.shape[1]))
+    B = np.empty((U, nb, f.shape[1]))
     power = W.copy()
     power2 = W2
     for m in range(2 * degree + 1):
@@ -126,11 +187,11 @@ def moment_fit(
             power *= V
             if need_norm:
                 power2 *= V
-        S[:, m] = power.sum(axis=1)
+        S[:, m] = _segment_sum(power, starts, nonempty)
         if need_norm:
-            S2[:, m] = power2.sum(axis=1)
+            S2[:, m] = _segment_sum(power2, starts, nonempty)
         if m < nb:
-            B[:, m] = np.einsum("qj,qjk->qk", power, F)
+            B[:, m] = _segment_sum(power[:, None] * F, starts, nonempty)
     T = legendre_monomial_matrix(degree)
     hankel = np.add.outer(np.arange(nb), np.arange(nb))
     G = T @ S[:, hankel] @ T.T
@@ -141,15 +202,17 @@ def moment_fit(
     L, rcond = batched_cholesky(G)
     rcond = np.where(np.all(diag > 0, axis=1), rcond, 0.0)
     order_idx = np.array(orders, dtype=np.intp)[:, None]
+    mid, rad = ranges.mid, ranges.rad
     D = basis_derivatives(((queries - mid) / rad)[:, None], degree, order_idx)
     D = D * (rad[:, None] ** -order_idx[:, 0].astype(float))[:, None, :]
-    Z = cholesky_solve(L, D * eq[:, :, None]) * eq[:, :, None]  # (Q, nb, T)
-    values = np.einsum("qat,qak->qtk", Z, b)
+    eq_q = eq[inverse]
+    Z = cholesky_solve(L[inverse], D * eq_q[:, :, None]) * eq_q[:, :, None]  # (Q, nb, T)
+    values = np.einsum("qat,qak->qtk", Z, b[inverse])
     if need_norm:
         G2 = T @ S2[:, hankel] @ T.T
-        norm = np.sqrt(np.maximum(np.einsum("qat,qab,qbt->qt", Z, G2, Z), 0.0))
+        norm = np.sqrt(np.maximum(np.einsum("qat,qab,qbt->qt", Z, G2[inverse], Z), 0.0))
     else:
         norm = np.full(Z.shape[::2], np.nan)
-    f_norm = np.sqrt(np.einsum("qj,qjk->qk", valid.astype(float), F * F))
+    f_norm = np.sqrt(_segment_sum(F * F, starts, nonempty))[inverse]
     rounding = np.finfo(float).eps * norm[:, :, None] * f_norm[:, None, :]
-    return values, norm, rounding, rcond
+    return values, norm, rounding, rcond[inverse]

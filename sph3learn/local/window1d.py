@@ -36,6 +36,7 @@ from .windows import (
     TAPER,
     WIDEN_FACTOR,
     WindowFrame,
+    WindowRanges,
     chunks,
     interval_bounds,
     padded_windows,
@@ -110,25 +111,34 @@ def exact_data_neighbours(degree: int, n: int | None = None) -> int | None:
     return max(24, 4 * (degree + 1))
 
 
-def _windows(x: FloatArray, queries: FloatArray, h: FloatArray, fit: FitSettings) -> WindowFrame:
-    """The block's windows: centres clipped ``h`` inside the ends, support ``TAPER h``."""
+def _ranges(x: FloatArray, queries: FloatArray, h: FloatArray, fit: FitSettings) -> WindowRanges:
+    """The block's windows as index ranges: centres clipped ``h`` inside the ends, support
+    ``TAPER h``, every ``stride``-th particle when thinned."""
     centre = np.clip(queries, x[0] + h, x[-1] - h)
     scale = TAPER * h
     lo, hi = interval_bounds(x, centre - scale, centre + scale)
-    stride = None
     if fit.max_neighbours is not None:
         stride = np.maximum(1, -(-(hi - lo) // fit.max_neighbours))
-    index, valid = padded_windows(lo, hi, len(x), stride)
-    count = valid.sum(axis=1)
-    first = x[index[:, 0]]
-    last = x[index[np.arange(len(index)), np.maximum(count - 1, 0)]]
+    else:
+        stride = np.ones_like(lo)
+    count = (hi - lo + stride - 1) // stride
+    n = len(x)
+    first = x[np.minimum(lo, n - 1)]
+    last = x[np.minimum(lo + np.maximum(count - 1, 0) * stride, n - 1)]
     mid = 0.5 * (first + last)
     rad = 0.5 * (last - first)
     rad = np.where(rad > 0, rad, scale)
-    return WindowFrame(index, valid, centre, scale, mid, rad)
+    return WindowRanges(lo, count, stride, centre, scale, mid, rad)
 
 
-def _usable(frame: WindowFrame, support: IntArray, degree: int) -> NDArray[np.bool_]:
+def _windows(x: FloatArray, queries: FloatArray, h: FloatArray, fit: FitSettings) -> WindowFrame:
+    """The block's windows (:func:`_ranges`), padded into a rectangular frame."""
+    rg = _ranges(x, queries, h, fit)
+    index, valid = padded_windows(rg.lo, rg.lo + rg.count * rg.stride, len(x), rg.stride)
+    return WindowFrame(index, valid, rg.centre, rg.scale, rg.mid, rg.rad)
+
+
+def _usable(frame: WindowFrame | WindowRanges, support: IntArray, degree: int) -> NDArray[np.bool_]:
     """Windows with enough particles that fill at least :data:`FILL_MIN` of the support."""
     return (support >= min_particles(degree)) & (frame.rad >= FILL_MIN * frame.scale)
 
@@ -171,13 +181,14 @@ def _fit_block(
     refinement).  A window whose neighbours fill less than :data:`FILL_MIN` of
     the support gets ``rcond = 0`` (degenerate: the caller widens it).
     """
-    fr = _windows(x, queries, h, fit)
-    wide = fr.index.shape[1] > moments1d.MIN_WIDTH_FACTOR * (fit.degree + 1)
+    rg = _ranges(x, queries, h, fit)
+    width = max(int(rg.count.max()), 1)  # the padded width
+    wide = width > moments1d.MIN_WIDTH_FACTOR * (fit.degree + 1)
     top = moments1d.MAX_DEGREE if fit.moment_degree is None else fit.moment_degree
     if not (wide and fit.degree <= top):
         return _direct_fit(x, f, queries, h, fit, orders, need_norm)
-    values, norm, rounding, rcond = moments1d.moment_fit(x, f, fr, queries, fit, orders, need_norm)
-    ok = _usable(fr, np.count_nonzero(fr.valid, axis=1), fit.degree)
+    values, norm, rounding, rcond = moments1d.moment_fit(x, f, rg, queries, fit, orders, need_norm)
+    ok = _usable(rg, rg.count, fit.degree)
     rcond = np.where(ok, rcond, 0.0)
     redo = np.flatnonzero(ok & (rcond < MOMENT_RCOND_MIN))
     if len(redo):

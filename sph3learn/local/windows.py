@@ -212,3 +212,31 @@ class WindowFrame:
     scale: FloatArray
     mid: FloatArray
     rad: FloatArray
+
+
+@dataclass(frozen=True)
+class WindowRanges:
+    """A block of 1-D windows as index ranges, unpadded, with the frames of :class:`WindowFrame`.
+
+    Window ``q`` holds the particles ``lo[q] + i * stride[q]`` for
+    ``0 <= i < count[q]``.  Ragged consumers (:mod:`sph3learn.local.moments1d`)
+    read these ``sum(count)`` particles only, where a padded block reads
+    ``Q * max(count)``.
+
+    Attributes
+    ----------
+    lo, count, stride : ndarray (Q,) of int
+        First particle, number of particles and step of each window.
+    centre, scale : ndarray (Q,)
+        Window frame.
+    mid, rad : ndarray (Q,)
+        Basis frame.
+    """
+
+    lo: IntArray
+    count: IntArray
+    stride: IntArray
+    centre: FloatArray
+    scale: FloatArray
+    mid: FloatArray
+    rad: FloatArray
