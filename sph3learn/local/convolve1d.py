@@ -10,7 +10,10 @@ local polynomial fit),
 
 :func:`interior_nodes` finds the queries that are such nodes and
 :func:`grid_filter_estimate` evaluates them with ``numpy.correlate``; every other
-query (near the ends, between nodes) keeps the general path.  The filter is
+query (near the ends, between nodes) keeps the general path.
+:func:`grid_weights_1d` returns the weights themselves at particle rows with
+per-row half-widths equal to rounding (the noise pilots), the interior rows
+from one filter.  The filter is
 taken from the general engine at the middle node and checked against the first
 and last interior nodes, and the grid must be uniform to rounding
 (:data:`UNIFORM_RTOL`), so the result equals the per-node fits to rounding.
@@ -21,8 +24,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ..kernels import window_weight
 from .estimate import FitSettings, LocalEstimate
-from .window1d import corrected_weights_1d
+from .window1d import WindowWeights, corrected_weights_1d
 from .windows import TAPER
 
 FloatArray = NDArray[np.float64]
@@ -161,3 +165,131 @@ def grid_filter_estimate(
         norm = np.broadcast_to(np.sqrt(np.sum(middle**2, axis=0)), (len(nodes), len(orders)))
         norm = np.array(norm)
     return LocalEstimate(values, norm, reach=np.full(len(nodes), float(h)))
+
+
+H_RTOL = 1e-12
+"""Largest relative spread of the rows' half-widths that one filter may serve
+(:func:`grid_weights_1d`: the pilots' ``h`` on a grid differ by rounding only)."""
+
+
+def _uniform(x: FloatArray) -> bool:
+    """Whether ``x`` is ``x_0 + i dx`` to :data:`UNIFORM_RTOL` (per ``dx``) everywhere."""
+    n = len(x)
+    dx = (x[-1] - x[0]) / (n - 1)
+    ideal = x[0] + np.arange(n) * dx
+    tol = UNIFORM_RTOL * dx + 8 * EPS * float(np.abs(x).max())
+    return bool(dx > 0 and np.max(np.abs(x - ideal)) <= tol)
+
+
+def grid_weights_1d(
+    x: FloatArray,
+    rows: IntArray,
+    h: float | FloatArray,
+    fit: FitSettings,
+    orders: tuple[int, ...] = (3,),
+) -> WindowWeights:
+    """:func:`~sph3learn.local.window1d.corrected_weights_1d` at the particles ``x[rows]``,
+    the interior rows of a uniform grid from one filter.
+
+    On a grid ``x_i = x_0 + i dx`` every row ``i`` whose window
+    ``|x_j - x_i| <= TAPER h`` lies inside the data, at one ``h`` (to
+    :data:`H_RTOL`), holds the particles ``i + m`` at the same offsets
+    ``m dx / h``, so its weights are one filter ``w_m``:
+    ``\\hat f(x_i) = \\sum_m w_m f_{i+m}``.  The filter is taken from the general
+    engine at the middle interior row and checked against the first and last
+    (:data:`FILTER_RTOL`); every other row, and any input where a check fails
+    (non-uniform ``x``, thinning, counts, a window whose edge particle sits on
+    the support edge with a weight that does not vanish there), keeps the general
+    path, so the weights equal the per-row fits to rounding.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted, distinct particle positions.
+    rows : ndarray (R,) of int
+        Particles where the fits are evaluated (sorted).
+    h : float or ndarray (R,)
+        Half-width per row.
+    fit : FitSettings
+        Fit settings.
+    orders : tuple of int
+        Derivative orders.
+
+    Returns
+    -------
+    WindowWeights
+        As :func:`~sph3learn.local.window1d.corrected_weights_1d` returns for
+        the queries ``x[rows]`` (rows of different window widths are padded
+        with zero weights).
+
+    Raises
+    ------
+    ValueError
+        As :func:`~sph3learn.local.window1d.corrected_weights_1d`.
+
+    Examples
+    --------
+    >>> x = np.linspace(0.0, 1.0, 200)
+    >>> rows = np.arange(200)
+    >>> fast = grid_weights_1d(x, rows, 0.05, FitSettings(4), (0,))
+    >>> slow = corrected_weights_1d(x, x, 0.05, FitSettings(4), (0,))
+    >>> f = np.sin(3 * x)
+    >>> a = np.einsum("qm,qm->q", fast.weights[:, :, 0], f[fast.index])
+    >>> b = np.einsum("qm,qm->q", slow.weights[:, :, 0], f[slow.index])
+    >>> bool(np.allclose(a, b, rtol=1e-12, atol=0))
+    True
+    """
+    queries = x[rows]
+    R, n = len(rows), len(x)
+    hq = np.broadcast_to(np.asarray(h, dtype=np.float64), (R,))
+    if R < MIN_NODES or n < 3 or fit.counts is not None or fit.max_neighbours is not None:
+        return corrected_weights_1d(x, queries, hq, fit, orders)
+    h0 = float(hq[R // 2])
+    dx = (x[-1] - x[0]) / (n - 1)
+    support = TAPER * min(h0, 0.5 * float(x[-1] - x[0])) / dx
+    reach = int(np.floor(support * (1 + 1e-12)))
+    # an edge particle on the support edge is in or out by rounding: harmless only
+    # where the window weight vanishes there
+    edge = abs(support - round(support)) <= 1e-9 * max(support, 1.0)
+    inside = (rows >= reach + 1) & (rows <= n - 2 - reach) & (np.abs(hq - h0) <= H_RTOL * h0)
+    nodes = np.flatnonzero(inside)
+    if (edge and window_weight(1.0, fit.window) != 0.0) or len(nodes) < MIN_NODES:
+        return corrected_weights_1d(x, queries, hq, fit, orders)
+    if not _uniform(x):
+        return corrected_weights_1d(x, queries, hq, fit, orders)
+    probe = nodes[[0, len(nodes) // 2, len(nodes) - 1]]
+    rest = np.flatnonzero(~inside)
+    both = np.concatenate([probe, rest])  # one call: the probes and the other rows
+    general = corrected_weights_1d(x, queries[both], hq[both], fit, orders)
+    ww = WindowWeights(general.index[:3], general.weights[:3], general.h[:3], general.rcond[:3])
+    live = [np.any(ww.weights[q] != 0.0, axis=1) for q in range(3)]
+    offsets = [ww.index[q][live[q]] - rows[probe[q]] for q in range(3)]
+    low = min(int(r.min()) for r in offsets)  # the union of the three windows, relative
+    top = max(int(r.max()) for r in offsets)
+    filters = []
+    for q in range(3):  # windows may differ by an edge particle of weight ~0
+        dense = np.zeros((top - low + 1, len(orders)))
+        dense[offsets[q] - low] = ww.weights[q][live[q]]
+        filters.append(dense)
+    middle = filters[1]
+    rel = np.arange(low, top + 1)
+    scale = np.abs(middle).max(axis=0)
+    fails = bool(np.any(ww.h > hq[probe] * (1 + 1e-12)))  # widened
+    fails |= rows[nodes[0]] + low < 0 or rows[nodes[-1]] + top > n - 1
+    for other in (filters[0], filters[2]):
+        fails |= bool(np.any(np.abs(other - middle).max(axis=0) > FILTER_RTOL * scale))
+    if fails:
+        return corrected_weights_1d(x, queries, hq, fit, orders)
+    width = max(len(rel), general.index.shape[1])
+    index = np.zeros((R, width), dtype=np.intp)
+    weights = np.zeros((R, width, len(orders)))
+    index[nodes, : len(rel)] = rows[nodes, None] + rel[None, :]
+    weights[nodes, : len(rel)] = middle[None]
+    h_used = np.array(hq, dtype=np.float64)
+    rcond = np.full(R, float(ww.rcond[1]))
+    m = general.index.shape[1]
+    index[rest, :m] = general.index[3:]
+    weights[rest, :m] = general.weights[3:]
+    h_used[rest] = general.h[3:]
+    rcond[rest] = general.rcond[3:]
+    return WindowWeights(index, weights, h_used, rcond)

@@ -33,9 +33,10 @@ from scipy.ndimage import median_filter
 from scipy.spatial import cKDTree
 
 from ..local.basis import RCOND_MIN
+from ..local.convolve1d import grid_weights_1d
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, knn_weights
-from ..local.window1d import corrected_1d, corrected_weights_1d, min_particles
+from ..local.window1d import corrected_1d, min_particles
 from ..local.windows import chunks
 
 FloatArray = NDArray[np.float64]
@@ -94,7 +95,7 @@ def noise_std(
                 continue
             h = rank_half_widths(x, rows, max(neighbours, 2 * min_particles(degree)))
             try:
-                w = corrected_weights_1d(x, x[rows], h, FitSettings(degree, window), (0,))
+                w = grid_weights_1d(x, rows, h, FitSettings(degree, window), (0,))
             except ValueError:
                 continue
             sigma = pilot_sigma(f, rows, w.index, w.weights[:, :, 0], counts=counts)
@@ -140,7 +141,7 @@ def looks_exact(
     rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
     h = rank_half_widths(x, rows, max(neighbours, 2 * min_particles(degree)))
     try:
-        w = corrected_weights_1d(x, x[rows], h, FitSettings(degree, window), (0,))
+        w = grid_weights_1d(x, rows, h, FitSettings(degree, window), (0,))
     except ValueError:
         return np.zeros(k, dtype=bool)
     sigma = pilot_sigma(f, rows, w.index, w.weights[:, :, 0], counts=counts)
@@ -373,7 +374,7 @@ class NoiseProfile:
         """
         n = len(x)
         rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
-        w = corrected_weights_1d(x, x[rows], pilot_h, fit, (0,))
+        w = grid_weights_1d(x, rows, pilot_h, fit, (0,))
         weights = w.weights[:, :, 0]
         fitted = np.einsum("qm,qmk->qk", weights, f[w.index])
         self_weight = np.where(w.index == rows[:, None], weights, 0.0).sum(axis=1)

@@ -1,0 +1,113 @@
+"""The shortcuts of the small-n ladder equal the general path to rounding.
+
+* :func:`sph3learn.local.moments1d.moment_fit` forms the moments once per
+  distinct window, from the window's own particles (no padding);
+* :func:`sph3learn.local.convolve1d.grid_weights_1d` serves the interior rows of
+  a uniform grid from one filter.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sph3learn.local import convolve1d, moments1d
+from sph3learn.local.convolve1d import grid_weights_1d
+from sph3learn.local.estimate import FitSettings
+from sph3learn.local.window1d import _direct_fit, _ranges, corrected_1d, corrected_weights_1d
+from sph3learn.selection import noise
+from sph3learn.selection.ladder import probe_indices
+
+
+def _series(n: int, grid: bool, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0.0, 1.0, n) if grid else np.sort(rng.uniform(0.0, 1.0, n))
+    f = np.column_stack([np.sin(2 * np.pi * x + 1.0), np.exp(x)]) + rng.normal(0, 1e-3, (n, 2))
+    return x, f
+
+
+@pytest.mark.parametrize("grid", [True, False])
+@pytest.mark.parametrize("degree", [4, 6])
+def test_moment_fit_matches_direct_per_window(grid: bool, degree: int) -> None:
+    """Shared windows (both ends clipped) and ragged windows give the direct fit's numbers."""
+    x, f = _series(400, grid)
+    probes = x[probe_indices(len(x))]
+    hs = np.array([0.05, 0.2, 0.45, 0.5])
+    queries, h = np.tile(probes, len(hs)), np.repeat(hs, len(probes))
+    fit = FitSettings(degree)
+    rg = _ranges(x, queries, h, fit)
+    assert len(moments1d.unique_windows(rg)[0]) < len(queries)  # some windows are shared
+    values, norm, rounding, rcond = moments1d.moment_fit(x, f, rg, queries, fit, (3, 0))
+    ref = _direct_fit(x, f, queries, h, fit, (3, 0), True)
+    scale = ref[1][:, :, None] * 1e-3  # the noise's standard error
+    assert np.all(np.abs(values - ref[0]) <= 1e-9 * scale + 1e-12 * np.abs(ref[0]))
+    np.testing.assert_allclose(norm, ref[1], rtol=1e-9)
+    np.testing.assert_allclose(rounding, ref[2], rtol=1e-9)
+    assert np.all(rcond > 0)
+
+
+def test_moment_fit_one_query_at_a_time() -> None:
+    """The batched, deduplicated fit equals each query fitted alone (to rounding)."""
+    x, f = _series(300, True)
+    queries = np.concatenate([x[:40:3], x[-40::3], x[100:200:7]])
+    h = np.full(len(queries), 0.3)
+    fit = FitSettings(8, moment_degree=12)
+    batch = corrected_1d(x, f, queries, h, fit)
+    for q in range(len(queries)):
+        one = corrected_1d(x, f, queries[q : q + 1], h[q : q + 1], fit)
+        np.testing.assert_allclose(batch.values[q], one.values[0], rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(batch.weight_norm[q], one.weight_norm[0], rtol=1e-12)
+
+
+@pytest.mark.parametrize("window", ["triweight", "uniform", "epanechnikov"])
+@pytest.mark.parametrize("count", [16, 22, 64])
+def test_grid_weights_match_general(window: str, count: int) -> None:
+    """Filter rows apply as the per-row weights do, to rounding."""
+    x, f = _series(500, True)
+    rows = np.unique(np.linspace(0, 499, 500).round().astype(np.intp))
+    h = noise.rank_half_widths(x, rows, count)
+    for degree in (2, 6, 10):
+        fit = FitSettings(degree, window)
+        fast = grid_weights_1d(x, rows, h, fit, (0,))
+        slow = corrected_weights_1d(x, x[rows], h, fit, (0,))
+        a = np.einsum("qm,qmk->qk", fast.weights[:, :, 0], f[fast.index])
+        b = np.einsum("qm,qmk->qk", slow.weights[:, :, 0], f[slow.index])
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=0)
+        own, sq = [], []  # the self weight and the norm pilot_sigma reads
+        for w in (fast, slow):
+            own.append(np.where(w.index == rows[:, None], w.weights[:, :, 0], 0.0).sum(axis=1))
+            sq.append(np.einsum("qm,qm->q", w.weights[:, :, 0], w.weights[:, :, 0]))
+        np.testing.assert_allclose(own[0], own[1], rtol=1e-11, atol=1e-14)
+        np.testing.assert_allclose(sq[0], sq[1], rtol=1e-11)
+        np.testing.assert_array_equal(fast.h, slow.h)
+
+
+def test_grid_weights_fall_back_off_grid() -> None:
+    """Non-uniform positions take the general path, unchanged."""
+    x, _ = _series(500, False)
+    rows = np.arange(500)
+    h = noise.rank_half_widths(x, rows, 22)
+    fit = FitSettings(6)
+    fast = grid_weights_1d(x, rows, h, fit, (0,))
+    slow = corrected_weights_1d(x, x[rows], h, fit, (0,))
+    np.testing.assert_array_equal(fast.index, slow.index)
+    np.testing.assert_array_equal(fast.weights, slow.weights)
+
+
+@pytest.mark.parametrize("n", [300, 1000])
+def test_noise_std_unchanged_by_filter(n: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    x, f = _series(n, True)
+    fast = noise.noise_std(x, f)
+
+    def general(x, rows, h, fit, orders=(3,)):  # type: ignore[no-untyped-def]
+        return corrected_weights_1d(x, x[rows], h, fit, orders)
+
+    monkeypatch.setattr(noise, "grid_weights_1d", general)
+    np.testing.assert_allclose(fast, noise.noise_std(x, f), rtol=1e-9)
+
+
+def test_uniform_check() -> None:
+    x = np.linspace(0.0, 1.0, 101)
+    assert convolve1d._uniform(x)
+    x[50] += 1e-9
+    assert not convolve1d._uniform(x)
