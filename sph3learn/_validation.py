@@ -237,6 +237,19 @@ def check_degree(degree: Any, minimum: int = 3, maximum: int = 15) -> int | str:
     return int(degree)
 
 
+def check_level(level: Any) -> float:
+    """Validate a confidence level: a real number strictly between 0 and 1.
+
+    >>> check_level(0.9)
+    0.9
+    """
+    if isinstance(level, bool) or not isinstance(level, numbers.Real):
+        raise ValueError(f"level must be a number in (0, 1), got {level!r}")
+    if not 0.0 < float(level) < 1.0:
+        raise ValueError(f"level must lie strictly between 0 and 1, got {level}")
+    return float(level)
+
+
 def check_choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
     """Validate that ``value`` is one of ``choices``."""
     if not isinstance(value, str) or value not in choices:

@@ -36,6 +36,7 @@ from .schemes import (
     fit_scheme,
 )
 from .schemes.base import QueryFrame
+from .schemes.diagnostics import diagnose, warn_end_queries, warn_fit
 from .selection.exact import BandwidthChoice
 
 FloatArray = NDArray[np.float64]
@@ -238,8 +239,14 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         particles = ParticleSet(x, values, *extras)
         bounds = np.stack([particles.lower, particles.upper])  # the span without a pass over x
         V.check_scales(bounds, particles.f, params["h"], params["degree"])
-        frame = QueryFrame(alpha, None if times is None else times.dtype.kind, origin)
-        scheme = replace(fit_scheme(particles, params, n_jobs), frame=frame)
+        scheme = fit_scheme(particles, params, n_jobs)
+        diag = None
+        if isinstance(scheme, LOCAL_FITS):
+            noisy = params["h"] == "auto" and bool(np.any(scheme.noise_std() > 0))
+            diag = diagnose(scheme, noisy)
+            warn_fit(diag, float(params["h"]) if params["h"] != "auto" else float("nan"))
+        kind = None if times is None else times.dtype.kind
+        scheme = replace(scheme, frame=QueryFrame(alpha, kind, origin, diag))
         validate_data(self, X, reset=True, skip_check_array=True)  # feature names
         self.n_features_in_ = dim  # sklearn skips it for 1-D X: never leave a stale one
         self.scheme_ = scheme  # the one swap of fitted state
@@ -266,10 +273,24 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
 
         With ``h="auto"`` on noisy 1-D data ``h`` varies along x (``h_profile_``):
         ``h_`` is then its typical (median) value, one per column (an array)
-        when the columns chose differently.
+        when the columns chose differently.  A user's ``h`` too small for a
+        solvable fit is widened where needed (with a warning); ``h_`` then
+        reports the median reach the probe fits used, not the ``h`` given.
         """
+        diag = self._frame().diagnostics
+        if diag is not None and diag.used_h is not None:
+            return float(diag.used_h)
         h = self._fitted().h
         return float(h) if np.ndim(h) == 0 else np.asarray(h, dtype=np.float64)
+
+    @property
+    def end_zone_(self) -> tuple[float, float] | None:
+        """1-D noisy data with ``h="auto"``: ``(left, right)``, outside which estimates
+        carry over 10x the interior's variance (``predict`` warns once when queried
+        there); ``None`` otherwise.  Drop the ends with
+        ``keep = (x >= left) & (x <= right)``."""
+        diag = self._frame().diagnostics
+        return None if diag is None else diag.end_zone
 
     @property
     def degree_(self) -> int | NDArray[np.int64] | None:
@@ -392,6 +413,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         scheme = self._fitted()
         q = self._queries(X)
         est = scheme.evaluate(q, self._frame().derivative[None, :], need_norm=return_std)
+        self._warn_ends(q)
         values = self._out(est.values[:, 0, :])
         if not return_std:
             return values
@@ -401,6 +423,64 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         sigma = scheme.noise_std()[None, :] if profile is None else profile.at(q[:, 0])
         std = (norm if norm.ndim == 2 else norm[:, None]) * sigma
         return values, self._out(std)
+
+    def _warn_ends(self, q: FloatArray) -> None:
+        """Warn (once per fit) when queries fall in the ends' zone of high variance."""
+        frame = self._frame()
+        if frame.diagnostics is not None and not frame.warned.get("ends"):
+            if warn_end_queries(frame.diagnostics, q):
+                frame.warned["ends"] = True
+
+    def predict_interval(self, X: Any, level: float = 0.95) -> tuple[FloatArray, FloatArray]:
+        """Confidence interval for f''' at the query points, with robust bias correction.
+
+        The interval is ``theta_q +- z se_q``: the local fit of degree
+        ``q = degree_ + 2`` at the same ``h(x)`` and its own standard error
+        from ``sigma(x)`` (robust bias correction at ``rho = 1``, Calonico,
+        Cattaneo and Farrell 2018; :mod:`sph3learn.schemes.intervals`).  It is
+        centred on that bias-corrected estimate, not on ``predict``'s value,
+        which stays the more accurate point estimate.  The variance-only
+        ``predict(return_std=True)`` band ignores the bias the automatic
+        choice accepts and under-covers; this one counts it.  On data exact
+        to rounding it is an error bound: twice the gap between the two
+        degrees, or the samples' rounding, whichever is larger.
+        The paper's schemes and CSPM take the interval of the corrected fit
+        at their ``h``.  Where ``sigma(x)`` varies (heteroscedastic noise) the
+        standard error counts each particle's own noise,
+        ``sqrt(sum_j w_j^2 sigma^2(x_j))``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_queries,) or (n_queries, d)
+            Query positions inside the fitted data's bounding box.
+        level : float, default=0.95
+            Confidence level, in (0, 1).
+
+        Returns
+        -------
+        lower, upper : ndarray of shape (n_queries,) or (n_queries, k)
+        """
+        from .schemes.intervals import (
+            bias_corrected,
+            heteroscedastic_error,
+            interval_bounds,
+            noise_at,
+            varies,
+        )
+
+        level = V.check_level(level)
+        q = self._queries(X)
+        orders = self._frame().derivative[None, :]
+        scheme = self._fitted()
+        local = self._local_scheme()
+        sigma = noise_at(local, q)
+        point = scheme.evaluate(q, orders, need_norm=bool(np.any(sigma == 0)))
+        raised = bias_corrected(local)
+        corrected = raised.evaluate(q, orders, need_norm=True)
+        se = heteroscedastic_error(raised, q, orders[0]) if varies(local) else None
+        f_scale = np.max(np.abs(scheme.particles.f), axis=0)
+        centre, half, _ = interval_bounds(point, corrected, sigma, level, f_scale, se)
+        return self._out(centre - half), self._out(centre + half)
 
     def _local_scheme(self) -> CorrectedScheme | DegreeBlend | ColumnGroups:
         """The corrected fit behind ``score`` and the lower derivatives."""

@@ -17,7 +17,7 @@ resolved when the scheme is built.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -49,11 +49,17 @@ class QueryFrame:
         Datetime (``"M"``) or timedelta (``"m"``) positions, read as seconds.
     time_origin : object
         The earliest datetime of the fit (seconds are counted from it).
+    diagnostics : FitDiagnostics or None
+        What the fit's probe fits found (:mod:`sph3learn.schemes.diagnostics`).
+    warned : dict
+        Warnings already given for this fit (the end zone warns once).
     """
 
     derivative: IntArray
     time_kind: str | None = None
     time_origin: Any = None
+    diagnostics: Any = None
+    warned: dict[str, bool] = field(default_factory=dict, compare=False)
 
 
 class Scheme(Protocol):

@@ -1,0 +1,232 @@
+"""What a fitted model learns about its own reliability, from a few probe fits.
+
+After the setting is resolved, :func:`diagnose` evaluates the fitted scheme
+at up to :data:`PROBES` particle positions (dense near the ends, where the
+variance grows) -- never at every particle -- and reports:
+
+* ``used_h``: the half-width (1-D) or radius (N-D) the fits really used,
+  after any widening of a user's ``h`` that holds too few particles;
+* ``end_zone``: 1-D, the range ``[left, right]`` outside which the
+  variance-only standard error ``sigma(x) ||w(x)||`` exceeds
+  :data:`END_VARIANCE` times the interior's median variance (the standard
+  error ``se(x)`` of ``predict(return_std=True)``);
+* ``noise_dominated``: per column, whether ``|f'''| < NOISE_DOMINATED se`` at
+  every probe (the estimate cannot be told from zero anywhere).
+
+:func:`warn_fit` turns them into one
+:class:`~sph3learn.exceptions.Sph3learnWarning` each; the estimator warns of the
+end zone at ``predict`` (once per fit) when queries fall in it.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..exceptions import Sph3learnWarning
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+PROBES = 96
+"""Most probe positions: half spread evenly, a quarter packed geometrically
+towards each end."""
+
+END_VARIANCE = 10.0
+"""Variance, per the interior's median, beyond which an estimate belongs to the end zone."""
+
+NOISE_DOMINATED = 2.0
+"""``|f'''|`` below this many standard errors at every probe: noise-dominated."""
+
+INTERIOR = (0.25, 0.75)
+"""Quantiles of the probes (by position) whose median variance is the interior's."""
+
+
+@dataclass(frozen=True)
+class FitDiagnostics:
+    """The probe fits' findings (see the module docstring).
+
+    Attributes
+    ----------
+    used_h : float or None
+        Median reach actually used, when a user's ``h`` had to be widened.
+    widened : tuple of (int, int, float, float) or None
+        ``(widened probes, probes, smallest, largest reach)`` of that widening.
+    end_zone : tuple of (float, float) or None
+        1-D noisy data: ``(left, right)``; estimates outside carry over
+        :data:`END_VARIANCE` times the interior variance.
+    end_variance : float or None
+        The largest variance at a probe, per the interior's median.
+    noise_dominated : ndarray (k,) of bool or None
+        Columns whose estimate is below :data:`NOISE_DOMINATED` standard errors
+        at every probe.
+    """
+
+    used_h: float | None = None
+    widened: tuple[int, int, float, float] | None = None
+    end_zone: tuple[float, float] | None = None
+    end_variance: float | None = None
+    noise_dominated: NDArray[np.bool_] | None = None
+
+
+def probe_indices(n: int, count: int = PROBES) -> IntArray:
+    """Particle indices to probe: evenly spread, plus geometric runs towards both ends.
+
+    Parameters
+    ----------
+    n : int
+        Number of sorted particles.
+    count : int
+        Most probes.
+
+    Returns
+    -------
+    ndarray of int
+        Sorted, distinct, with ``0`` and ``n - 1``.
+
+    Examples
+    --------
+    >>> probe_indices(10).tolist()
+    [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+    >>> idx = probe_indices(10**6); int(idx[0]), int(idx[1]), int(idx[-1]), len(idx) <= PROBES
+    (0, 1, 999999, True)
+    """
+    if n <= count:
+        return np.arange(n, dtype=np.intp)
+    even = np.linspace(0, n - 1, count // 2)
+    run = np.geomspace(1, max(n // 4, 2), count // 4) - 1
+    idx = np.concatenate([even, run, n - 1 - run])
+    return np.unique(np.rint(idx).astype(np.intp))
+
+
+def end_zone(x: FloatArray, variance: FloatArray) -> tuple[tuple[float, float], float]:
+    """``(left, right)`` beyond which the variance exceeds :data:`END_VARIANCE` x the interior's.
+
+    Parameters
+    ----------
+    x : ndarray (P,)
+        Sorted probe positions.
+    variance : ndarray (P,)
+        Variance of the estimate at each probe (the largest over columns).
+
+    Returns
+    -------
+    (left, right), ratio
+        ``left`` is the first probe from the left whose variance is at most the
+        limit, ``right`` likewise from the right (the data's ends when none is
+        over it); ``ratio`` the largest variance per the interior's median.
+
+    Examples
+    --------
+    >>> x = np.linspace(0.0, 1.0, 11)
+    >>> v = np.array([400.0, 30, 2, 1, 1, 1, 1, 1, 1, 1, 50])
+    >>> end_zone(x, v)
+    ((0.2, 0.9), 400.0)
+    """
+    lo, hi = np.quantile(x, INTERIOR)
+    inner = variance[(x >= lo) & (x <= hi)]
+    typical = float(np.median(inner)) if len(inner) else float(np.median(variance))
+    if not typical > 0:
+        return (float(x[0]), float(x[-1])), 1.0
+    ratio = variance / typical
+    ok = np.flatnonzero(ratio <= END_VARIANCE)
+    if len(ok) == 0:
+        return (float(x[0]), float(x[-1])), float(ratio.max())
+    return (float(x[ok[0]]), float(x[ok[-1]])), float(ratio.max())
+
+
+def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
+    """Probe the fitted ``scheme`` (see the module docstring).
+
+    Parameters
+    ----------
+    scheme : CorrectedScheme, DegreeBlend or ColumnGroups
+        A fitted corrected scheme.
+    noisy : bool
+        Whether the noise level was estimated and is positive somewhere (the
+        end zone and the noise test need it; a fixed ``h`` never estimates it).
+
+    Returns
+    -------
+    FitDiagnostics
+    """
+    p = scheme.particles
+    user_h = bool(getattr(scheme, "user_h", False))
+    noisy = noisy and p.dim == 1
+    if not (user_h or noisy):
+        return FitDiagnostics()
+    order = np.zeros((1, p.dim), dtype=np.intp)
+    if p.dim == 1:
+        order[0, 0] = 3
+    q = p.x[probe_indices(p.n)]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Sph3learnWarning)  # the fit's own warning follows
+            est = scheme.evaluate(q, order, need_norm=noisy)
+    except ValueError:  # a probe the fit cannot solve: predict names it where it is queried
+        return FitDiagnostics()
+    used_h = widened = None
+    if user_h and est.reach is not None:
+        wider = est.reach > scheme.h * (1 + 1e-9)
+        if wider.any():
+            used_h = float(np.median(np.maximum(est.reach, scheme.h)))
+            widened = (int(wider.sum()), len(q), float(est.reach[wider].min()),
+                       float(est.reach[wider].max()))  # fmt: skip
+    if not noisy:
+        return FitDiagnostics(used_h, widened)
+    from .intervals import noise_at, standard_error
+
+    se = standard_error(est, noise_at(scheme, q))
+    zone, ratio = end_zone(q[:, 0], np.max(se * se, axis=1))
+    dominated = np.all(np.abs(est.values[:, 0, :]) < NOISE_DOMINATED * se, axis=0)
+    return FitDiagnostics(used_h, widened, zone, ratio, dominated)
+
+
+def warn_fit(diag: FitDiagnostics, h: float) -> None:
+    """Warn of a widened user ``h`` and of noise-dominated columns."""
+    if diag.widened is not None:
+        count, total, low, high = diag.widened
+        warnings.warn(
+            f"h={h:.4g} holds too few particles for a solvable fit at {count} of {total} "
+            f"probed positions: the fits there used {low:.4g} .. {high:.4g}, and h_ reports "
+            f"the median half-width used, {diag.used_h:.4g}; pass a larger h",
+            Sph3learnWarning,
+            stacklevel=3,
+        )
+    dominated = diag.noise_dominated
+    if dominated is not None and np.any(dominated):
+        which = (
+            "" if len(dominated) == 1 else f" in {int(dominated.sum())} of {len(dominated)} columns"
+        )
+        warnings.warn(
+            f"the estimate is noise-dominated everywhere{which}: |f'''| is below "
+            f"{NOISE_DOMINATED:g} standard errors at every probed position, so f''' cannot be "
+            "told from zero; more samples or less noise are needed (predict_interval shows "
+            "the range)",
+            Sph3learnWarning,
+            stacklevel=3,
+        )
+
+
+def warn_end_queries(diag: FitDiagnostics, queries: FloatArray) -> bool:
+    """Warn when queries fall in the end zone; return whether it warned."""
+    if diag.end_zone is None or diag.end_variance is None:
+        return False
+    left, right = diag.end_zone
+    outside = (queries[:, 0] < left) | (queries[:, 0] > right)
+    if not outside.any():
+        return False
+    warnings.warn(
+        f"{int(outside.sum())} of {len(queries)} queries lie within the ends' zone (x < "
+        f"{left:.4g} or x > {right:.4g}), where the estimate's variance is over "
+        f"{END_VARIANCE:g}x the interior's (up to {diag.end_variance:.3g}x); use "
+        "predict(return_std=True) or predict_interval to weigh them, or drop them "
+        "(end_zone_ gives the range). Warned once per fit",
+        Sph3learnWarning,
+        stacklevel=4,
+    )
+    return True

@@ -1,0 +1,225 @@
+"""Confidence intervals for f''' with robust bias correction (Calonico, Cattaneo, Farrell).
+
+The point estimate ``theta_p(x)`` of ``predict`` is a local fit of degree ``p``
+at the half-width ``h(x)`` the selection chose.  The selection balances the
+fit's bias against its noise, so at that ``h`` the bias is of the size of the
+standard error and a band ``theta_p +- z se_p`` under-covers.  Robust bias
+correction (RBC; Calonico, Cattaneo and Farrell, JASA 113 (2018) 767-779)
+subtracts an estimate of the bias made with a fit of higher degree, and takes
+the standard error from the *combined* weights, so that the variance of the
+bias estimate is counted.  With the bias fit at the same half-width
+(``rho = h / b = 1``) the bias-corrected estimate is the local fit of degree
+``q = p + RAISE`` itself, with weights ``w^(q)``:
+
+.. math::
+    \\theta_q(x) = \\sum_j w^{(q)}_j f_j, \\qquad
+    \\mathrm{se}_q(x)^2 = \\sum_j \\bigl(w^{(q)}_j\\bigr)^2 \\sigma^2(x_j)
+    \\approx \\sigma^2(x) \\lVert w^{(q)} \\rVert_2^2,
+
+and the interval at level ``1 - a`` is ``theta_q +- z_{1 - a/2} se_q``
+(:func:`interval_bounds`).  The fit of degree ``q`` is exact for polynomials
+of degree ``q``: the moment conditions of the paper's eqs. (5)-(6) up to
+``|alpha| <= q`` (:mod:`sph3learn.local.basis`), so its bias is of a higher
+order in ``h`` than the point estimate's.  ``sigma(x)`` is the noise profile
+of the automatic choice (heteroscedastic, with its tail factor) or the global
+noise level of a fixed setting.
+
+The interval is centred on ``theta_q``, not on ``predict``'s ``theta_p``: the
+point estimate stays the most accurate one, the interval is the one that
+covers.  Where the fit of degree ``q`` needs a wider window than ``h(x)`` to be
+solvable (near the ends, on few particles), the engine widens it, and the
+interval is that of the widened fit.
+
+On data exact to rounding (``sigma = 0``) there is no noise to count: the
+error is truncation and rounding.  The interval is then centred on
+``theta_p`` (the exact-data choice balances exactly these two), and its
+half-width is the larger of
+:data:`EXACT_SAFETY` times ``|theta_p - theta_q|`` (a bound on the error of
+``theta_p`` when the higher degree is the more accurate) and ``z`` times the
+standard deviation of the rounding of the samples, ``eps / sqrt(12)
+||w^(p)||_2 max_j |f_j|`` (independent relative errors of at most ``eps / 2``
+in the ``f_j``).  It is an error bound, not a probability: exact data have no
+sampling distribution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.stats import norm
+
+from ..local.knn import default_neighbours
+from .base import Estimate
+from .columns import ColumnGroups, DegreeBlend
+from .corrected import CorrectedScheme
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+RAISE = 2
+"""Degrees added for the bias-corrected fit: ``q = p + 2`` keeps the parity of
+``q - 3`` (the interior variance of a local fit of derivative order 3 steps up
+only at odd ``p``; one more degree at even ``p`` corrects the boundary bias but
+not the interior's)."""
+
+EXACT_SAFETY = 2.0
+"""Half-width on exact data, per ``|theta_p - theta_q|``."""
+
+HETERO_RATIO = 1.5
+"""A noise profile whose largest and smallest levels differ by more than this
+factor (in some column) gets the per-particle standard error
+(:func:`heteroscedastic_error`)."""
+
+CHUNK = 512
+"""Queries whose explicit weights are formed at once."""
+
+ROUNDING_STD = np.finfo(np.float64).eps / np.sqrt(12.0)
+"""Standard deviation of a float64 sample's rounding, per unit of its size."""
+
+LocalFit = CorrectedScheme | DegreeBlend | ColumnGroups
+
+
+def bias_corrected(scheme: LocalFit, raise_by: int = RAISE) -> LocalFit:
+    """The same fit with every local degree raised by ``raise_by`` (same ``h(x)``).
+
+    In N-D with ``K`` nearest neighbours, ``K`` grows to the default for the
+    raised degree (the fit must stay determined); a ball keeps its radius.
+
+    Parameters
+    ----------
+    scheme : CorrectedScheme, DegreeBlend or ColumnGroups
+        A fitted corrected scheme.
+    raise_by : int
+        Degrees to add.
+
+    Returns
+    -------
+    The same kind of scheme.  It never warns of widening (the user's ``h``
+    stays the point estimate's).
+    """
+    if isinstance(scheme, CorrectedScheme):
+        degree = scheme.degree + raise_by
+        neighbours = scheme.neighbours
+        if neighbours is not None:
+            neighbours = max(neighbours, default_neighbours(scheme.particles.dim, degree))
+            neighbours = min(neighbours, scheme.particles.n)
+        return replace(scheme, degree=degree, neighbours=neighbours, user_h=False)
+    if isinstance(scheme, DegreeBlend):
+        return replace(scheme, parts=[bias_corrected(p, raise_by) for p in scheme.parts])
+    return replace(
+        scheme, groups=[(cols, bias_corrected(s, raise_by)) for cols, s in scheme.groups]
+    )
+
+
+def noise_at(scheme: Any, queries: FloatArray) -> FloatArray:
+    """``sigma`` at the queries ``(Q, k)``: the noise profile, else the global level."""
+    profile = getattr(scheme, "noise_profile", None)
+    if profile is not None:
+        return profile.at(queries[:, 0])
+    return np.broadcast_to(scheme.noise_std()[None, :], (len(queries), scheme.particles.f.shape[1]))
+
+
+def standard_error(est: Estimate, sigma: FloatArray) -> FloatArray:
+    """``sigma ||w||`` of the first order, ``(Q, k)`` (weight norms per query or per column)."""
+    assert est.weight_norm is not None
+    w = est.weight_norm
+    w = w[:, 0, :] if w.ndim == 3 else w[:, 0][:, None]
+    return w * sigma
+
+
+def varies(scheme: Any) -> bool:
+    """Whether the noise profile changes by more than :data:`HETERO_RATIO` along x."""
+    profile = getattr(scheme, "noise_profile", None)
+    if profile is None:
+        return False
+    sigma = profile.sigma
+    low = np.min(sigma, axis=0)
+    return bool(np.any(np.max(sigma, axis=0) > HETERO_RATIO * np.where(low > 0, low, np.inf)))
+
+
+def heteroscedastic_error(scheme: LocalFit, queries: FloatArray, order: IntArray) -> FloatArray:
+    """``sqrt(sum_j w_j^2 sigma^2(x_j))`` per query and column, ``(Q, k)``.
+
+    The standard error with the noise of each particle in the window rather
+    than the query's: with ``sigma(x)`` convex across a wide window (noise
+    rising 10x across the data) ``sigma(x)^2 ||w||^2`` is too small.  The
+    weights are formed explicitly (:meth:`weights`), :data:`CHUNK` queries at
+    a time, per column group.
+
+    Parameters
+    ----------
+    scheme : CorrectedScheme, DegreeBlend or ColumnGroups
+        The fit whose weights count (1-D, with a noise profile).
+    queries : ndarray (Q, 1)
+        Query positions.
+    order : ndarray (1,) of int
+        The derivative order.
+
+    Returns
+    -------
+    ndarray (Q, k)
+    """
+    p = scheme.particles
+    variance = scheme.noise_profile.at(p.x1) ** 2  # (n, k)
+    if p.counts is not None:
+        variance = variance / p.counts[:, None]
+    groups = (
+        scheme.groups if isinstance(scheme, ColumnGroups) else [(np.arange(p.f.shape[1]), scheme)]
+    )
+    out = np.empty((len(queries), p.f.shape[1]))
+    for cols, sub in groups:
+        for start in range(0, len(queries), CHUNK):
+            W = sub.weights(queries[start : start + CHUNK], order).matrix()
+            out[start : start + CHUNK, cols] = np.sqrt(W.multiply(W) @ variance[:, cols])
+    return out
+
+
+def interval_bounds(
+    point: Estimate,
+    corrected: Estimate,
+    sigma: FloatArray,
+    level: float,
+    f_scale: FloatArray,
+    se: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(centre, half-width, se_q)``, each ``(Q, k)``, of the RBC interval.
+
+    Parameters
+    ----------
+    point : Estimate
+        The point estimate ``theta_p``, with its weight norms where a column
+        is exact (``sigma = 0``).
+    corrected : Estimate
+        The fit of degree ``q`` with its weight norms.
+    sigma : ndarray (Q, k)
+        Noise standard deviation at the queries.
+    level : float
+        Confidence level in (0, 1).
+    f_scale : ndarray (k,)
+        ``max_j |f_j|`` per column (the rounding of exact samples).
+    se : ndarray (Q, k), optional
+        ``se_q`` when already known (:func:`heteroscedastic_error`), else
+        ``sigma ||w^(q)||``.
+
+    Returns
+    -------
+    centre, half, se : ndarray (Q, k)
+        ``theta_q`` and ``z se_q`` where the column is noisy, else ``theta_p`` and
+        the exact-data bound (module docstring); ``se_q``.
+    """
+    z = float(norm.ppf(0.5 + 0.5 * level))
+    centre = corrected.values[:, 0, :].copy()
+    if se is None:
+        se = standard_error(corrected, sigma)
+    half = z * se
+    exact = np.all(sigma == 0, axis=0)
+    if np.any(exact):
+        gap = np.abs(point.values[:, 0, :] - centre)
+        weights = point if point.weight_norm is not None else corrected  # CSPM: no norms
+        rounding = standard_error(weights, ROUNDING_STD * f_scale[None, :])
+        half[:, exact] = np.maximum(EXACT_SAFETY * gap, z * rounding)[:, exact]
+        centre[:, exact] = point.values[:, 0, exact]
+    return centre, half, se

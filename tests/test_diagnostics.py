@@ -1,0 +1,88 @@
+"""Diagnostics that tell the truth (issue 14): widened h, noise-dominated fits, the ends."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from sph3learn import Sph3learnWarning, ThirdDerivativeEstimator
+from sph3learn.schemes.diagnostics import END_VARIANCE, end_zone, probe_indices
+
+
+def test_tiny_user_h_is_reported_as_used():
+    """The issue's case: h = 1e-6 on 0.4 ms spacing; h_ said 1e-6 after widening."""
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 1, 4e-4)
+    y = np.sin(2 * np.pi * t) + 1e-4 * rng.standard_normal(len(t))
+    with pytest.warns(Sph3learnWarning, match=r"h=1e-06 holds too few particles .* h_ reports"):
+        est = ThirdDerivativeEstimator(h=1e-6, degree=6).fit(t, y)
+    assert 1e-3 < est.h_ < 5e-3  # 7 particles of 0.4 ms (support 1.5 h): about 1.9e-3
+    fine = ThirdDerivativeEstimator(h=0.05, degree=6).fit(t, y)
+    assert fine.h_ == 0.05
+
+
+def test_noise_dominated_fit_warns():
+    rng = np.random.default_rng(1)
+    x = np.sort(rng.uniform(0, 1, 300))
+    with pytest.warns(Sph3learnWarning, match="noise-dominated everywhere"):
+        ThirdDerivativeEstimator().fit(x, 1e-3 * rng.standard_normal(300))
+
+
+def test_signal_is_not_noise_dominated():
+    rng = np.random.default_rng(2)
+    x = np.sort(rng.uniform(0, 1, 1000))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ThirdDerivativeEstimator().fit(x, np.sin(2 * np.pi * x) + 1e-3 * rng.standard_normal(1000))
+    assert not [w for w in caught if "noise-dominated" in str(w.message)]
+
+
+def test_end_zone_flags_high_variance_once_per_fit():
+    rng = np.random.default_rng(3)
+    x = np.sort(rng.uniform(0, 1, 1000))
+    est = ThirdDerivativeEstimator().fit(
+        x, np.sin(2 * np.pi * x) + 1e-3 * rng.standard_normal(1000)
+    )
+    left, right = est.end_zone_
+    assert x[0] < left < 0.5 < right < x[-1]
+    inner = x[(x > left + 0.05) & (x < right - 0.05)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Sph3learnWarning)
+        _, std_in = est.predict(inner, return_std=True)  # inside: no warning
+    with pytest.warns(Sph3learnWarning, match=r"queries lie within the ends' zone"):
+        _, std_all = est.predict(x, return_std=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Sph3learnWarning)
+        est.predict(x)  # once per fit
+    out = (x < left) | (x > right)
+    assert np.max(std_all[out] ** 2) > END_VARIANCE * np.median(std_in**2)
+
+
+def test_exact_smooth_data_stay_silent():
+    rng = np.random.default_rng(4)
+    for x in (np.linspace(0, 1, 501), np.sort(rng.uniform(0, 1, 501))):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Sph3learnWarning)
+            est = ThirdDerivativeEstimator().fit(x, np.exp(x))
+            est.predict(x)
+            est.predict(x, return_std=True)
+            est.predict_interval(x)
+        assert est.end_zone_ is None
+
+
+def test_probe_indices_reach_both_ends_densely():
+    idx = probe_indices(100_000)
+    assert idx[0] == 0 and idx[-1] == 99_999
+    assert np.all(np.diff(idx) > 0)
+    assert {1, 99_998} <= set(idx.tolist())
+    assert idx[8] < 100 and idx[-9] > 99_900  # packed towards the ends
+
+
+def test_end_zone_from_variances():
+    x = np.linspace(0.0, 1.0, 21)
+    v = np.ones(21)
+    v[:3] = [100.0, 20.0, 10.0]  # 10x is still inside
+    v[-1] = 11.0
+    (left, right), ratio = end_zone(x, v)
+    assert (left, ratio) == (0.1, 100.0)
+    assert right == pytest.approx(0.95)
