@@ -3,7 +3,10 @@
 * :func:`sph3learn.local.moments1d.moment_fit` forms the moments once per
   distinct window, from the window's own particles (no padding);
 * :func:`sph3learn.local.convolve1d.grid_weights_1d` serves the interior rows of
-  a uniform grid from one filter.
+  a uniform grid from one filter;
+* ``corrected_1d(..., share_grid=True)`` -- used by the noisy ladders
+  (:func:`sph3learn.selection.ladder.ladder_estimates`) and the residual test --
+  evaluates interior grid nodes whose windows have one shape with one filter.
 """
 
 from __future__ import annotations
@@ -15,8 +18,8 @@ from sph3learn.local import convolve1d, moments1d
 from sph3learn.local.convolve1d import grid_weights_1d
 from sph3learn.local.estimate import FitSettings
 from sph3learn.local.window1d import _direct_fit, _ranges, corrected_1d, corrected_weights_1d
-from sph3learn.selection import noise
-from sph3learn.selection.ladder import probe_indices
+from sph3learn.selection import ladder, noise
+from sph3learn.selection.ladder import LadderSpec, ladder_estimates, noisy_ladder, probe_indices
 
 
 def _series(n: int, grid: bool, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -104,6 +107,97 @@ def test_noise_std_unchanged_by_filter(n: int, monkeypatch: pytest.MonkeyPatch) 
 
     monkeypatch.setattr(noise, "grid_weights_1d", general)
     np.testing.assert_allclose(fast, noise.noise_std(x, f), rtol=1e-9)
+
+
+@pytest.mark.parametrize("n", [300, 1000])
+@pytest.mark.parametrize("degree", [4, 6, 8])
+def test_ladder_filter_matches_general(
+    n: int, degree: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The noisy ladder's grid filter changes its estimates and errors by rounding only."""
+    x, f = _series(n, True)
+    probes = x[probe_indices(n)]
+    spec = LadderSpec(np.full((len(probes), 2), 1e-3))
+    fast = noisy_ladder(x, f, probes, degree, spec)
+    monkeypatch.setattr(ladder, "SHARE_GRID", False)
+    slow = noisy_ladder(x, f, probes, degree, spec)
+    assert fast is not None and slow is not None
+    np.testing.assert_array_equal(fast[0], slow[0])
+    finite = np.isfinite(slow[1])
+    np.testing.assert_array_equal(finite, np.isfinite(fast[1]))
+    se = slow[2][finite]
+    assert np.all(np.abs(fast[1][finite] - slow[1][finite]) <= 1e-9 * se)
+    np.testing.assert_allclose(fast[2][finite], se, rtol=1e-9)
+
+
+@pytest.mark.parametrize("degree", [4, 10])
+@pytest.mark.parametrize("h", [0.02, 0.1, 0.3])
+def test_shared_grid_fit_matches_own_fits(degree: int, h: float) -> None:
+    """``share_grid`` (moment and direct paths, orders 3 and 0) equals the per-window fits."""
+    x, f = _series(600, True)
+    queries = np.concatenate([x[::5], x[1::7]])
+    fit = FitSettings(degree, moment_degree=12)
+    own = corrected_1d(x, f, queries, h, fit, (3, 0))
+    shared = corrected_1d(x, f, queries, h, fit, (3, 0), share_grid=True)
+    se = own.weight_norm[:, :, None] * 1e-3
+    assert np.all(np.abs(shared.values - own.values) <= 1e-9 * se + 1e-13 * np.abs(own.values))
+    np.testing.assert_allclose(shared.weight_norm, own.weight_norm, rtol=1e-9)
+    np.testing.assert_allclose(shared.rounding, own.rounding, rtol=1e-6)
+    np.testing.assert_array_equal(shared.reach, own.reach)
+    off = corrected_1d(x, f, queries, h, fit, (3, 0), need_norm=False, share_grid=True)
+    np.testing.assert_allclose(off.values, shared.values, rtol=1e-12, atol=1e-9)
+
+
+def test_shared_grid_off_grid_is_the_general_path() -> None:
+    x, f = _series(600, False)
+    fit = FitSettings(6)
+    own = corrected_1d(x, f, x[::3], 0.1, fit)
+    shared = corrected_1d(x, f, x[::3], 0.1, fit, share_grid=True)
+    np.testing.assert_array_equal(shared.values, own.values)
+    np.testing.assert_array_equal(shared.weight_norm, own.weight_norm)
+
+
+def test_exact_ladder_is_not_shared(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Exact data (no noise) keep every probe's own fit: bit-identical ladders."""
+    x = np.linspace(0.0, 1.0, 400)
+    f = np.exp(x)[:, None]
+    probes = x[probe_indices(400)]
+    spec = LadderSpec(np.zeros(1), check_residual=True)
+    fast = noisy_ladder(x, f, probes, 6, spec)
+    monkeypatch.setattr(ladder, "SHARE_GRID", False)
+    slow = noisy_ladder(x, f, probes, 6, spec)
+    assert fast is not None and slow is not None
+    for a, b in zip(fast, slow):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_residual_correlation_unchanged() -> None:
+    x, f = _series(1000, True)
+    fast = noise.residual_correlation(x, f)
+    n, (degree, particles) = len(x), noise.CORRELATION_PILOT
+    first = np.unique(np.linspace(0, n - 2, min(n - 1, noise.CORRELATION_PAIRS)).round())
+    rows = np.concatenate([first, first + 1]).astype(np.intp)
+    h = 0.5 * particles / (n - 1)
+    e = f[rows] - corrected_1d(x, f, x[rows], h, FitSettings(degree), (0,)).values[:, 0, :]
+    a, b = e[: len(first)], e[len(first) :]
+    a, b = a - a.mean(axis=0), b - b.mean(axis=0)
+    slow = np.einsum("ij,ij->j", a, b) / np.sqrt(
+        np.einsum("ij,ij->j", a, a) * np.einsum("ij,ij->j", b, b)
+    )
+    np.testing.assert_allclose(fast, slow, rtol=1e-9)
+
+
+def test_ladder_estimates_iid_unchanged(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Off the grid the filter never applies: the ladder is the general one exactly."""
+    x, f = _series(500, False)
+    probes = x[probe_indices(500)]
+    hs = ladder.h_ladder(x, 6, ratio=1.2)
+    spec = LadderSpec(np.full(2, 1e-3))
+    fast = ladder_estimates(x, f, probes, hs, 6, spec)
+    monkeypatch.setattr(ladder, "SHARE_GRID", False)
+    slow = ladder_estimates(x, f, probes, hs, 6, spec)
+    np.testing.assert_array_equal(fast[0], slow[0])
+    np.testing.assert_array_equal(fast[1], slow[1])
 
 
 def test_uniform_check() -> None:

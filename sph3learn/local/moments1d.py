@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..kernels import window_weight
-from .basis import basis_derivatives, batched_cholesky, cholesky_solve
+from .basis import basis_derivatives, basis_matrix, batched_cholesky, cholesky_solve
 from .estimate import FitSettings
 from .windows import WindowRanges
 
@@ -216,3 +216,78 @@ def moment_fit(
     f_norm = np.sqrt(_segment_sum(F * F, starts, nonempty))[inverse]
     rounding = np.finfo(float).eps * norm[:, :, None] * f_norm[:, None, :]
     return values, norm, rounding, rcond[inverse]
+
+
+def moment_weights(
+    x: FloatArray,
+    ranges: WindowRanges,
+    queries: FloatArray,
+    fit: FitSettings,
+    orders: tuple[int, ...],
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Explicit weights ``(R, m, T)`` of the moment-path fit, its weight norms and ``rcond``.
+
+    The moment path's estimate is ``z^T b`` with ``b = sum_j W_j phi(v_j) f_j``
+    (``phi`` the Legendre basis, ``z = G^{-1} d`` per order), so its weight on
+    particle ``j`` is ``w_j = W_j phi(v_j)^T z``: the same ``z`` as
+    :func:`moment_fit`, without the iterative refinement of the direct path, so
+    that ``sum_j w_j f_j`` is the moment path's number to its own rounding.
+    The norms are :func:`moment_fit`'s, ``sqrt(z^T T H^{(2)} T^T z)``.  For a
+    few windows: padded to the widest (padding carries zero weight).
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted particles.
+    ranges : WindowRanges
+        The windows (unthinned: ``stride`` 1), no particle counts.
+    queries : ndarray (R,)
+        Query positions.
+    fit : FitSettings
+        Degree and window.
+    orders : tuple of int
+        Derivative orders.
+
+    Returns
+    -------
+    weights : ndarray (R, m, T)
+        x-unit weights, ``weights[r, i]`` on particle ``lo[r] + i``.
+    norm : ndarray (R, T)
+        Weight norms ``||w||_2`` from the moments.
+    rcond : ndarray (R,)
+        Pivot ratio of each equilibrated Gram matrix.
+    """
+    degree = fit.degree
+    width = max(int(ranges.count.max()), 1)
+    col = np.arange(width)
+    valid = col[None, :] < ranges.count[:, None]
+    xn = x[np.minimum(ranges.lo[:, None] + col[None, :], len(x) - 1)]
+    W = window_weight(np.abs(xn - ranges.centre[:, None]) / ranges.scale[:, None], fit.window)
+    W = W * valid
+    V = (xn - ranges.mid[:, None]) / ranges.rad[:, None]
+    S = np.empty((len(queries), 2 * degree + 1))
+    S2 = np.empty_like(S)
+    power, power2 = W.copy(), W * W
+    for m in range(2 * degree + 1):
+        if m:
+            power *= V
+            power2 *= V
+        S[:, m] = power.sum(axis=1)
+        S2[:, m] = power2.sum(axis=1)
+    nb = degree + 1
+    T = legendre_monomial_matrix(degree)
+    hankel = np.add.outer(np.arange(nb), np.arange(nb))
+    G = T @ S[:, hankel] @ T.T
+    diag = np.einsum("qii->qi", G)
+    eq = 1.0 / np.sqrt(np.where(diag > 0, diag, np.inf))
+    G *= eq[:, :, None] * eq[:, None, :]
+    L, rcond = batched_cholesky(G)
+    rcond = np.where(np.all(diag > 0, axis=1), rcond, 0.0)
+    order_idx = np.array(orders, dtype=np.intp)[:, None]
+    D = basis_derivatives(((queries - ranges.mid) / ranges.rad)[:, None], degree, order_idx)
+    D = D * (ranges.rad[:, None] ** -order_idx[:, 0].astype(float))[:, None, :]
+    Z = cholesky_solve(L, D * eq[:, :, None]) * eq[:, :, None]  # (R, nb, T)
+    G2 = T @ S2[:, hankel] @ T.T
+    norm = np.sqrt(np.maximum(np.einsum("qat,qab,qbt->qt", Z, G2, Z), 0.0))
+    phi = basis_matrix(V[:, :, None], degree)  # (R, m, nb)
+    return np.matmul(phi, Z) * W[:, :, None], norm, rcond

@@ -46,6 +46,8 @@ from .windows import (
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
+EPS = float(np.finfo(np.float64).eps)
+
 FILL_MIN = 0.1
 """Smallest acceptable ratio ``rad / s`` of the neighbours' half-span to the
 support radius.  The basis frame is the neighbours' span, so ``rcond`` cannot
@@ -173,19 +175,193 @@ def _fit_block(
     fit: FitSettings,
     orders: tuple[int, ...],
     need_norm: bool,
+    share_grid: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Values ``(Q, T, k)``, weight norms ``(Q, T)``, rounding ``(Q, T, k)`` and ``rcond``.
 
     Wide windows take the moment path; its queries with ``rcond <``
     :data:`MOMENT_RCOND_MIN` are redone by the direct path (iterative
     refinement).  A window whose neighbours fill less than :data:`FILL_MIN` of
-    the support gets ``rcond = 0`` (degenerate: the caller widens it).
+    the support gets ``rcond = 0`` (degenerate: the caller widens it).  With
+    ``share_grid``, interior nodes of a uniform grid that share a window shape
+    take one filter (:func:`_grid_groups`, :func:`_filtered_fit`).
     """
     rg = _ranges(x, queries, h, fit)
     width = max(int(rg.count.max()), 1)  # the padded width
     wide = width > moments1d.MIN_WIDTH_FACTOR * (fit.degree + 1)
     top = moments1d.MAX_DEGREE if fit.moment_degree is None else fit.moment_degree
-    if not (wide and fit.degree <= top):
+    moment = wide and fit.degree <= top
+    groups = _grid_groups(x, queries, h, rg, fit) if share_grid else None
+    if groups is None:
+        return _general_fit(x, f, queries, h, fit, orders, need_norm, moment, rg)
+    members, group, reps = groups
+    Q, T, k = len(queries), len(orders), f.shape[1]
+    values = np.empty((Q, T, k))
+    norm = np.empty((Q, T))
+    rounding = np.empty((Q, T, k))
+    rcond = np.empty(Q)
+    rest = np.ones(Q, dtype=bool)
+    rest[members] = False
+    rest_idx = np.flatnonzero(rest)
+    if len(rest_idx):
+        sub, q_rest, h_rest = _take(rg, rest_idx), queries[rest_idx], h[rest_idx]
+        out = _general_fit(x, f, q_rest, h_rest, fit, orders, need_norm, moment, sub)
+        values[rest_idx], norm[rest_idx], rounding[rest_idx], rcond[rest_idx] = out
+    out = _filtered_fit(x, f, queries, h, rg, members, group, reps, fit, orders, need_norm, moment)
+    values[members], norm[members], rounding[members], rcond[members] = out
+    return values, norm, rounding, rcond
+
+
+GROUP_MIN = 3
+"""Fewest queries sharing a window shape for :func:`_grid_groups` to give them a filter."""
+
+UNIFORM_RTOL = 1e-13
+"""Largest deviation from ``x_0 + i dx``, per ``dx``, of a grid whose windows share a filter."""
+
+
+def _take(rg: WindowRanges, rows: IntArray) -> WindowRanges:
+    """The windows ``rows`` of a block."""
+    return WindowRanges(
+        rg.lo[rows], rg.count[rows], rg.stride[rows], rg.centre[rows], rg.scale[rows],
+        rg.mid[rows], rg.rad[rows],
+    )  # fmt: skip
+
+
+def _grid_groups(
+    x: FloatArray, queries: FloatArray, h: FloatArray, rg: WindowRanges, fit: FitSettings
+) -> tuple[IntArray, IntArray, IntArray] | None:
+    """Queries at interior grid nodes, grouped by window shape, or ``None``.
+
+    On ``x_i = x_0 + i dx`` the window of a query at node ``i`` (centre
+    unclipped, neither end particle inside) holds the particles ``lo .. lo +
+    count - 1``; queries with the same ``h``, ``lo - i`` and ``count`` see the
+    same offsets ``(x_j - x_i)/h``, so their fits are one filter ``w``:
+    ``\\hat f^{(r)}(x_i) = \\sum_m w_m f_{lo + m}``.  Only unthinned, unweighted
+    fits qualify, over a stretch of ``x`` uniform to :data:`UNIFORM_RTOL`.
+
+    Returns
+    -------
+    (members, group, reps) or None
+        ``members`` the grouped queries, ``group[i]`` the group of
+        ``members[i]``, ``reps[g]`` one query of group ``g``; ``None`` when no
+        group has :data:`GROUP_MIN` queries.
+    """
+    n = len(x)
+    plain = fit.counts is None and fit.max_neighbours is None
+    if not plain or n < 3 or len(queries) < GROUP_MIN:
+        return None
+    dx = (x[-1] - x[0]) / (n - 1)
+    node = np.rint((queries - x[0]) / dx).astype(np.intp)
+    on = (node >= 0) & (node < n)
+    on &= np.abs(queries - x[np.clip(node, 0, n - 1)]) <= 4 * EPS * np.abs(queries)
+    on &= (rg.centre == queries) & (rg.lo >= 1) & (rg.lo + rg.count <= n - 1)
+    on &= rg.count >= min_particles(fit.degree)
+    cand = np.flatnonzero(on)
+    if len(cand) < GROUP_MIN:
+        return None
+    shift, count, hc = rg.lo[cand] - node[cand], rg.count[cand], h[cand]
+    order = np.lexsort((shift, count, hc))
+    new = np.ones(len(order), dtype=bool)
+    new[1:] = (
+        (hc[order][1:] != hc[order][:-1])
+        | (count[order][1:] != count[order][:-1])
+        | (shift[order][1:] != shift[order][:-1])
+    )
+    label = np.cumsum(new) - 1
+    sizes = np.bincount(label)
+    keep = sizes[label] >= GROUP_MIN
+    if not keep.any():
+        return None
+    members = cand[order][keep]
+    _, group = np.unique(label[keep], return_inverse=True)
+    lo = int(rg.lo[members].min()) - 1
+    hi = int((rg.lo[members] + rg.count[members]).max()) + 1
+    span = x[lo:hi]
+    ideal = x[0] + np.arange(lo, hi) * dx
+    if not np.max(np.abs(span - ideal)) <= UNIFORM_RTOL * dx + 8 * EPS * np.abs(span).max():
+        return None
+    first = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])  # members sorted by group
+    middle = first + (np.bincount(group) // 2)
+    return members, group, members[middle]
+
+
+def _filtered_fit(
+    x: FloatArray,
+    f: FloatArray,
+    queries: FloatArray,
+    h: FloatArray,
+    rg: WindowRanges,
+    members: IntArray,
+    group: IntArray,
+    reps: IntArray,
+    fit: FitSettings,
+    orders: tuple[int, ...],
+    need_norm: bool,
+    moment: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`_fit_block` of the grouped grid queries: each group's weights ``w`` from its
+    representative, by the path the block takes, then ``sum_m w_m f_{lo + m}``.
+
+    The moment path's weights are :func:`~sph3learn.local.moments1d.moment_weights`;
+    a representative below :data:`MOMENT_RCOND_MIN` takes the direct path's, as
+    the general path would.  The weight norm ``||w||_2`` is the path's own (from
+    the moments, or from the weights) and the rounding bound
+    ``eps ||w||_2 ||f_window||_2``.
+    """
+    G = len(reps)
+    width = int(rg.count[reps].max())
+    weights = np.zeros((G, width, len(orders)))
+    rcond = np.zeros(G)
+    direct = np.arange(G)
+    w_norm = np.full((G, len(orders)), np.nan)
+    if moment:
+        w, wn, rc = moments1d.moment_weights(x, _take(rg, reps), queries[reps], fit, orders)
+        if need_norm:
+            w_norm[:] = wn
+        ok = _usable(_take(rg, reps), rg.count[reps], fit.degree)
+        rc = np.where(ok, rc, 0.0)
+        weights[:, : w.shape[1]] = w
+        rcond[:] = rc
+        direct = np.flatnonzero(ok & (rc < MOMENT_RCOND_MIN))
+    if len(direct):
+        index, w, rc = _block_weights(x, queries[reps[direct]], h[reps[direct]], fit, orders)
+        m = min(w.shape[1], width)
+        weights[direct] = 0.0
+        weights[direct, :m] = w[:, :m]  # padding beyond the window carries zero weight
+        rcond[direct] = rc
+    # flat: member i reads particles lo_i + j, j < count, with its group's weights
+    count = rg.count[members]
+    ends = np.cumsum(count)
+    starts = ends - count
+    row = np.repeat(np.arange(len(members)), count)
+    pos = np.arange(int(ends[-1])) - starts[row]
+    F = f[rg.lo[members][row] + pos]  # (N, k)
+    Wf = weights[group[row], pos]  # (N, T)
+    values = np.add.reduceat(Wf[:, :, None] * F[:, None, :], starts, axis=0)
+    # the rounding bound reads the window's particles (moment path) or those with a
+    # weight (direct path), as the general path does
+    used = np.any(weights != 0.0, axis=2)
+    used[~np.isin(np.arange(G), direct)] = True
+    f_norm = np.sqrt(np.add.reduceat(F * F * used[group[row], pos][:, None], starts, axis=0))
+    # the direct path's norm is that of its weights (the moment path's from the moments)
+    w_norm[direct] = np.sqrt(np.einsum("gmt,gmt->gt", weights[direct], weights[direct]))
+    rounding = EPS * w_norm[group][:, :, None] * f_norm[:, None, :]
+    return values, w_norm[group], rounding, rcond[group]
+
+
+def _general_fit(
+    x: FloatArray,
+    f: FloatArray,
+    queries: FloatArray,
+    h: FloatArray,
+    fit: FitSettings,
+    orders: tuple[int, ...],
+    need_norm: bool,
+    moment: bool,
+    rg: WindowRanges,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`_fit_block` with every window fitted on its own, by the path ``moment`` says."""
+    if not moment:
         return _direct_fit(x, f, queries, h, fit, orders, need_norm)
     values, norm, rounding, rcond = moments1d.moment_fit(x, f, rg, queries, fit, orders, need_norm)
     ok = _usable(rg, rg.count, fit.degree)
@@ -375,6 +551,7 @@ def corrected_1d(
     fit: FitSettings | int,
     orders: tuple[int, ...] = (3,),
     need_norm: bool = True,
+    share_grid: bool = False,
 ) -> LocalEstimate:
     """Moment-corrected derivative estimates at 1-D query points.
 
@@ -396,6 +573,11 @@ def corrected_1d(
     need_norm : bool
         Whether ``weight_norm`` (and ``rounding``) are needed; skipping them
         saves work on wide windows (measured: docs/measurements.md).
+    share_grid : bool
+        Queries at interior nodes of a uniform grid whose windows have one shape
+        (same ``h``, same offsets) share one filter, from the fit at one of them:
+        equal to their own fits to rounding, not bit for bit (for noisy data,
+        where that rounding lies far below the noise).
 
     Returns
     -------
@@ -424,7 +606,7 @@ def corrected_1d(
             width = min(width, fit.max_neighbours + 1)
         for part in chunks(len(todo), width * (fit.degree + 1 + T + k), fit.block):
             sel = todo[part]
-            out = _fit_block(x, f, queries[sel], hq[sel], fit, orders, need_norm)
+            out = _fit_block(x, f, queries[sel], hq[sel], fit, orders, need_norm, share_grid)
             values[sel], norm[sel], rounding[sel], rcond_all[sel] = out
         return rcond_all[todo]
 

@@ -50,6 +50,12 @@ NOISY_MOMENT_RTOL = 1e-7
 about 5e-9 of a standard error at degrees 8-10 and is 1.5-3x faster (measured:
 docs/measurements.md)."""
 
+SHARE_GRID = True
+"""Noisy ladders on a uniform grid evaluate the interior probes of a level, whose
+windows have one shape, with one filter (``share_grid`` of
+:func:`~sph3learn.local.window1d.corrected_1d`): equal to their own fits to
+rounding, far below the noise.  Exact-data ladders fit every probe on its own."""
+
 WIDENED_SHARE = 0.125
 """Largest share of probes whose window ``predict`` widens, for a level still to be scored."""
 
@@ -304,14 +310,15 @@ def ladder_estimates(
     P = len(probes)
     h_all = np.repeat(hs[levels], P)
     fit = FitSettings(degree, window, cap, spec.counts, moment_degree=noisy_moment_degree(sigma, f))
+    share = SHARE_GRID and fit.moment_degree is not None  # noisy
     orders = (3, 0) if spec.check_residual else (3,)
     at = f[np.searchsorted(x, probes)] if spec.check_residual else None  # probes are particles
     try:  # every (level, probe) pair in one batched call
-        r = corrected_1d(x, f, np.tile(probes, len(levels)), h_all, fit, orders)
+        r = corrected_1d(x, f, np.tile(probes, len(levels)), h_all, fit, orders, share_grid=share)
     except ValueError:  # some level is singular even when widened: score level by level
         for i in levels:
             try:
-                one = corrected_1d(x, f, probes, hs[i], fit, orders)
+                one = corrected_1d(x, f, probes, hs[i], fit, orders, share_grid=share)
             except ValueError:
                 continue
             shrink = (
