@@ -243,7 +243,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         diag = None
         if isinstance(scheme, LOCAL_FITS):
             noisy = params["h"] == "auto" and bool(np.any(scheme.noise_std() > 0))
-            diag = diagnose(scheme, noisy)
+            diag = diagnose(scheme, noisy, auto=params["h"] == "auto")
             warn_fit(diag, float(params["h"]) if params["h"] != "auto" else float("nan"))
         kind = None if times is None else times.dtype.kind
         scheme = replace(scheme, frame=QueryFrame(alpha, kind, origin, diag))
@@ -322,11 +322,20 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
     def bandwidth_(self) -> Any:
         """Diagnostics of the automatic choice (``None`` for a fixed setting).
 
+        On exact data ``expected_error`` is the measured disagreement with the
+        bias-corrected fit of degree ``degree_ + 2`` (90% quantile over 48
+        particles, :func:`sph3learn.schemes.diagnostics.exact_error`), not the
+        selection's score.
+
         A :class:`~sph3learn.selection.ladder.BandwidthChoice` (with ``profile``,
         ``h(x)``, for the local choice on noisy 1-D data), or one per column
         when the columns chose differently.
         """
         scheme = self._fitted()
+        diag = self._frame().diagnostics
+        measured = None if diag is None else diag.expected_error
+        if isinstance(scheme, CorrectedScheme) and scheme.choice is not None and measured:
+            return replace(scheme.choice, expected_error=measured)  # exact data: measured
         if isinstance(scheme, DegreeBlend):
             return scheme.choice.as_bandwidth()
         if isinstance(scheme, ColumnGroups):

@@ -86,3 +86,32 @@ def test_end_zone_from_variances():
     (left, right), ratio = end_zone(x, v)
     assert (left, ratio) == (0.1, 100.0)
     assert right == pytest.approx(0.95)
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["exp grid", "sin random", "arctanh near its singular end", "fine then coarse"],
+)
+def test_expected_error_is_the_actual_error_or_a_bound(case):
+    """Exact data: bandwidth_.expected_error against the 90% quantile of the error
+    at the same 48 particles (it was up to 1e7x off).  benchmarks/expected_error.py:
+    within 3x on 24 of 30 problems, the others over-estimates of at most 6.4x."""
+    rng = np.random.default_rng(5)
+    if case == "exp grid":
+        x = np.linspace(0, 1, 1000)
+        f, f3 = np.exp(x), np.exp(x)
+    elif case == "sin random":
+        x = np.sort(rng.uniform(0, 1, 1000))
+        f, f3 = np.sin(2 * np.pi * x), -((2 * np.pi) ** 3) * np.cos(2 * np.pi * x)
+    elif case == "arctanh near its singular end":
+        x = np.linspace(0.1, 0.98, 5000)
+        f, f3 = np.arctanh(x), (2 + 6 * x * x) / (1 - x * x) ** 3
+    else:
+        x = np.concatenate([np.linspace(0, 0.2, 400, endpoint=False), np.linspace(0.2, 1, 200)])
+        u = x / 0.2
+        f, f3 = np.exp(-u * u), (-8 * u**3 + 12 * u) * np.exp(-u * u) / 0.2**3
+    est = ThirdDerivativeEstimator().fit(x, f)
+    idx = np.unique(np.linspace(0, len(x) - 1, 48).round().astype(np.intp))
+    error = np.abs(est.predict(x) - f3)[idx]  # predict at every particle, as users do
+    actual = np.quantile(error, 0.9, method="higher")
+    assert actual / 3 <= est.bandwidth_.expected_error <= 8 * actual

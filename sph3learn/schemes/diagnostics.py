@@ -11,7 +11,16 @@ variance grows) -- never at every particle -- and reports:
   :data:`END_VARIANCE` times the interior's median variance (the standard
   error ``se(x)`` of ``predict(return_std=True)``);
 * ``noise_dominated``: per column, whether ``|f'''| < NOISE_DOMINATED se`` at
-  every probe (the estimate cannot be told from zero anywhere).
+  every probe (the estimate cannot be told from zero anywhere);
+* ``expected_error``: exact data with ``h="auto"``, the
+  :data:`ERROR_QUANTILE` quantile over :data:`ERROR_PROBES` evenly spread
+  particles of ``max(|theta_p - theta_{p+2}|, eps/sqrt(12) ||w|| max|f|)``:
+  the disagreement with the bias-corrected fit of
+  :mod:`sph3learn.schemes.intervals` (the error of ``theta_p`` where the
+  higher degree is the more accurate) or the samples' rounding.  The
+  selection's own score (``rho D + kappa S``, :mod:`sph3learn.selection.exact`)
+  bounds the error of the lower candidate degree and runs far above the
+  actual error; this one is what ``bandwidth_`` reports.
 
 :func:`warn_fit` turns them into one
 :class:`~sph3learn.exceptions.Sph3learnWarning` each; the estimator warns of the
@@ -42,6 +51,12 @@ END_VARIANCE = 10.0
 NOISE_DOMINATED = 2.0
 """``|f'''|`` below this many standard errors at every probe: noise-dominated."""
 
+ERROR_PROBES = 48
+"""Evenly spread particles at which ``expected_error`` is measured."""
+
+ERROR_QUANTILE = 0.9
+"""Quantile over those probes that ``expected_error`` reports."""
+
 INTERIOR = (0.25, 0.75)
 """Quantiles of the probes (by position) whose median variance is the interior's."""
 
@@ -64,6 +79,8 @@ class FitDiagnostics:
     noise_dominated : ndarray (k,) of bool or None
         Columns whose estimate is below :data:`NOISE_DOMINATED` standard errors
         at every probe.
+    expected_error : float or None
+        Exact data with ``h="auto"``: the estimated error (module docstring).
     """
 
     used_h: float | None = None
@@ -71,6 +88,7 @@ class FitDiagnostics:
     end_zone: tuple[float, float] | None = None
     end_variance: float | None = None
     noise_dominated: NDArray[np.bool_] | None = None
+    expected_error: float | None = None
 
 
 def probe_indices(n: int, count: int = PROBES) -> IntArray:
@@ -139,7 +157,39 @@ def end_zone(x: FloatArray, variance: FloatArray) -> tuple[tuple[float, float], 
     return (float(x[ok[0]]), float(x[ok[-1]])), float(ratio.max())
 
 
-def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
+def exact_error(scheme: Any) -> float:
+    """``expected_error`` of an exact-data fit (module docstring).
+
+    Parameters
+    ----------
+    scheme : CorrectedScheme, DegreeBlend or ColumnGroups
+        A fitted corrected scheme.
+
+    Returns
+    -------
+    float
+    """
+    from .intervals import ROUNDING_STD, bias_corrected
+
+    p = scheme.particles
+    idx = np.unique(np.linspace(0, p.n - 1, min(p.n, ERROR_PROBES)).round().astype(np.intp))
+    order = np.zeros((1, p.dim), dtype=np.intp)
+    order[0, 0] = 3
+    q = p.x[idx]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        point = scheme.evaluate(q, order, need_norm=True)
+        raised = bias_corrected(scheme).evaluate(q, order, need_norm=False)
+    gap = np.abs(point.values[:, 0, :] - raised.values[:, 0, :])
+    norm = point.weight_norm
+    assert norm is not None
+    norm = norm[:, 0, :] if norm.ndim == 3 else norm[:, 0][:, None]
+    rounding = ROUNDING_STD * norm * np.max(np.abs(p.f), axis=0)[None, :]
+    error = np.max(np.maximum(gap, rounding), axis=1)
+    return float(np.quantile(error, ERROR_QUANTILE, method="higher"))
+
+
+def diagnose(scheme: Any, noisy: bool, auto: bool = False) -> FitDiagnostics:
     """Probe the fitted ``scheme`` (see the module docstring).
 
     Parameters
@@ -149,12 +199,19 @@ def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
     noisy : bool
         Whether the noise level was estimated and is positive somewhere (the
         end zone and the noise test need it; a fixed ``h`` never estimates it).
+    auto : bool
+        ``h="auto"`` (on exact data: measure ``expected_error``).
 
     Returns
     -------
     FitDiagnostics
     """
     p = scheme.particles
+    if auto and not noisy and p.dim == 1:
+        try:
+            return FitDiagnostics(expected_error=exact_error(scheme))
+        except ValueError:  # a probe the fit cannot solve: predict names it where queried
+            return FitDiagnostics()
     user_h = bool(getattr(scheme, "user_h", False))
     noisy = noisy and p.dim == 1
     if not (user_h or noisy):
