@@ -11,6 +11,7 @@ cheap.
 
 from __future__ import annotations
 
+import warnings
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from typing import Any
@@ -23,6 +24,7 @@ from scipy import sparse
 from . import _validation as V
 from ._params import check_params
 from .estimator import ThirdDerivativeEstimator, _default_order
+from .exceptions import Sph3learnWarning
 from .local.window1d import THIN_MIN_PARTICLES
 from .local.windows import TAPER
 from .particles import ParticleSet
@@ -156,32 +158,46 @@ def _fast_path(params: dict[str, Any], x: FloatArray) -> bool:
     return len(x) * width <= MAX_WEIGHT_ENTRIES
 
 
+BANDS = ("std", "lower", "upper")
+"""What :func:`derivative_columns` can add: the standard error of ``predict``
+(``return_std=True``) and the bounds of ``predict_interval``."""
+
+
 def derivative_columns(
     x: FloatArray,
     Y: FloatArray,
     labels: list[Hashable],
     nan_policy: str = "raise",
     progress: Callable[[float], None] | None = None,
+    bands: tuple[str, ...] = (),
+    level: float = 0.95,
     **estimator_params: Any,
-) -> tuple[FloatArray, list[dict[str, Any]]]:
+) -> tuple[FloatArray, list[dict[str, Any]], dict[str, FloatArray]]:
     """f''' of each column of ``Y`` (n, k) at the rows' ``x``; NaN where omitted.
 
-    Returns the ``(n, k)`` estimates and, per column, a dict with the ``h``,
-    ``degree`` and ``noise_std`` used (``noise_std`` is ``None`` when the
-    estimator does not provide one).
+    Returns the ``(n, k)`` estimates; per column, a dict with the ``h``,
+    ``degree``, ``noise_std`` and ``end_zone`` used (``None`` where the
+    estimator does not provide one); and the requested ``bands`` (of
+    :data:`BANDS`), each ``(n, k)``: ``"std"`` the standard error of the
+    estimate (noise only), ``"lower"``/``"upper"`` the bias-corrected interval
+    at ``level`` (:meth:`~sph3learn.ThirdDerivativeEstimator.predict_interval`).
+    Bands need the noise level, so they bypass the shared-x fast path.
 
     Examples
     --------
     >>> import numpy as np
     >>> x = np.linspace(0.0, 1.0, 20)
     >>> Y = np.column_stack([x**3, np.where(x > 0.9, np.nan, 2 * x**3)])
-    >>> d3, info = derivative_columns(x, Y, ["a", "b"], "omit", h=0.5, degree=4)
+    >>> d3, info, _ = derivative_columns(x, Y, ["a", "b"], "omit", h=0.5, degree=4)
     >>> np.round(d3[[0, -1]], 6) + 0.0
     array([[ 6., 12.],
            [ 6., nan]])
     >>> info[0]
-    {'h': 0.5, 'degree': 4, 'noise_std': None}
+    {'h': 0.5, 'degree': 4, 'noise_std': None, 'end_zone': None}
     """
+    unknown = [b for b in bands if b not in BANDS]
+    if unknown:
+        raise ValueError(f"unknown band {unknown[0]!r}; choose from {', '.join(BANDS)}")
     V.check_choice(nan_policy, "nan_policy", V.NAN_POLICIES)
     params = check_params(estimator_params, where="third_derivative")
     _default_order(params["derivative"], 1)  # 1-D: None or (3,), on the fast path too
@@ -189,7 +205,9 @@ def derivative_columns(
     est = ThirdDerivativeEstimator(**params)
     n, k = Y.shape
     out = np.full((n, k), np.nan)
+    extra = {b: np.full((n, k), np.nan) for b in bands}
     info: list[dict[str, Any]] = []
+    in_zone = 0
     for j in range(k):
         keep = ~np.isnan(Y[:, j])
         if not keep.all() and nan_policy == "raise":
@@ -201,25 +219,47 @@ def derivative_columns(
         V.check_finite(yj, f"column {labels[j]!r}")
         if not keep.any():
             raise ValueError(f"column {labels[j]!r} is NaN at every row: nothing left to fit")
-        if _fast_path(params, xj):
+        if not bands and _fast_path(params, xj):
             h, degree = float(params["h"]), int(params["degree"])
             V.check_scales(xj[:, None], yj, h, degree, "x")  # as the estimator's fit does
             W = _cached_weights(xj, h, degree, params["window"])
             out[keep, j] = W.apply(yj)
-            info.append({"h": h, "degree": degree, "noise_std": None})
+            info.append({"h": h, "degree": degree, "noise_std": None, "end_zone": None})
         else:
             est.fit(xj, yj)
+            est.scheme_.frame.warned["ends"] = True  # one warning for all columns, below
             rows = np.flatnonzero(keep)
             for lo in range(0, len(rows), PREDICT_CHUNK):
                 part = rows[lo : lo + PREDICT_CHUNK]
-                out[part, j] = est.predict(x[part])
+                if "std" in bands:
+                    out[part, j], extra["std"][part, j] = est.predict(x[part], return_std=True)
+                else:
+                    out[part, j] = est.predict(x[part])
+                if "lower" in bands or "upper" in bands:
+                    lower, upper = est.predict_interval(x[part], level=level)
+                    for name, values in (("lower", lower), ("upper", upper)):
+                        if name in extra:
+                            extra[name][part, j] = values
                 if progress is not None:
                     progress((j + (lo + len(part)) / len(rows)) / k)
             noise = getattr(est, "noise_std_", None)
-            info.append({"h": est.h_, "degree": est.degree_, "noise_std": noise})
+            zone = getattr(est, "end_zone_", None)
+            info.append({"h": est.h_, "degree": est.degree_, "noise_std": noise, "end_zone": zone})
+            if zone is not None:
+                in_zone += int(np.sum((xj < zone[0]) | (xj > zone[1])))
         if progress is not None:
             progress((j + 1) / k)
-    return out, info
+    if in_zone:
+        zoned = [labels[j] for j, e in enumerate(info) if e["end_zone"] is not None]
+        warnings.warn(
+            f"{in_zone} estimates in {len(zoned)} of {k} column(s) lie within their ends' zone, "
+            "where the variance is over 10x the interior's (each column's zone: the result's "
+            "attrs['sph3learn'][label]['end_zone'], or the CLI's summary); weigh them with "
+            "return_std=True or level=0.95 (CLI: --std), or drop them",
+            Sph3learnWarning,
+            stacklevel=3,
+        )
+    return out, info, extra
 
 
 def third_derivative(
@@ -227,8 +267,10 @@ def third_derivative(
     x: Any = None,
     unit: str | None = None,
     nan_policy: str = "raise",
+    return_std: bool = False,
+    level: float | None = None,
     **estimator_params: Any,
-) -> pd.Series | pd.DataFrame:
+) -> Any:
     """Third derivative of a Series, or of every column of a DataFrame.
 
     Parameters
@@ -248,6 +290,13 @@ def third_derivative(
     nan_policy : {"raise", "omit"}, default="raise"
         ``"raise"``: NaN in ``obj`` is a ``ValueError``.  ``"omit"``: each
         column is fitted without its NaN samples and is NaN at those rows.
+    return_std : bool, default=False
+        Also return the standard error of each estimate (noise only, as
+        ``predict(return_std=True)``; it ignores the bias).
+    level : float, optional
+        Also return the bounds of the bias-corrected confidence interval at
+        this level (:meth:`~sph3learn.ThirdDerivativeEstimator.predict_interval`),
+        the band to trust.
     **estimator_params
         Passed to :class:`~sph3learn.ThirdDerivativeEstimator` (``scheme``,
         ``h``, ``degree``, ``window``, ...).
@@ -259,7 +308,11 @@ def third_derivative(
         names as ``obj`` (names are not changed: use ``.add_suffix("_d3")`` or
         ``.rename(...)`` for a new name).  Rows keep their order, sorted or
         not; rows with equal ``x`` get the same value (their samples are
-        averaged).
+        averaged).  With ``return_std`` and/or ``level`` a tuple
+        ``(d3, std)``, ``(d3, lower, upper)`` or ``(d3, std, lower, upper)``
+        of such objects.  Every returned object's ``attrs["sph3learn"]``
+        maps each column label to the ``h``, ``degree``, ``noise_std`` and
+        ``end_zone`` its fit used.
 
     Raises
     ------
@@ -283,7 +336,14 @@ def third_derivative(
     6.0
     >>> round(float(third_derivative(pos, unit="min").iloc[0, 0]), 3)
     1296000.0
+    >>> d3, lower, upper = third_derivative(s, level=0.95)
+    >>> bool(lower.iloc[10] <= 6.0 <= upper.iloc[10]), d3.attrs["sph3learn"]["u"]["degree"]
+    (True, 6)
     """
+    if not isinstance(return_std, (bool, np.bool_)):
+        raise ValueError(f"return_std must be True or False, got {return_std!r}")
+    if level is not None:
+        level = V.check_level(level)
     if not isinstance(obj, (pd.Series, pd.DataFrame)):
         raise TypeError(f"obj must be a pandas Series or DataFrame, got {type(obj).__name__}")
     if len(obj) == 0:
@@ -305,10 +365,24 @@ def third_derivative(
         if not pd.api.types.is_numeric_dtype(dtype):
             raise ValueError(f"column {label!r} must be numeric; it has dtype {dtype}")
     Y = frame.to_numpy(dtype=np.float64, na_value=np.nan)
-    values, _ = derivative_columns(coord, Y, labels, nan_policy, **estimator_params)
-    if isinstance(obj, pd.Series):
-        return pd.Series(values[:, 0], index=obj.index, name=obj.name)
-    return pd.DataFrame(values, index=frame.index, columns=frame.columns)
+    bands = (("std",) if return_std else ()) + (("lower", "upper") if level is not None else ())
+    values, info, extra = derivative_columns(
+        coord, Y, labels, nan_policy, bands=bands, level=0.95 if level is None else level,
+        **estimator_params,
+    )  # fmt: skip
+    attrs = {label: dict(entry) for label, entry in zip(labels, info)}
+
+    def wrap(arr: FloatArray) -> pd.Series | pd.DataFrame:
+        if isinstance(obj, pd.Series):
+            res: pd.Series | pd.DataFrame = pd.Series(arr[:, 0], index=obj.index, name=obj.name)
+        else:
+            res = pd.DataFrame(arr, index=frame.index, columns=frame.columns)
+        res.attrs["sph3learn"] = attrs
+        return res
+
+    if not bands:
+        return wrap(values)
+    return (wrap(values), *(wrap(extra[b]) for b in bands))
 
 
 def _same_label(label: Any, x: Any) -> bool:

@@ -98,6 +98,16 @@ def build_parser() -> argparse.ArgumentParser:
             metavar=metavar,
             help=f"{param.help} (default: {param.default})",
         )
+    p.add_argument(
+        "--std",
+        action="store_true",
+        help="also write each column's standard error (COL{suffix}_std, noise only) and its "
+        "bias-corrected confidence interval (COL{suffix}_lower, COL{suffix}_upper); --plot "
+        "then draws the interval",
+    )
+    p.add_argument(
+        "--level", type=float, default=0.95, help="confidence level of --std (default: 0.95)"
+    )
     p.add_argument("--plot", metavar="PNG", help="also draw the signals and f''' to this file")
     p.add_argument("-q", "--quiet", action="store_true", help="no summary and no progress bar")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")

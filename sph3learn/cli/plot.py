@@ -51,9 +51,17 @@ def robust_limits(
 
 
 def figure(
-    coords: Coordinates, args: argparse.Namespace, Y: np.ndarray, ys: list[str], d3: np.ndarray
+    coords: Coordinates,
+    args: argparse.Namespace,
+    Y: np.ndarray,
+    ys: list[str],
+    d3: np.ndarray,
+    band: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Any:
     """The ``--plot`` figure: signals on top, f''' below, against x or the x dates.
+
+    With ``band`` (``--std``: the bias-corrected interval's lower and upper
+    bounds, each like ``d3``) each f''' is drawn inside its shaded interval.
 
     For a date x column the axis shows the parsed datetimes (UTC); the f'''
     panel's y-limits come from :func:`robust_limits` of its interior values, so
@@ -74,7 +82,12 @@ def figure(
     top, bottom = fig.subplots(2, 1, sharex=True)
     for j, col in enumerate(ys):
         top.plot(x[order], Y[order, j], label=col)
-        bottom.plot(x[order], d3[order, j], label=f"{col}'''")
+        line = bottom.plot(x[order], d3[order, j], label=f"{col}'''")[0]
+        if band is not None:
+            bottom.fill_between(
+                x[order], band[0][order, j], band[1][order, j], color=line.get_color(),
+                alpha=0.25, linewidth=0, label=f"{args.level:.0%} interval",
+            )  # fmt: skip
     top.set_ylabel("f")
     unit = f" [per {args.unit or 's'}\u00b3]" if coords.dates is not None else ""
     bottom.set_ylabel(f"f'''{unit}")
@@ -104,6 +117,7 @@ def _plot(
     Y: np.ndarray,
     ys: list[str],
     d3: np.ndarray,
+    band: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> None:
     try:
         import matplotlib.figure  # noqa: F401 - only to tell whether matplotlib is there
@@ -111,7 +125,7 @@ def _plot(
         raise ValueError(
             "--plot needs matplotlib; install it with: pip install 'sph3learn[plot]'"
         ) from None
-    fig = figure(coords, args, Y, ys, d3)
+    fig = figure(coords, args, Y, ys, d3, band)
     try:
         fig.savefig(path, dpi=120)
     except (OSError, ValueError) as exc:

@@ -38,10 +38,17 @@ def _columns(args: argparse.Namespace, header: list[str]) -> list[str]:
     return ys
 
 
+BAND_SUFFIXES = ("_std", "_lower", "_upper")
+"""Columns ``--std`` adds after each f''' column's name."""
+
+
 def _new_columns(args: argparse.Namespace, header: list[str], ys: list[str]) -> list[str]:
+    """The added columns' names: the f''' columns, then (``--std``) their bands per column."""
     if not ys:
         raise ValueError("no y column: pass --y COL")
     new = [f"{c}{args.suffix}" for c in ys]
+    if getattr(args, "std", False):
+        new += [f"{c}{args.suffix}{b}" for c in ys for b in BAND_SUFFIXES]
     clash = [c for c in new if c in header]
     if clash:
         raise ValueError(f"output column {clash[0]!r} already exists; choose another --suffix")
@@ -85,7 +92,9 @@ def _summary(
         noise = "n/a" if d["noise_std"] is None else f"{float(np.max(d['noise_std'])):.3g}"
         degree = "-" if d["degree"] is None else d["degree"]
         h = float(np.max(d["h"]))
-        lines.append(f"{col}: h={h:.4g}{unit} degree={degree} noise_std={noise}")
+        zone = d.get("end_zone")
+        ends = "" if zone is None else f" ends' zone: x < {zone[0]:.4g} or x > {zone[1]:.4g}"
+        lines.append(f"{col}: h={h:.4g}{unit} degree={degree} noise_std={noise}{ends}")
     lines.append(f"{rows} rows, {len(ys)} column(s) in {elapsed:.2f} s")
     return "".join(f"{PROG}: {line}\n" for line in lines)
 
@@ -104,6 +113,8 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
     if args.y:
         _new_columns(args, head.header, ys)
     _check_targets(args)
+    if not 0.0 < args.level < 1.0:
+        raise ValueError(f"--level must lie strictly between 0 and 1, got {args.level}")
 
     import numpy as np
 
@@ -127,18 +138,36 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
     bar = ProgressBar(stderr, enabled=not args.quiet and stderr.isatty())
     params: dict[str, Any] = {name: getattr(args, name) for name in PARAMETERS}
     nan_policy = params.pop("nan_policy")
+    bands = ("std", "lower", "upper") if args.std else ()
+    import warnings
+
+    from ..exceptions import Sph3learnWarning
+
     try:
-        d3, info = derivative_columns(x, Y, ys, nan_policy, progress=bar, **params)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", Sph3learnWarning)
+            d3, info, extra = derivative_columns(
+                x, Y, ys, nan_policy, progress=bar, bands=bands, level=args.level, **params
+            )
     finally:
         bar.close()
+    for w in caught:  # the library's warnings as CLI lines; others pass on unchanged
+        if issubclass(w.category, Sph3learnWarning):
+            if not args.quiet:
+                stderr.write(f"{PROG}: warning: {w.message}\n")
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     out = table.cells.copy()
-    for j in range(len(new)):
-        out[len(columns) + j] = d3[:, j]
+    added = [d3[:, j] for j in range(len(ys))]
+    added += [extra[b][:, j] for j in range(len(ys)) for b in bands]
+    for j, values in enumerate(added):
+        out[len(columns) + j] = values
     _write(out, [*columns, *new], table, args)
     if not args.quiet:
         stderr.write(_summary(args, coords, ys, info, len(out), time.perf_counter() - start))
     if args.plot:
-        _plot(args.plot, coords, args, Y, ys, d3)
+        band = (extra["lower"], extra["upper"]) if args.std else None
+        _plot(args.plot, coords, args, Y, ys, d3, band)
     return 0
 
 
