@@ -112,6 +112,7 @@ TUNED = PEERS[:4]
 REGIONS = ("interior", "ends")
 K_COLS, PEER_COLS = 100, 9  # the many-columns case; peers and nprobust run on PEER_COLS
 NP_MAX_N = 20_000  # nprobust's duplicate count is O(n^2) in Python: skipped above
+Z95 = 1.959963984540054  # the two-sided 95% normal quantile
 REP = ("sin", "iid", 1000, 1e-3, "white")  # the plotted case
 
 
@@ -140,8 +141,9 @@ def chain3(first, again, y: np.ndarray) -> np.ndarray:
     return again(again(first(y)))
 
 
-def nprobust_f3(x: np.ndarray, y: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """nprobust's plain p = 4 estimate of f''' at ``points``, its own MSE-optimal h at each.
+def nprobust_f3(x: np.ndarray, y: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, ...]:
+    """nprobust's plain p = 4 estimate of f''' at ``points``, its own MSE-optimal h at each,
+    and its robust bias-corrected interval (centre ``tau.bc``, half-width ``1.96 se.rb``).
 
     ``Estimate`` is an ndarray (``nprobust`` 0.5.0) or a DataFrame (``nprobust-pkg``);
     its columns are eval, h, b, N, tau.us, tau.bc, se.us, se.rb.
@@ -152,7 +154,7 @@ def nprobust_f3(x: np.ndarray, y: np.ndarray, points: np.ndarray) -> tuple[np.nd
         warnings.simplefilter("ignore")
         res = lprobust(y, x, eval=points, p=4, deriv=3, bwselect="mse-dpi")
     table = np.asarray(res.Estimate, dtype=float)
-    return table[:, 4], table[:, 1]
+    return table[:, 4], table[:, 1], table[:, 5], Z95 * table[:, 7]
 
 
 def pick(ix: np.ndarray, m: int) -> np.ndarray:
@@ -246,9 +248,14 @@ def peer_scans(x, y, q_idx, truth, denom, sigma, uniform, np_pos, np_points):
                 cols = [nprobust_f3(x, y[:, c], np_points) for c in range(ncol)]
                 est = np.column_stack([c[0] for c in cols])
                 np_h = np.concatenate([c[1] for c in cols])
+                centre = np.column_stack([c[2] for c in cols])
+                half = np.column_stack([c[3] for c in cols])
                 split = len(np_pos["interior"])
-                for reg, part in zip(REGIONS, (est[:split], est[split:])):
-                    res[reg]["nprobust"] = rel_err(part, truth[reg][np_pos[reg]], denom)
+                for reg, sl in zip(REGIONS, (slice(0, split), slice(split, None))):
+                    tr = truth[reg][np_pos[reg]][:, None]
+                    res[reg]["nprobust"] = rel_err(est[sl], tr[:, 0], denom)
+                    res[reg]["np_rbc_cov"] = float(np.mean(np.abs(centre[sl] - tr) <= half[sl]))
+                    res[reg]["np_rbc_half"] = half[sl]
             except Exception as exc:  # noqa: BLE001 - a failing peer is reported, not fatal
                 put("nprobust", f"failed: {type(exc).__name__}: {exc}")
             np_seconds = time.perf_counter() - t0
@@ -314,6 +321,7 @@ def run_case(name, layout, n, rel, kind, q_max, np_counts, keep=False) -> dict:
     auto, std = est.predict(q, return_std=True)
     t_auto = time.perf_counter() - t0
     auto, std = auto.reshape(len(q), -1), std.reshape(len(q), -1)
+    lower, upper = (b.reshape(len(q), -1) for b in est.predict_interval(q))
     hs = np.geomspace(8.0 / n, 0.5, 14)
     scan = np.full((2, len(DEGREES), len(hs)), np.inf)
     for i, d in enumerate(DEGREES):
@@ -349,16 +357,22 @@ def run_case(name, layout, n, rel, kind, q_max, np_counts, keep=False) -> dict:
     for r, reg in enumerate(REGIONS):
         i, j = np.unravel_index(np.argmin(scan[r]), scan[r].shape)
         a, s, tr = auto[at[reg]], std[at[reg]], truth[reg]
+        lo, hi = lower[at[reg]], upper[at[reg]]
+        half = {"np_rbc_half": None, "np_rbc_cov": None} | peers[reg]
+        np_half = half.pop("np_rbc_half")
+        ours = 0.5 * (hi - lo)[np_pos[reg], :PEER_COLS]
         row[reg] = dict(
             auto=rel_err(a, tr, denom), best=scan[r, i, j], best_h=hs[j], best_deg=DEGREES[i],
             auto_np=rel_err(a[np_pos[reg], :PEER_COLS], tr[np_pos[reg]], denom),
-            coverage=float(np.mean(np.abs(a - tr[:, None]) <= 2 * s)), **peers[reg],
+            coverage=float(np.mean(np.abs(a - tr[:, None]) <= 2 * s)),
+            int_cov=float(np.mean((tr[:, None] >= lo) & (tr[:, None] <= hi))),
+            int_len=None if np_half is None else float(np.median(ours / np_half)), **half,
         )  # fmt: skip
         row[reg]["ratio"] = row[reg]["auto"] / row[reg]["best"]
     if keep:
         sl = at["interior"]
         row.update(hs=hs, scan=scan[0], q=q[sl], true=truth["interior"], est=auto[sl, 0],
-                   std=std[sl, 0])  # fmt: skip
+                   std=std[sl, 0], lower=lower[sl, 0], upper=upper[sl, 0])  # fmt: skip
     return row
 
 
@@ -368,7 +382,7 @@ def fmt(v) -> str:
 
 
 HEAD = ["problem", "x", "n", "noise", "auto", "best fixed", "(h, deg)", "ratio", *PEERS]
-HEAD += ["auto@np", "cov"]
+HEAD += ["auto@np", "cov", "int cov"]
 
 
 def cells(r: dict, reg: str) -> list[str]:
@@ -377,7 +391,7 @@ def cells(r: dict, reg: str) -> list[str]:
     hd = f"({s['best_h']:.3g}, {s['best_deg']})"
     return [r["problem"], r["layout"], str(r["n"]), r["label"], fmt(s["auto"]), fmt(s["best"]),
             hd, f"{s['ratio']:.2f}", *(fmt(s[p]) for p in PEERS), fmt(s["auto_np"]),
-            f"{s['coverage']:.2f}"]  # fmt: skip
+            f"{s['coverage']:.2f}", f"{s['int_cov']:.2f}"]  # fmt: skip
 
 
 def case_name(r: dict) -> str:
@@ -449,6 +463,26 @@ def summary(rows: list[dict]) -> list[str]:
             for reg, c in cov.items()
         )
     )
+    icov = {reg: np.array([r[reg]["int_cov"] for r in white]) for reg in REGIONS}
+    lines.append(
+        "coverage of predict_interval (95%, bias-corrected; one draw per case, see "
+        "benchmarks/coverage_quick.py for pooled draws): "
+        + "; ".join(
+            f"{reg} median {np.median(c):.3f}, {np.mean((c >= 0.9) & (c <= 0.98)):.0%} of cases "
+            f"in [0.90, 0.98], min {c.min():.3f}"
+            for reg, c in icov.items()
+        )
+    )
+    for reg in REGIONS:
+        with_np = [r for r in rows if r[reg].get("int_len") is not None]
+        if with_np:
+            ln = np.array([r[reg]["int_len"] for r in with_np])
+            nc = np.array([r[reg]["np_rbc_cov"] for r in with_np])
+            lines.append(
+                f"{reg}: interval length / nprobust's RBC interval at its points: median "
+                f"{np.median(ln):.2f}, max {ln.max():.2f} (target <= 1.5); nprobust RBC "
+                f"coverage there: median {np.median(nc):.2f}"
+            )
     timed = [r for r in rows if r["np_seconds"] > 0]
     if timed:
         per = {}
@@ -491,10 +525,13 @@ def plots(r: dict) -> None:
     fig.savefig(OUT / "noisy_study_error_vs_h.png", dpi=120)
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
     q, est, band = r["q"], r["est"], 2 * r["std"]
+    ax.fill_between(q, r["lower"], r["upper"], alpha=0.2, color="C2",
+                    label="predict_interval (95%)")  # fmt: skip
     ax.fill_between(q, est - band, est + band, alpha=0.3, label="auto +- 2 std")
     ax.plot(q, est, lw=1, label="auto estimate")
     ax.plot(q, r["true"], "k--", lw=1, label="true f'''")
-    ax.set(ylabel="f'''", title=f"sin(2 pi x), i.i.d. x, n=1000: coverage {s['coverage']:.2f}")
+    ax.set(ylabel="f'''", title=f"sin(2 pi x), i.i.d. x, n=1000: coverage {s['coverage']:.2f} "
+           f"(+-2 std), {s['int_cov']:.2f} (interval)")  # fmt: skip
     ax.legend(fontsize=8)
     bx.fill_between(q, -band, band, alpha=0.3, label="+- 2 std")
     bx.plot(q, est - r["true"], lw=1, label="error")

@@ -29,3 +29,4 @@ def test_noisy_study_quick():
     assert "auto/best-fixed ratio" in proc.stdout
     assert "lost by the best fixed (h, degree) in hindsight too" in proc.stdout
     assert "median" in proc.stdout.split("coverage of +-2 std")[1]
+    assert "coverage of predict_interval" in proc.stdout
