@@ -3,7 +3,9 @@
 * :func:`sph3learn.local.moments1d.moment_fit` forms the moments once per
   distinct window, from the window's own particles (no padding);
 * :func:`sph3learn.local.convolve1d.grid_weights_1d` serves the interior rows of
-  a uniform grid from one filter;
+  a uniform grid from one filter, and
+  :func:`sph3learn.local.convolve1d.pilot_weights_1d` the noise pilots of several
+  degrees from one Gram matrix;
 * ``corrected_1d(..., share_grid=True)`` -- used by the noisy ladders
   (:func:`sph3learn.selection.ladder.ladder_estimates`) and the residual test --
   evaluates interior grid nodes whose windows have one shape with one filter.
@@ -97,16 +99,50 @@ def test_grid_weights_fall_back_off_grid() -> None:
     np.testing.assert_array_equal(fast.weights, slow.weights)
 
 
+@pytest.mark.parametrize("grid", [True, False])
 @pytest.mark.parametrize("n", [300, 1000])
-def test_noise_std_unchanged_by_filter(n: int, monkeypatch: pytest.MonkeyPatch) -> None:
-    x, f = _series(n, True)
-    fast = noise.noise_std(x, f)
+def test_noise_std_unchanged_by_shortcuts(
+    n: int, grid: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The pilots' filters and shared Gram matrices change ``noise_std`` by rounding only."""
+    x, f = _series(n, grid)
+    exact = np.column_stack([np.exp(x), np.sin(3 * x)])
+    fast = noise.noise_std(x, f), noise.noise_std(x, exact)
 
     def general(x, rows, h, fit, orders=(3,)):  # type: ignore[no-untyped-def]
         return corrected_weights_1d(x, x[rows], h, fit, orders)
 
+    def pilots(x, rows, h, window, degrees):  # type: ignore[no-untyped-def]
+        out = {}
+        for p in degrees:
+            try:
+                out[p] = corrected_weights_1d(x, x[rows], h, FitSettings(p, window), (0,))
+            except ValueError:
+                out[p] = None
+        return out
+
     monkeypatch.setattr(noise, "grid_weights_1d", general)
-    np.testing.assert_allclose(fast, noise.noise_std(x, f), rtol=1e-9)
+    monkeypatch.setattr(noise, "pilot_weights_1d", pilots)
+    np.testing.assert_allclose(fast[0], noise.noise_std(x, f), rtol=1e-9)
+    np.testing.assert_array_equal(fast[1], noise.noise_std(x, exact))
+    assert np.all(fast[1] == 0.0)
+
+
+@pytest.mark.parametrize("grid", [True, False])
+def test_nested_pilot_weights_match_own(grid: bool) -> None:
+    x, f = _series(700, grid)
+    rows = np.arange(0, 700, 2)
+    for count, degrees in ((64, (10, 6, 4, 2)), (16, (6, 4, 2))):
+        h = noise.rank_half_widths(x, rows, count)
+        both = convolve1d.pilot_weights_1d(x, rows, h, "triweight", degrees)
+        for p in degrees:
+            own = grid_weights_1d(x, rows, h, FitSettings(p), (0,))
+            w = both[p]
+            assert w is not None
+            a = np.einsum("qm,qmk->qk", w.weights[:, :, 0], f[w.index])
+            b = np.einsum("qm,qmk->qk", own.weights[:, :, 0], f[own.index])
+            np.testing.assert_allclose(a, b, rtol=1e-11, atol=0)
+            np.testing.assert_array_equal(w.h, own.h)
 
 
 @pytest.mark.parametrize("n", [300, 1000])

@@ -13,7 +13,7 @@ local polynomial fit),
 query (near the ends, between nodes) keeps the general path.
 :func:`grid_weights_1d` returns the weights themselves at particle rows with
 per-row half-widths equal to rounding (the noise pilots), the interior rows
-from one filter.  The filter is
+from one filter; :func:`pilot_weights_1d` does so for several degrees at once.  The filter is
 taken from the general engine at the middle node and checked against the first
 and last interior nodes, and the grid must be uniform to rounding
 (:data:`UNIFORM_RTOL`), so the result equals the per-node fits to rounding.
@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from ..kernels import window_weight
 from .estimate import FitSettings, LocalEstimate
-from .window1d import WindowWeights, corrected_weights_1d
+from .window1d import WindowWeights, corrected_weights_1d, nested_weights_1d
 from .windows import TAPER
 
 FloatArray = NDArray[np.float64]
@@ -240,10 +240,86 @@ def grid_weights_1d(
     True
     """
     queries = x[rows]
-    R, n = len(rows), len(x)
-    hq = np.broadcast_to(np.asarray(h, dtype=np.float64), (R,))
-    if R < MIN_NODES or n < 3 or fit.counts is not None or fit.max_neighbours is not None:
+    hq = np.broadcast_to(np.asarray(h, dtype=np.float64), (len(rows),))
+    plan = None
+    if fit.counts is None and fit.max_neighbours is None:
+        plan = _filter_plan(x, rows, hq, fit.window)
+    if plan is None:
         return corrected_weights_1d(x, queries, hq, fit, orders)
+    nodes, probe, rest = plan
+    both = np.concatenate([probe, rest])  # one call: the probes and the other rows
+    general = corrected_weights_1d(x, queries[both], hq[both], fit, orders)
+    out = _assemble(x, rows, hq, nodes, probe, rest, general)
+    return corrected_weights_1d(x, queries, hq, fit, orders) if out is None else out
+
+
+def pilot_weights_1d(
+    x: FloatArray, rows: IntArray, h: float | FloatArray, window: str, degrees: tuple[int, ...]
+) -> dict[int, WindowWeights | None]:
+    """Order-0 weights at the particles ``x[rows]`` for several degrees on the same windows.
+
+    :func:`~sph3learn.local.window1d.nested_weights_1d` (one Gram matrix and
+    factor for all the degrees) with the interior rows of a uniform grid from
+    one filter per degree, as :func:`grid_weights_1d` makes them.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted, distinct particle positions.
+    rows : ndarray (R,) of int
+        Particles where the fits are evaluated (sorted).
+    h : float or ndarray (R,)
+        Half-width per row.
+    window : str
+        Window weight.
+    degrees : tuple of int
+        Degrees wanted.
+
+    Returns
+    -------
+    dict
+        Degree to :class:`~sph3learn.local.window1d.WindowWeights` (as
+        :func:`grid_weights_1d` returns for order 0), or ``None`` where the fit
+        is singular even widened.
+
+    Examples
+    --------
+    >>> x = np.linspace(0.0, 1.0, 200)
+    >>> rows = np.arange(200)
+    >>> both = pilot_weights_1d(x, rows, 0.05, "triweight", (6, 4))
+    >>> four = grid_weights_1d(x, rows, 0.05, FitSettings(4), (0,))
+    >>> f = np.sin(3 * x)
+    >>> a = np.einsum("qm,qm->q", both[4].weights[:, :, 0], f[both[4].index])
+    >>> b = np.einsum("qm,qm->q", four.weights[:, :, 0], f[four.index])
+    >>> bool(np.allclose(a, b, rtol=1e-12, atol=0))
+    True
+    """
+    queries = x[rows]
+    hq = np.broadcast_to(np.asarray(h, dtype=np.float64), (len(rows),))
+    plan = _filter_plan(x, rows, hq, window)
+    if plan is None:
+        return nested_weights_1d(x, queries, hq, window, degrees)
+    nodes, probe, rest = plan
+    both = np.concatenate([probe, rest])
+    general = nested_weights_1d(x, queries[both], hq[both], window, degrees)
+    out: dict[int, WindowWeights | None] = {}
+    for p in degrees:
+        ww = general[p]
+        one = None if ww is None else _assemble(x, rows, hq, nodes, probe, rest, ww)
+        if one is None and ww is not None:  # the filter does not hold: every row on its own
+            one = nested_weights_1d(x, queries, hq, window, (p,))[p]
+        out[p] = one
+    return out
+
+
+def _filter_plan(
+    x: FloatArray, rows: IntArray, hq: FloatArray, window: str
+) -> tuple[IntArray, IntArray, IntArray] | None:
+    """The rows a filter may serve (``nodes``), three of them to take it from
+    (``probe``), and the ``rest``; ``None`` when the filter cannot apply."""
+    R, n = len(rows), len(x)
+    if R < MIN_NODES or n < 3:
+        return None
     h0 = float(hq[R // 2])
     dx = (x[-1] - x[0]) / (n - 1)
     support = TAPER * min(h0, 0.5 * float(x[-1] - x[0])) / dx
@@ -253,14 +329,27 @@ def grid_weights_1d(
     edge = abs(support - round(support)) <= 1e-9 * max(support, 1.0)
     inside = (rows >= reach + 1) & (rows <= n - 2 - reach) & (np.abs(hq - h0) <= H_RTOL * h0)
     nodes = np.flatnonzero(inside)
-    if (edge and window_weight(1.0, fit.window) != 0.0) or len(nodes) < MIN_NODES:
-        return corrected_weights_1d(x, queries, hq, fit, orders)
+    if (edge and window_weight(1.0, window) != 0.0) or len(nodes) < MIN_NODES:
+        return None
     if not _uniform(x):
-        return corrected_weights_1d(x, queries, hq, fit, orders)
+        return None
     probe = nodes[[0, len(nodes) // 2, len(nodes) - 1]]
-    rest = np.flatnonzero(~inside)
-    both = np.concatenate([probe, rest])  # one call: the probes and the other rows
-    general = corrected_weights_1d(x, queries[both], hq[both], fit, orders)
+    return nodes, probe, np.flatnonzero(~inside)
+
+
+def _assemble(
+    x: FloatArray,
+    rows: IntArray,
+    hq: FloatArray,
+    nodes: IntArray,
+    probe: IntArray,
+    rest: IntArray,
+    general: WindowWeights,
+) -> WindowWeights | None:
+    """All rows' weights: the ``nodes`` from the filter of the middle probe, the ``rest``
+    from ``general`` (fitted at ``probe`` then ``rest``); ``None`` when the three
+    probes' filters differ, a probe was widened or a filter would run off the data."""
+    n, R, T = len(x), len(rows), general.weights.shape[2]
     ww = WindowWeights(general.index[:3], general.weights[:3], general.h[:3], general.rcond[:3])
     live = [np.any(ww.weights[q] != 0.0, axis=1) for q in range(3)]
     offsets = [ww.index[q][live[q]] - rows[probe[q]] for q in range(3)]
@@ -268,7 +357,7 @@ def grid_weights_1d(
     top = max(int(r.max()) for r in offsets)
     filters = []
     for q in range(3):  # windows may differ by an edge particle of weight ~0
-        dense = np.zeros((top - low + 1, len(orders)))
+        dense = np.zeros((top - low + 1, T))
         dense[offsets[q] - low] = ww.weights[q][live[q]]
         filters.append(dense)
     middle = filters[1]
@@ -279,10 +368,10 @@ def grid_weights_1d(
     for other in (filters[0], filters[2]):
         fails |= bool(np.any(np.abs(other - middle).max(axis=0) > FILTER_RTOL * scale))
     if fails:
-        return corrected_weights_1d(x, queries, hq, fit, orders)
+        return None
     width = max(len(rel), general.index.shape[1])
     index = np.zeros((R, width), dtype=np.intp)
-    weights = np.zeros((R, width, len(orders)))
+    weights = np.zeros((R, width, T))
     index[nodes, : len(rel)] = rows[nodes, None] + rel[None, :]
     weights[nodes, : len(rel)] = middle[None]
     h_used = np.array(hq, dtype=np.float64)

@@ -30,7 +30,14 @@ from numpy.typing import NDArray
 
 from ..kernels import window_weight
 from . import moments1d
-from .basis import local_polynomial_weights
+from .basis import (
+    RCOND_MIN,
+    basis_derivatives,
+    basis_matrix,
+    batched_cholesky,
+    cholesky_solve,
+    local_polynomial_weights,
+)
 from .estimate import FitSettings, LocalEstimate
 from .windows import (
     TAPER,
@@ -541,6 +548,98 @@ def corrected_weights_1d(
         index[rows, : idx.shape[1]] = idx
         weights[rows, : idx.shape[1]] = w
     return WindowWeights(index, weights, hq, rcond)
+
+
+def nested_weights_1d(
+    x: FloatArray,
+    queries: FloatArray,
+    h: float | FloatArray,
+    window: str,
+    degrees: tuple[int, ...],
+) -> dict[int, WindowWeights | None]:
+    """Order-0 weights of :func:`corrected_weights_1d` at several degrees on the same windows.
+
+    In the Legendre basis the degree-``p`` Gram matrix ``G_p`` is the leading
+    ``(p + 1)``-block of ``G_P`` for ``P > p``, and so is its Cholesky factor:
+    ``L_p = (L_P)_{:p+1, :p+1}``.  One basis, Gram matrix and factor at the
+    highest degree thus serve every lower one, each with its own solve and
+    refinement step, as :func:`~sph3learn.local.basis.local_polynomial_weights`
+    makes them.  A degree whose windows ``_prepare`` sizes differently, or with
+    a row to widen or any singular row, is fitted on its own.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted, distinct particle positions.
+    queries : ndarray (Q,)
+        Query positions.
+    h : float or ndarray (Q,)
+        Half-widths.
+    window : str
+        Window weight (no thinning, no counts).
+    degrees : tuple of int
+        Degrees wanted.
+
+    Returns
+    -------
+    dict
+        Degree to :class:`WindowWeights` (``weights`` of shape ``(Q, m, 1)``), or
+        ``None`` where that degree's fit is singular even widened.
+    """
+    out: dict[int, WindowWeights | None] = {}
+
+    def own(p: int) -> WindowWeights | None:
+        try:
+            return corrected_weights_1d(x, queries, h, FitSettings(p, window), (0,))
+        except ValueError:
+            return None
+
+    top = max(degrees)
+    try:
+        hq, _ = _prepare(x, queries, h, top)
+        same = [p for p in degrees if np.array_equal(_prepare(x, queries, h, p)[0], hq)]
+    except ValueError:
+        same = []
+    if len(same) < 2:
+        return {p: own(p) for p in degrees}
+    fit = FitSettings(top, window)
+    fr = _windows(x, queries, hq, fit)
+    W = window_weight(np.abs(x[fr.index] - fr.centre[:, None]) / fr.scale[:, None], window)
+    W = W * fr.valid
+    xi = (x[fr.index] - fr.mid[:, None]) / fr.rad[:, None]
+    phi = basis_matrix(xi[:, :, None], top)  # (Q, m, P + 1)
+    wphi = phi * W[:, :, None]
+    G = np.matmul(wphi.transpose(0, 2, 1), phi)
+    diag = np.einsum("qii->qi", G).copy()
+    scale = 1.0 / np.sqrt(np.where(diag > 0, diag, np.inf))
+    G *= scale[:, :, None] * scale[:, None, :]
+    L, rcond_top = batched_cholesky(G)
+    # the pivots d_j = G_jj - sum_{k<j} L_jk^2, as batched_cholesky forms them
+    lower = np.tril(L, -1)
+    piv = np.einsum("qjj->qj", G) - np.einsum("qjk,qjk->qj", lower, lower)
+    D = basis_derivatives(((queries - fr.mid) / fr.rad)[:, None], top, np.zeros((1, 1), np.intp))
+    support = np.count_nonzero(W > 0, axis=1)
+    for p in degrees:
+        if p not in same:
+            out[p] = own(p)
+            continue
+        nb = p + 1
+        Lp, sp, Dp = L[:, :nb, :nb], scale[:, :nb, None], D[:, :nb]
+        wp, php = wphi[:, :, :nb], phi[:, :, :nb]
+        Z = cholesky_solve(Lp, Dp * sp) * sp
+        weights = np.matmul(wp, Z)
+        residual = Dp - np.matmul(php.transpose(0, 2, 1), weights)
+        weights += np.matmul(wp, cholesky_solve(Lp, residual * sp) * sp)
+        pv = piv[:, :nb]
+        big, small = pv.max(axis=1), pv.min(axis=1)
+        rcond = np.where((small > 0) & (big > 0), small / np.where(big > 0, big, 1.0), 0.0)
+        rcond = np.where(np.all(diag[:, :nb] > 0, axis=1), rcond, 0.0)
+        rcond = np.where(_usable(fr, support, p), rcond, 0.0)
+        if np.any(rcond_top == 0.0) or np.any(rcond < RCOND_MIN):  # to widen: on its own
+            out[p] = own(p)
+            continue
+        out[p] = WindowWeights(fr.index, weights, hq, rcond)
+    return out
 
 
 def corrected_1d(

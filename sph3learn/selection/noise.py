@@ -33,10 +33,10 @@ from scipy.ndimage import median_filter
 from scipy.spatial import cKDTree
 
 from ..local.basis import RCOND_MIN
-from ..local.convolve1d import grid_weights_1d
+from ..local.convolve1d import grid_weights_1d, pilot_weights_1d
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, knn_weights
-from ..local.window1d import corrected_1d, min_particles
+from ..local.window1d import WindowWeights, corrected_1d, min_particles
 from ..local.windows import chunks
 
 FloatArray = NDArray[np.float64]
@@ -85,6 +85,14 @@ def noise_std(
     """
     n = len(x)
     rows = np.unique(np.linspace(0, n - 1, min(n, MAX_RESIDUALS)).round().astype(np.intp))
+    # the pilots of one particle count share their windows: their weights come from one
+    # Gram matrix at the highest degree (pilot_weights_1d), made when first needed
+    plan: dict[int, list[int]] = {}
+    for degree in PILOT_DEGREES[::-1]:
+        for neighbours in PILOT_NEIGHBOURS:
+            if n >= max(min_particles(degree) + 2, neighbours // 2):
+                plan.setdefault(max(neighbours, 2 * min_particles(degree)), []).append(degree)
+    made: dict[int, dict[int, WindowWeights | None]] = {}
     by_degree = []  # best estimate of each pilot degree, highest degree first
     # the least biased pilots first: on exact data the first one already reaches
     # the floor, and the minimum over the rest could only stay at 0
@@ -93,10 +101,12 @@ def noise_std(
         for neighbours in PILOT_NEIGHBOURS:
             if n < max(min_particles(degree) + 2, neighbours // 2):
                 continue
-            h = rank_half_widths(x, rows, max(neighbours, 2 * min_particles(degree)))
-            try:
-                w = grid_weights_1d(x, rows, h, FitSettings(degree, window), (0,))
-            except ValueError:
+            count = max(neighbours, 2 * min_particles(degree))
+            if count not in made:
+                h = rank_half_widths(x, rows, count)
+                made[count] = pilot_weights_1d(x, rows, h, window, tuple(plan[count]))
+            w = made[count][degree]
+            if w is None:  # singular even widened
                 continue
             sigma = pilot_sigma(f, rows, w.index, w.weights[:, :, 0], counts=counts)
             if sigma is not None:
