@@ -476,10 +476,12 @@ def residual_correlation(
     rows = np.concatenate([first, first + 1])
     h = 0.5 * particles * float(x[-1] - x[0]) / (n - 1)
     fit = FitSettings(degree, window, counts=counts)
-    # one filter for the interior rows of a grid: the pilot's rounding is far below
-    # the noise this tests (fit calls it on noisy data only)
-    pilot = corrected_1d(x, f, x[rows], h, fit, (0,), need_norm=False, share_grid=True)
-    e = f[rows] - pilot.values[:, 0, :]
+    # each particle once (the pairs overlap), and one filter for the interior rows of a
+    # grid: the pilot's rounding is far below the noise this tests (fit calls it on
+    # noisy data only)
+    once, where = np.unique(rows, return_inverse=True)
+    pilot = corrected_1d(x, f, x[once], h, fit, (0,), need_norm=False, share_grid=True)
+    e = f[rows] - pilot.values[where, 0, :]
     a, b = e[: len(first)], e[len(first) :]
     a, b = a - a.mean(axis=0), b - b.mean(axis=0)
     denom = np.sqrt(np.einsum("ij,ij->j", a, a) * np.einsum("ij,ij->j", b, b))
