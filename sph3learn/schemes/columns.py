@@ -93,7 +93,9 @@ class ColumnGroups:
         """
         return self.noise
 
-    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+    def evaluate(
+        self, queries: FloatArray, orders: IntArray, need_norm: bool, direct: bool = False
+    ) -> Estimate:
         """Each group's estimates, in column order; ``weight_norm`` is per column ``(Q, T, k)``.
 
         Parameters
@@ -104,6 +106,8 @@ class ColumnGroups:
             Derivative multi-indices.
         need_norm : bool
             Also return the weight norms.
+        direct : bool
+            One fit per query (:meth:`CorrectedScheme.evaluate`).
 
         Returns
         -------
@@ -113,7 +117,7 @@ class ColumnGroups:
         values = np.empty((Q, T, k))
         norm = np.empty((Q, T, k)) if need_norm else None
         for cols, scheme in self.groups:
-            est = scheme.evaluate(queries, orders, need_norm)
+            est = scheme.evaluate(queries, orders, need_norm, direct)
             values[:, :, cols] = est.values
             if norm is not None and est.weight_norm is not None:
                 norm[:, :, cols] = est.weight_norm[:, :, None]
@@ -195,7 +199,9 @@ class DegreeBlend:
         """
         return self.noise
 
-    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+    def evaluate(
+        self, queries: FloatArray, orders: IntArray, need_norm: bool, direct: bool = False
+    ) -> Estimate:
         """The parts' estimates, blended (weight norms blended as an upper bound).
 
         Parameters
@@ -206,6 +212,8 @@ class DegreeBlend:
             Derivative orders.
         need_norm : bool
             Also return the weight norms.
+        direct : bool
+            One fit per query (:meth:`CorrectedScheme.evaluate`).
 
         Returns
         -------
@@ -219,7 +227,7 @@ class DegreeBlend:
             rows = np.flatnonzero(share[:, d] > 0)
             if len(rows) == 0:
                 continue
-            est = part.evaluate(queries[rows], orders, need_norm)
+            est = part.evaluate(queries[rows], orders, need_norm, direct)
             w = share[rows, d]
             values[rows] += w[:, None, None] * est.values
             if norm is not None and est.weight_norm is not None:

@@ -177,6 +177,11 @@ class CorrectedScheme:
         1-D: a half-width ``h(x)`` that varies along x (``h`` is its typical value).
     noise_profile : NoiseProfile or None
         1-D noisy data: ``sigma(x)`` per column, used by ``return_std``.
+    moment_degree : int or None
+        1-D: highest degree of the moment path of direct fits
+        (:class:`~sph3learn.local.estimate.FitSettings`; ``None``: the default).
+        The fit's probes on noisy data raise it, whose noise lies far above the
+        digits the monomial moments lose; ``predict`` keeps the default.
     """
 
     particles: ParticleSet
@@ -194,6 +199,7 @@ class CorrectedScheme:
     user_h: bool = False
     profile: HProfile | None = field(default=None, repr=False)
     noise_profile: NoiseProfile | None = field(default=None, repr=False)
+    moment_degree: int | None = None
 
     def noise_std(self) -> FloatArray:
         """Noise standard deviation per column, from pilot residuals (cached).
@@ -214,7 +220,10 @@ class CorrectedScheme:
         Neighbourhood
         """
         p = self.particles
-        fit = FitSettings(self.degree, self.window, self.max_neighbours, p.counts)
+        fit = FitSettings(
+            self.degree, self.window, self.max_neighbours, p.counts,
+            moment_degree=self.moment_degree,
+        )  # fmt: skip
         if p.dim == 1:
             return SortedWindows(p.x1, self.h, fit, self.profile)
         if self.radius is not None:
@@ -222,11 +231,15 @@ class CorrectedScheme:
         assert self.neighbours is not None
         return NearestNeighbours(p.tree, p.x, self.neighbours, self.h, fit)
 
-    def evaluate(self, queries: FloatArray, orders: IntArray, need_norm: bool) -> Estimate:
+    def evaluate(
+        self, queries: FloatArray, orders: IntArray, need_norm: bool, direct: bool = False
+    ) -> Estimate:
         """Estimates of the multi-indices ``orders (T, d)`` at ``queries (Q, d)``.
 
         Anchored fits where they pay (:mod:`sph3learn.local.anchored`), else one
-        fit per query; split over ``n_jobs`` threads.
+        fit per query; split over ``n_jobs`` threads.  ``direct`` asks for one
+        fit per query (no anchors, no grid filter): a few scattered probes,
+        whose anchors would each fit an explicit weight vector.
 
         Parameters
         ----------
@@ -250,6 +263,9 @@ class CorrectedScheme:
         if top > self.degree:
             raise ValueError(f"derivative order {top} exceeds degree {self.degree}")
         nb, f = self.neighbourhood(), self.particles.f
+        if direct:
+            est = nb.estimate(f, queries, orders, need_norm)
+            return Estimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
         fast = self._grid_filter(queries, orders, need_norm)
         rest = queries
         if fast is not None:

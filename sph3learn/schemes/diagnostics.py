@@ -30,7 +30,7 @@ end zone at ``predict`` (once per fit) when queries fall in it.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -56,6 +56,11 @@ ERROR_PROBES = 48
 
 ERROR_QUANTILE = 0.9
 """Quantile over those probes that ``expected_error`` reports."""
+
+PROBE_MOMENT_DEGREE = 14
+"""Noisy data: the probes' wide windows take the moment path up to this degree
+(:class:`~sph3learn.local.estimate.FitSettings`; the bias-corrected degree 12 of
+degree 10 included)."""
 
 INTERIOR = (0.25, 0.75)
 """Quantiles of the probes (by position) whose median variance is the interior's."""
@@ -178,8 +183,8 @@ def exact_error(scheme: Any) -> float:
     q = p.x[idx]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", Sph3learnWarning)
-        point = scheme.evaluate(q, order, need_norm=True)
-        raised = bias_corrected(scheme).evaluate(q, order, need_norm=False)
+        point = scheme.evaluate(q, order, need_norm=True, direct=True)
+        raised = bias_corrected(scheme).evaluate(q, order, need_norm=False, direct=True)
     gap = np.abs(point.values[:, 0, :] - raised.values[:, 0, :])
     norm = point.weight_norm
     assert norm is not None
@@ -220,10 +225,14 @@ def diagnose(scheme: Any, noisy: bool, auto: bool = False) -> FitDiagnostics:
     if p.dim == 1:
         order[0, 0] = 3
     q = p.x[probe_indices(p.n)]
+    if noisy:  # the noise lies far above the digits the monomial moments lose
+        from .intervals import map_parts
+
+        scheme = map_parts(scheme, lambda part: replace(part, moment_degree=PROBE_MOMENT_DEGREE))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Sph3learnWarning)  # the fit's own warning follows
-            est = scheme.evaluate(q, order, need_norm=noisy)
+            est = scheme.evaluate(q, order, need_norm=noisy, direct=True)
     except ValueError:  # a probe the fit cannot solve: predict names it where it is queried
         return FitDiagnostics()
     used_h = widened = None

@@ -44,6 +44,7 @@ sampling distribution.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -68,10 +69,13 @@ not the interior's)."""
 EXACT_SAFETY = 2.0
 """Half-width on exact data, per ``|theta_p - theta_q|``."""
 
-HETERO_RATIO = 1.5
+HETERO_RATIO = 2.0
 """A noise profile whose largest and smallest levels differ by more than this
 factor (in some column) gets the per-particle standard error
-(:func:`heteroscedastic_error`)."""
+(:func:`heteroscedastic_error`).  White noise's profile varies by up to about
+1.6x (its running medians' own scatter, measured at n = 200 to 1e4): below the
+threshold ``sigma(x)`` barely changes across a window and the query's own level
+serves."""
 
 CHUNK = 512
 """Queries whose explicit weights are formed at once."""
@@ -80,6 +84,28 @@ ROUNDING_STD = np.finfo(np.float64).eps / np.sqrt(12.0)
 """Standard deviation of a float64 sample's rounding, per unit of its size."""
 
 LocalFit = CorrectedScheme | DegreeBlend | ColumnGroups
+
+
+def map_parts(scheme: LocalFit, change: Callable[[CorrectedScheme], CorrectedScheme]) -> LocalFit:
+    """``scheme`` with ``change`` applied to each of its corrected fits (parts, groups).
+
+    Parameters
+    ----------
+    scheme : CorrectedScheme, DegreeBlend or ColumnGroups
+        A fitted corrected scheme.
+    change : callable
+        ``CorrectedScheme -> CorrectedScheme``.
+
+    Returns
+    -------
+    The same kind of scheme; ``scheme`` itself is unchanged.
+    """
+    if isinstance(scheme, CorrectedScheme):
+        return change(scheme)
+    if isinstance(scheme, DegreeBlend):
+        return replace(scheme, parts=[change(p) for p in scheme.parts])
+    groups = [(cols, map_parts(s, change)) for cols, s in scheme.groups]
+    return replace(scheme, groups=groups)
 
 
 def bias_corrected(scheme: LocalFit, raise_by: int = RAISE) -> LocalFit:
@@ -100,18 +126,16 @@ def bias_corrected(scheme: LocalFit, raise_by: int = RAISE) -> LocalFit:
     The same kind of scheme.  It never warns of widening (the user's ``h``
     stays the point estimate's).
     """
-    if isinstance(scheme, CorrectedScheme):
-        degree = scheme.degree + raise_by
-        neighbours = scheme.neighbours
+
+    def raise_degree(part: CorrectedScheme) -> CorrectedScheme:
+        degree = part.degree + raise_by
+        neighbours = part.neighbours
         if neighbours is not None:
-            neighbours = max(neighbours, default_neighbours(scheme.particles.dim, degree))
-            neighbours = min(neighbours, scheme.particles.n)
-        return replace(scheme, degree=degree, neighbours=neighbours, user_h=False)
-    if isinstance(scheme, DegreeBlend):
-        return replace(scheme, parts=[bias_corrected(p, raise_by) for p in scheme.parts])
-    return replace(
-        scheme, groups=[(cols, bias_corrected(s, raise_by)) for cols, s in scheme.groups]
-    )
+            neighbours = max(neighbours, default_neighbours(part.particles.dim, degree))
+            neighbours = min(neighbours, part.particles.n)
+        return replace(part, degree=degree, neighbours=neighbours, user_h=False)
+
+    return map_parts(scheme, raise_degree)
 
 
 def noise_at(scheme: Any, queries: FloatArray) -> FloatArray:
