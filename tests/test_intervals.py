@@ -84,13 +84,15 @@ def test_columns_get_their_own_width():
     assert np.mean((truth >= lo[:, 1]) & (truth <= hi[:, 1])) >= 0.8
 
 
-def test_heteroscedastic_halves_cover():
-    """sd rising 10x across [0, 1]: each half near 95% (per-particle noise in the error)."""
+@pytest.mark.parametrize(("n", "draws"), [(200, 20), (1000, 10)])
+def test_heteroscedastic_halves_cover(n, draws):
+    """sd rising 10x across [0, 1]: each half near 95% (per-particle noise in the error;
+    at n = 200 the short running median of sigma(x): the noisy half covered 0.82)."""
     cover = {"quiet": [], "noisy": []}
-    for seed in range(10):
+    for seed in range(draws):
         rng = np.random.default_rng(seed)
-        x = np.sort(rng.uniform(0, 1, 1000))
-        y = np.sin(2 * np.pi * x) + 1e-3 * 10 ** (x - 0.5) * rng.standard_normal(1000)
+        x = np.sort(rng.uniform(0, 1, n))
+        y = np.sin(2 * np.pi * x) + 1e-3 * 10 ** (x - 0.5) * rng.standard_normal(n)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Sph3learnWarning)
             est = ThirdDerivativeEstimator().fit(x, y)

@@ -142,7 +142,7 @@ def noise_at(scheme: Any, queries: FloatArray) -> FloatArray:
     """``sigma`` at the queries ``(Q, k)``: the noise profile, else the global level."""
     profile = getattr(scheme, "noise_profile", None)
     if profile is not None:
-        return profile.at(queries[:, 0])
+        return profile.local_at(queries[:, 0])
     return np.broadcast_to(scheme.noise_std()[None, :], (len(queries), scheme.particles.f.shape[1]))
 
 
@@ -159,7 +159,7 @@ def varies(scheme: Any) -> bool:
     profile = getattr(scheme, "noise_profile", None)
     if profile is None:
         return False
-    sigma = profile.sigma
+    sigma = profile.sigma if profile.detail is None else profile.detail
     low = np.min(sigma, axis=0)
     return bool(np.any(np.max(sigma, axis=0) > HETERO_RATIO * np.where(low > 0, low, np.inf)))
 
@@ -187,7 +187,7 @@ def heteroscedastic_error(scheme: LocalFit, queries: FloatArray, order: IntArray
     ndarray (Q, k)
     """
     p = scheme.particles
-    variance = scheme.noise_profile.at(p.x1) ** 2  # (n, k)
+    variance = scheme.noise_profile.local_at(p.x1) ** 2  # (n, k)
     if p.counts is not None:
         variance = variance / p.counts[:, None]
     groups = (

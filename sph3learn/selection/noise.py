@@ -340,7 +340,15 @@ class NoiseProfile:
     knots : ndarray (R,)
         Sorted positions.
     sigma : ndarray (R, k)
-        Noise standard deviation at the knots, per column.
+        Noise standard deviation at the knots, per column: the selection's
+        level, a running median over up to :data:`PROFILE_WINDOW` knots.
+    detail : ndarray (R, k) or None
+        The same over at most ``1 / PROFILE_SHARE`` of the knots (``None``:
+        as ``sigma``), for the intervals (:meth:`local_at`).  On short
+        records the long window is the whole record and flattens a varying
+        noise; the short one follows it but scatters more, which costs the
+        selection accuracy (measured: docs/measurements.md), so each serves
+        its own use.
 
     Examples
     --------
@@ -351,6 +359,7 @@ class NoiseProfile:
 
     knots: FloatArray
     sigma: FloatArray
+    detail: FloatArray | None = None
 
     @classmethod
     def from_residuals(
@@ -397,7 +406,12 @@ class NoiseProfile:
         z = np.abs(f[rows] - fitted) / np.sqrt(np.clip(v, 1e-3, None))[:, None]
         size = min(len(rows), PROFILE_WINDOW)
         local = MAD_TO_SIGMA * median_filter(z, size=(size, 1), mode="mirror")
-        return cls(x[rows].copy(), local * tails[None, :])
+        short = min(size, max(PROFILE_MIN, len(rows) // PROFILE_SHARE))
+        detail = None
+        if short < size:
+            detail = MAD_TO_SIGMA * median_filter(z, size=(short, 1), mode="mirror")
+            detail = detail * tails[None, :]
+        return cls(x[rows].copy(), local * tails[None, :], detail)
 
     def at(self, points: FloatArray) -> FloatArray:
         """``sigma`` at ``points (Q,)``: ``(Q, k)``.
@@ -415,13 +429,49 @@ class NoiseProfile:
             [np.interp(points, self.knots, col) for col in self.sigma.T], axis=1
         ).reshape(len(points), -1)
 
+    def local_at(self, points: FloatArray) -> FloatArray:
+        """``sigma`` at ``points (Q,)`` from the short running median, ``(Q, k)``
+        (:attr:`detail`; :meth:`at` where there is none).
+
+        Parameters
+        ----------
+        points : ndarray (Q,)
+            Positions.
+
+        Returns
+        -------
+        ndarray (Q, k)
+        """
+        if self.detail is None:
+            return self.at(points)
+        return np.stack(
+            [np.interp(points, self.knots, col) for col in self.detail.T], axis=1
+        ).reshape(len(points), -1)
+
+    def with_sigma(self, sigma: FloatArray) -> NoiseProfile:
+        """The profile with the selection's level ``sigma`` raised (a floor); where it
+        rose, :attr:`detail` is raised to it too."""
+        detail = self.detail
+        if detail is not None:
+            detail = np.where(sigma > self.sigma, np.maximum(detail, sigma), detail)
+        return NoiseProfile(self.knots, sigma, detail)
+
     def columns(self, cols: NDArray[np.intp]) -> NoiseProfile:
         """The profile of the columns ``cols`` only."""
-        return NoiseProfile(self.knots, self.sigma[:, cols])
+        detail = None if self.detail is None else self.detail[:, cols]
+        return NoiseProfile(self.knots, self.sigma[:, cols], detail)
 
 
 PROFILE_WINDOW = 201
 """Knots in the running median of :meth:`NoiseProfile.from_residuals`."""
+
+PROFILE_SHARE = 4
+"""The intervals' running median (:attr:`NoiseProfile.detail`) spans at most
+``1 / PROFILE_SHARE`` of the knots: a 201-knot window on 200 points read a noise
+rising 10x across them as 1.85x .. 0.58x of the truth at the two ends."""
+
+PROFILE_MIN = 31
+"""Fewest knots in the intervals' running median (relative scatter about 1.25 / sqrt(31))."""
 
 CORRELATION_PAIRS = 5000
 """Neighbour pairs whose residuals :func:`residual_correlation` correlates."""

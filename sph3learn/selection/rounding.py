@@ -226,7 +226,7 @@ def apply_sample_floor(
         floor = quantum[rows] / np.sqrt(12.0)
         sigma[:, c] = np.maximum(sigma[:, c], floor)
         noise[c] = max(noise[c], float(np.median(floor)))
-    return noise, NoiseProfile(profile.knots, sigma)
+    return noise, profile.with_sigma(sigma)
 
 
 def apply_position_floor(
@@ -268,7 +268,7 @@ def apply_position_floor(
         return noise, profile, ratio
     sigma = np.where(raise_[None, :], np.maximum(profile.sigma, floor), profile.sigma)
     noise = np.where(raise_, np.maximum(noise, np.median(floor, axis=0)), noise)
-    return noise, NoiseProfile(profile.knots, sigma), ratio
+    return noise, profile.with_sigma(sigma), ratio
 
 
 GLOBAL_DEGREES = (1, 2, 3, 5, 8)
