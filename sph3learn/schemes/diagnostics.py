@@ -194,6 +194,28 @@ def exact_error(scheme: Any) -> float:
     return float(np.quantile(error, ERROR_QUANTILE, method="higher"))
 
 
+def short_windows(scheme: Any, queries: FloatArray) -> bool:
+    """Whether some window of a user's ``h`` at ``queries`` holds too few particles.
+
+    A count, no fit: 1-D, fewer than ``p + 1`` particles within ``TAPER h``
+    (the engine widens those, :mod:`sph3learn.local.window1d`); N-D, fewer
+    than the degree's basis size within the ball.  A window with enough
+    particles that is singular all the same (clustered particles) is widened
+    at ``predict``, which warns there.
+    """
+    from ..local.knn import basis_size
+    from ..local.window1d import min_particles
+    from ..local.windows import TAPER, interval_bounds
+
+    p = scheme.particles
+    h = float(scheme.h)
+    if p.dim == 1:
+        lo, hi = interval_bounds(p.x1, queries[:, 0] - TAPER * h, queries[:, 0] + TAPER * h)
+        return bool(np.any(hi - lo < min_particles(scheme.degree)))
+    counts = p.tree.query_ball_point(queries, r=h, return_length=True)
+    return bool(np.any(np.asarray(counts) < basis_size(p.dim, scheme.degree)))
+
+
 def diagnose(scheme: Any, noisy: bool, auto: bool = False) -> FitDiagnostics:
     """Probe the fitted ``scheme`` (see the module docstring).
 
@@ -219,12 +241,14 @@ def diagnose(scheme: Any, noisy: bool, auto: bool = False) -> FitDiagnostics:
             return FitDiagnostics()
     user_h = bool(getattr(scheme, "user_h", False))
     noisy = noisy and p.dim == 1
+    q = p.x[probe_indices(p.n)]
+    if user_h and not short_windows(scheme, q):
+        user_h = False  # h holds enough particles at every probe: nothing to fit here
     if not (user_h or noisy):
         return FitDiagnostics()
     order = np.zeros((1, p.dim), dtype=np.intp)
     if p.dim == 1:
         order[0, 0] = 3
-    q = p.x[probe_indices(p.n)]
     if noisy:  # the noise lies far above the digits the monomial moments lose
         from .intervals import map_parts
 
