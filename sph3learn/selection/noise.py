@@ -425,9 +425,12 @@ class NoiseProfile:
         -------
         ndarray (Q, k)
         """
-        return np.stack(
-            [np.interp(points, self.knots, col) for col in self.sigma.T], axis=1
-        ).reshape(len(points), -1)
+        return self._interpolate(self.sigma, points)
+
+    def _interpolate(self, values: FloatArray, points: FloatArray) -> FloatArray:
+        """``values (R, k)`` at the knots, linear between them and constant beyond."""
+        columns = [np.interp(points, self.knots, col) for col in values.T]
+        return np.stack(columns, axis=1).reshape(len(points), -1)
 
     def local_at(self, points: FloatArray) -> FloatArray:
         """``sigma`` at ``points (Q,)`` from the short running median, ``(Q, k)``
@@ -442,11 +445,7 @@ class NoiseProfile:
         -------
         ndarray (Q, k)
         """
-        if self.detail is None:
-            return self.at(points)
-        return np.stack(
-            [np.interp(points, self.knots, col) for col in self.detail.T], axis=1
-        ).reshape(len(points), -1)
+        return self._interpolate(self.sigma if self.detail is None else self.detail, points)
 
     def with_sigma(self, sigma: FloatArray) -> NoiseProfile:
         """The profile with the selection's level ``sigma`` raised (a floor); where it
