@@ -471,9 +471,10 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         """
         from .schemes.intervals import (
             bias_corrected,
-            heteroscedastic_error,
+            heteroscedastic_scaled,
             interval_bounds,
             noise_at,
+            standard_error,
             varies,
         )
 
@@ -486,7 +487,10 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         point = scheme.evaluate(q, orders, need_norm=bool(np.any(sigma == 0)))
         raised = bias_corrected(local)
         corrected = raised.evaluate(q, orders, need_norm=True)
-        se = heteroscedastic_error(raised, q, orders[0]) if varies(local) else None
+        se = None
+        if varies(local):
+            base = standard_error(corrected, sigma)
+            se = heteroscedastic_scaled(raised, q, orders[0], base)
         f_scale = np.max(np.abs(scheme.particles.f), axis=0)
         centre, half, _ = interval_bounds(point, corrected, sigma, level, f_scale, se)
         return self._out(centre - half), self._out(centre + half)

@@ -80,6 +80,13 @@ serves."""
 CHUNK = 512
 """Queries whose explicit weights are formed at once."""
 
+RATIO_QUERIES = 48
+"""Beyond this many queries the per-particle standard error is formed at at most
+this many of them (half evenly spread, a quarter packed towards each end, where
+``h(x)`` and the degree change fastest) and carried to the others as its ratio to
+``sigma(x) ||w||``, interpolated in x: explicit weights of wide windows cost
+about 0.2 s a query at n = 1e5 (measured: docs/measurements.md)."""
+
 ROUNDING_STD = np.finfo(np.float64).eps / np.sqrt(12.0)
 """Standard deviation of a float64 sample's rounding, per unit of its size."""
 
@@ -164,7 +171,9 @@ def varies(scheme: Any) -> bool:
     return bool(np.any(np.max(sigma, axis=0) > HETERO_RATIO * np.where(low > 0, low, np.inf)))
 
 
-def heteroscedastic_error(scheme: LocalFit, queries: FloatArray, order: IntArray) -> FloatArray:
+def heteroscedastic_error(
+    scheme: LocalFit, queries: FloatArray, order: IntArray, own: bool = False
+) -> FloatArray:
     """``sqrt(sum_j w_j^2 sigma^2(x_j))`` per query and column, ``(Q, k)``.
 
     The standard error with the noise of each particle in the window rather
@@ -181,6 +190,10 @@ def heteroscedastic_error(scheme: LocalFit, queries: FloatArray, order: IntArray
         Query positions.
     order : ndarray (1,) of int
         The derivative order.
+    own : bool
+        Instead, ``sigma(x_q) sqrt(sum_j w_j^2)``: the query's own level with the
+        same explicit weights (the ratio of the two is the heteroscedastic
+        correction alone).
 
     Returns
     -------
@@ -188,6 +201,8 @@ def heteroscedastic_error(scheme: LocalFit, queries: FloatArray, order: IntArray
     """
     p = scheme.particles
     variance = scheme.noise_profile.local_at(p.x1) ** 2  # (n, k)
+    if own:
+        variance = np.ones_like(variance)
     if p.counts is not None:
         variance = variance / p.counts[:, None]
     groups = (
@@ -198,7 +213,51 @@ def heteroscedastic_error(scheme: LocalFit, queries: FloatArray, order: IntArray
         for start in range(0, len(queries), CHUNK):
             W = sub.weights(queries[start : start + CHUNK], order).matrix()
             out[start : start + CHUNK, cols] = np.sqrt(W.multiply(W) @ variance[:, cols])
+    if own:
+        out *= scheme.noise_profile.local_at(queries[:, 0])
     return out
+
+
+def heteroscedastic_scaled(
+    scheme: LocalFit, queries: FloatArray, order: IntArray, base: FloatArray
+) -> FloatArray:
+    """:func:`heteroscedastic_error` at every query, or by its ratio to ``base``.
+
+    With more than :data:`RATIO_QUERIES` queries the explicit weights are
+    formed at that many of them (:func:`~sph3learn.schemes.diagnostics.probe_indices`
+    over the queries in x order), and the ratio of the per-particle error to
+    the query's own level with the same weights (the heteroscedastic
+    correction alone, smooth in x as ``sigma(x)`` and ``h(x)`` are) is
+    interpolated linearly in x and applied to ``base``.
+
+    Parameters
+    ----------
+    scheme : CorrectedScheme, DegreeBlend or ColumnGroups
+        The fit whose weights count (1-D, with a noise profile).
+    queries : ndarray (Q, 1)
+        Query positions.
+    order : ndarray (1,) of int
+        The derivative order.
+    base : ndarray (Q, k)
+        ``sigma(x_q) ||w_q||`` at the queries.
+
+    Returns
+    -------
+    ndarray (Q, k)
+    """
+    if len(queries) <= RATIO_QUERIES:
+        return heteroscedastic_error(scheme, queries, order)
+    from .diagnostics import probe_indices
+
+    xq = queries[:, 0]
+    order_q = np.argsort(xq, kind="stable")
+    pick = order_q[probe_indices(len(xq), RATIO_QUERIES)]
+    pick = pick[np.unique(xq[pick], return_index=True)[1]]  # distinct, in x order
+    exact = heteroscedastic_error(scheme, queries[pick], order)
+    own = heteroscedastic_error(scheme, queries[pick], order, own=True)
+    ratio = np.where(own > 0, exact / np.where(own > 0, own, 1.0), 1.0)
+    scale = np.stack([np.interp(xq, xq[pick], col) for col in ratio.T], axis=1)
+    return base * scale
 
 
 def interval_bounds(
