@@ -313,7 +313,10 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             knots = next(prof.knots for _, prof in profiles if prof is not None)
             h = np.empty((len(knots), scheme.particles.f.shape[1]))
             for (cols, prof), (_, sub) in zip(profiles, scheme.groups):
-                h[:, cols] = (sub.h if prof is None else prof.h)[..., None]
+                # a group of one constant h, or one whose knots differ: h at these knots
+                h[:, cols] = (
+                    np.full(len(knots), float(sub.h)) if prof is None else prof.at(knots)
+                )[:, None]
             return knots.copy(), h
         prof = getattr(scheme, "profile", None)
         return None if prof is None else (prof.knots.copy(), prof.h.copy())

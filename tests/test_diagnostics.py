@@ -115,3 +115,22 @@ def test_expected_error_is_the_actual_error_or_a_bound(case):
     error = np.abs(est.predict(x) - f3)[idx]  # predict at every particle, as users do
     actual = np.quantile(error, 0.9, method="higher")
     assert actual / 3 <= est.bandwidth_.expected_error <= 8 * actual
+
+
+def test_profile_of_columns_with_a_constant_h_group():
+    """A column whose h is constant beside columns with h(x): h_profile_ raised a
+    TypeError ('float' object is not subscriptable)."""
+    rng = np.random.default_rng(0)
+    x = np.linspace(0, 1, 300)
+    f = np.column_stack([np.sin(2 * np.pi * x), np.exp(x), np.sin(6 * x)])
+    f = f + 1e-3 * rng.standard_normal((300, 3))
+    est = ThirdDerivativeEstimator().fit(x, f)
+    knots, h = est.h_profile_
+    assert h.shape == (len(knots), 3)
+    for c in range(3):
+        alone = ThirdDerivativeEstimator().fit(x, f[:, c])
+        if alone.h_profile_ is None:
+            np.testing.assert_allclose(h[:, c], alone.h_)
+        else:
+            k1, h1 = alone.h_profile_
+            np.testing.assert_allclose(h[:, c], np.interp(knots, k1, h1), rtol=1e-12)
