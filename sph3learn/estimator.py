@@ -487,7 +487,8 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         scheme = self._fitted()
         local = self._local_scheme()
         sigma = noise_at(local, q)
-        point = scheme.evaluate(q, orders, need_norm=bool(np.any(sigma == 0)))
+        exact = bool(np.any(sigma == 0)) and not isinstance(scheme, CSPMScheme)  # no CSPM norms
+        point = scheme.evaluate(q, orders, need_norm=exact)
         raised = bias_corrected(local)
         corrected = raised.evaluate(q, orders, need_norm=True)
         se = None

@@ -139,3 +139,20 @@ def test_queries_outside_are_refused():
     est = ThirdDerivativeEstimator(h=0.3, degree=4).fit(x, y)
     with pytest.raises(ValueError, match="outside"):
         est.predict_interval([2.0])
+
+
+@pytest.mark.parametrize("scheme", ["trapezoid", "simpson", "cspm"])
+def test_paper_schemes_get_the_corrected_fits_interval(scheme):
+    """The paper's schemes (and CSPM, whose weights carry no norms) on exact data: the
+    bound around their own estimate holds the truth (it raised for CSPM)."""
+    x = (
+        np.linspace(0, 1, 101)
+        if scheme != "cspm"
+        else np.sort(np.random.default_rng(6).uniform(0, 1, 200))
+    )
+    est = ThirdDerivativeEstimator(scheme=scheme, h=0.1 if scheme == "cspm" else "auto")
+    est.fit(x, np.exp(x))
+    q = x[30:40]
+    lo, hi = est.predict_interval(q)
+    np.testing.assert_allclose((lo + hi) / 2, est.predict(q), rtol=1e-12)
+    assert np.all((np.exp(q) >= lo) & (np.exp(q) <= hi))
