@@ -39,6 +39,7 @@ from ..local.windows import TAPER
 from ..parallel import map_queries
 from ..particles import ParticleSet
 from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
+from ..selection.ladder import noisy_moment_degree
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
 from ..selection.local import group_columns, select_local_lepskii
@@ -513,7 +514,10 @@ def fit_corrected(
         if np.any(noise > 0):
             _warn_unresolved(residual_correlation(p.x1, p.f, window, p.counts), noise)
             quanta = [lattice_quantum(col) for col in p.f.T]  # float32, counts, decimals
-            cleaned = prefit_clip(p.x1, p.f, window, p.counts, clip=outliers == "clip")
+            noisy_all = noisy_moment_degree(noise, p.f) is not None  # every column far above eps
+            cleaned = prefit_clip(
+                p.x1, p.f, window, p.counts, clip=outliers == "clip", share_grid=noisy_all
+            )
         if cleaned is not None:
             if cleaned.moved:  # outliers would collapse h
                 p = p.with_samples(cleaned.f)

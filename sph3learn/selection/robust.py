@@ -133,6 +133,7 @@ def prefit_clip(
     window: str = "triweight",
     counts: FloatArray | None = None,
     clip: bool = True,
+    share_grid: bool = False,
 ) -> Cleaned | None:
     """The default clip before the choice (module docstring): two pilot passes.
 
@@ -147,6 +148,10 @@ def prefit_clip(
     clip : bool
         ``False`` (``outliers="keep"``): nothing is replaced, and ``sigma(x)`` and
         the tail factor describe the samples as given, outliers included.
+    share_grid : bool
+        Interior nodes of a uniform grid share one pilot filter
+        (:func:`~sph3learn.local.window1d.corrected_1d`): equal to their own fits
+        to rounding, for data whose every column is noisy far above it.
 
     Returns
     -------
@@ -160,7 +165,8 @@ def prefit_clip(
     fit = FitSettings(PILOT_DEGREE, window, counts=counts)
     out = f
     for _ in range(2):
-        pilot = corrected_1d(x, out, x, h, fit, (0,), need_norm=False).values[:, 0, :]
+        pilot = corrected_1d(x, out, x, h, fit, (0,), need_norm=False, share_grid=share_grid)
+        pilot = pilot.values[:, 0, :]
         cleaned = clip_residuals(f, pilot, CLIP, counts)
         if cleaned.moved == 0:
             break
