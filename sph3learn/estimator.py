@@ -36,7 +36,7 @@ from .schemes import (
     fit_scheme,
 )
 from .schemes.base import QueryFrame
-from .schemes.diagnostics import diagnose, warn_end_queries, warn_fit
+from .schemes.diagnostics import diagnose, exact_error, warn_end_queries, warn_fit
 from .selection.exact import BandwidthChoice
 
 FloatArray = NDArray[np.float64]
@@ -243,7 +243,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         diag = None
         if isinstance(scheme, LOCAL_FITS):
             noisy = params["h"] == "auto" and bool(np.any(scheme.noise_std() > 0))
-            diag = diagnose(scheme, noisy, auto=params["h"] == "auto")
+            diag = diagnose(scheme, noisy)
             warn_fit(diag, float(params["h"]) if params["h"] != "auto" else float("nan"))
         kind = None if times is None else times.dtype.kind
         scheme = replace(scheme, frame=QueryFrame(alpha, kind, origin, diag))
@@ -335,15 +335,30 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         when the columns chose differently.
         """
         scheme = self._fitted()
-        diag = self._frame().diagnostics
-        measured = None if diag is None else diag.expected_error
-        if isinstance(scheme, CorrectedScheme) and scheme.choice is not None and measured:
-            return replace(scheme.choice, expected_error=measured)  # exact data: measured
+        measured = self._measured_error()
+        if measured is not None:
+            assert isinstance(scheme, CorrectedScheme) and scheme.choice is not None
+            return replace(scheme.choice, expected_error=measured)
         if isinstance(scheme, DegreeBlend):
             return scheme.choice.as_bandwidth()
         if isinstance(scheme, ColumnGroups):
             return [c.as_bandwidth() if hasattr(c, "as_bandwidth") else c for c in scheme.choice]
         return scheme.choice if isinstance(scheme, CorrectedScheme) else None
+
+    def _measured_error(self) -> float | None:
+        """Exact 1-D data with ``h="auto"``: the measured error of ``bandwidth_``, once."""
+        scheme = self._fitted()
+        if not (isinstance(scheme, CorrectedScheme) and scheme.choice is not None):
+            return None
+        if scheme.particles.dim != 1 or scheme.noise is None or np.any(scheme.noise > 0):
+            return None
+        cache = self._frame().cache
+        if "expected_error" not in cache:
+            try:
+                cache["expected_error"] = exact_error(scheme)
+            except ValueError:  # a probe the fit cannot solve: the selection's score stands
+                cache["expected_error"] = None
+        return cache["expected_error"]
 
     @property
     def neighbours_(self) -> int | NDArray[np.int64] | None:
@@ -474,6 +489,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         """
         from .schemes.intervals import (
             bias_corrected,
+            exact_columns,
             heteroscedastic_scaled,
             interval_bounds,
             noise_at,
@@ -487,15 +503,17 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         scheme = self._fitted()
         local = self._local_scheme()
         sigma = noise_at(local, q)
-        exact = bool(np.any(sigma == 0)) and not isinstance(scheme, CSPMScheme)  # no CSPM norms
-        point = scheme.evaluate(q, orders, need_norm=exact)
+        exact = bool(np.any(exact_columns(sigma)))
+        point = f_scale = None
+        if exact:  # the bound is centred on predict's estimate, and needs its norms
+            point = scheme.evaluate(q, orders, need_norm=not isinstance(scheme, CSPMScheme))
+            f_scale = scheme.particles.f_scale
         raised = bias_corrected(local)
         corrected = raised.evaluate(q, orders, need_norm=True)
         se = None
         if varies(local):
             base = standard_error(corrected, sigma)
             se = heteroscedastic_scaled(raised, q, orders[0], base)
-        f_scale = np.max(np.abs(scheme.particles.f), axis=0)
         centre, half, _ = interval_bounds(point, corrected, sigma, level, f_scale, se)
         return self._out(centre - half), self._out(centre + half)
 

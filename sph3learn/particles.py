@@ -331,6 +331,11 @@ class ParticleSet:
         return cKDTree(self.x)
 
     @cached_property
+    def f_scale(self) -> FloatArray:
+        """``max_j |f_j|`` per column, computed on first use (the rounding of exact samples)."""
+        return np.max(np.abs(self.f), axis=0)
+
+    @cached_property
     def mean_spacing(self) -> float:
         """Mean inter-particle spacing ``(volume / (n - 1))^(1/d)`` of the bounding box.
 

@@ -151,10 +151,9 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
             )
     finally:
         bar.close()
-    for w in caught:  # the library's warnings as CLI lines; others pass on unchanged
+    for w in caught:  # the library's warnings as CLI lines (even with -q); others unchanged
         if issubclass(w.category, Sph3learnWarning):
-            if not args.quiet:
-                stderr.write(f"{PROG}: warning: {w.message}\n")
+            stderr.write(f"{PROG}: warning: {w.message}\n")
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     out = table.cells.copy()

@@ -110,6 +110,41 @@ def _segment_sum(values: FloatArray, starts: IntArray, nonempty: NDArray[np.bool
     return out
 
 
+def _gram(S: FloatArray, degree: int) -> FloatArray:
+    """``G = T H T^T`` (Legendre basis) from the power moments ``S (U, 2p + 1)``."""
+    T = legendre_monomial_matrix(degree)
+    hankel = np.add.outer(np.arange(degree + 1), np.arange(degree + 1))
+    return T @ S[:, hankel] @ T.T
+
+
+def _factor(G: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Cholesky factor of the equilibrated ``G`` (overwritten), the scaling and ``rcond``.
+
+    ``rcond`` is 0 where a diagonal entry is not positive (an empty window).
+    """
+    diag = np.einsum("qii->qi", G)
+    eq = 1.0 / np.sqrt(np.where(diag > 0, diag, np.inf))
+    G *= eq[:, :, None] * eq[:, None, :]
+    L, rcond = batched_cholesky(G)
+    return L, eq, np.where(np.all(diag > 0, axis=1), rcond, 0.0)
+
+
+def _directions(
+    queries: FloatArray,
+    ranges: WindowRanges,
+    degree: int,
+    orders: tuple[int, ...],
+    L: FloatArray,
+    eq: FloatArray,
+) -> FloatArray:
+    """``z = G^{-1} d`` per query and order, ``(Q, nb, T)``, in x units (``d`` the basis
+    derivatives at the query in the window's frame ``(mid, rad)``)."""
+    order_idx = np.array(orders, dtype=np.intp)[:, None]
+    D = basis_derivatives(((queries - ranges.mid) / ranges.rad)[:, None], degree, order_idx)
+    D = D * (ranges.rad[:, None] ** -order_idx[:, 0].astype(float))[:, None, :]
+    return cholesky_solve(L, D * eq[:, :, None]) * eq[:, :, None]
+
+
 def moment_fit(
     x: FloatArray,
     f: FloatArray,
@@ -192,24 +227,12 @@ def moment_fit(
             S2[:, m] = _segment_sum(power2, starts, nonempty)
         if m < nb:
             B[:, m] = _segment_sum(power[:, None] * F, starts, nonempty)
-    T = legendre_monomial_matrix(degree)
-    hankel = np.add.outer(np.arange(nb), np.arange(nb))
-    G = T @ S[:, hankel] @ T.T
-    b = T @ B
-    diag = np.einsum("qii->qi", G)
-    eq = 1.0 / np.sqrt(np.where(diag > 0, diag, np.inf))
-    G *= eq[:, :, None] * eq[:, None, :]
-    L, rcond = batched_cholesky(G)
-    rcond = np.where(np.all(diag > 0, axis=1), rcond, 0.0)
-    order_idx = np.array(orders, dtype=np.intp)[:, None]
-    mid, rad = ranges.mid, ranges.rad
-    D = basis_derivatives(((queries - mid) / rad)[:, None], degree, order_idx)
-    D = D * (rad[:, None] ** -order_idx[:, 0].astype(float))[:, None, :]
-    eq_q = eq[inverse]
-    Z = cholesky_solve(L[inverse], D * eq_q[:, :, None]) * eq_q[:, :, None]  # (Q, nb, T)
+    b = legendre_monomial_matrix(degree) @ B
+    L, eq, rcond = _factor(_gram(S, degree))
+    Z = _directions(queries, ranges, degree, orders, L[inverse], eq[inverse])  # (Q, nb, T)
     values = np.einsum("qat,qak->qtk", Z, b[inverse])
     if need_norm:
-        G2 = T @ S2[:, hankel] @ T.T
+        G2 = _gram(S2, degree)
         norm = np.sqrt(np.maximum(np.einsum("qat,qab,qbt->qt", Z, G2[inverse], Z), 0.0))
     else:
         norm = np.full(Z.shape[::2], np.nan)
@@ -274,20 +297,9 @@ def moment_weights(
             power2 *= V
         S[:, m] = power.sum(axis=1)
         S2[:, m] = power2.sum(axis=1)
-    nb = degree + 1
-    T = legendre_monomial_matrix(degree)
-    hankel = np.add.outer(np.arange(nb), np.arange(nb))
-    G = T @ S[:, hankel] @ T.T
-    diag = np.einsum("qii->qi", G)
-    eq = 1.0 / np.sqrt(np.where(diag > 0, diag, np.inf))
-    G *= eq[:, :, None] * eq[:, None, :]
-    L, rcond = batched_cholesky(G)
-    rcond = np.where(np.all(diag > 0, axis=1), rcond, 0.0)
-    order_idx = np.array(orders, dtype=np.intp)[:, None]
-    D = basis_derivatives(((queries - ranges.mid) / ranges.rad)[:, None], degree, order_idx)
-    D = D * (ranges.rad[:, None] ** -order_idx[:, 0].astype(float))[:, None, :]
-    Z = cholesky_solve(L, D * eq[:, :, None]) * eq[:, :, None]  # (R, nb, T)
-    G2 = T @ S2[:, hankel] @ T.T
+    L, eq, rcond = _factor(_gram(S, degree))
+    Z = _directions(queries, ranges, degree, orders, L, eq)  # (R, nb, T)
+    G2 = _gram(S2, degree)
     norm = np.sqrt(np.maximum(np.einsum("qat,qab,qbt->qt", Z, G2, Z), 0.0))
     phi = basis_matrix(V[:, :, None], degree)  # (R, m, nb)
     return np.matmul(phi, Z) * W[:, :, None], norm, rcond

@@ -53,6 +53,8 @@ class QueryFrame:
         What the fit's probe fits found (:mod:`sph3learn.schemes.diagnostics`).
     warned : dict
         Warnings already given for this fit (the end zone warns once).
+    cache : dict
+        Diagnostics computed on first use (``bandwidth_``'s measured error).
     """
 
     derivative: IntArray
@@ -60,6 +62,7 @@ class QueryFrame:
     time_origin: Any = None
     diagnostics: Any = None
     warned: dict[str, bool] = field(default_factory=dict, compare=False)
+    cache: dict[str, Any] = field(default_factory=dict, compare=False)
 
 
 class Scheme(Protocol):

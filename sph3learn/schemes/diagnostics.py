@@ -20,7 +20,8 @@ variance grows) -- never at every particle -- and reports:
   higher degree is the more accurate) or the samples' rounding.  The
   selection's own score (``rho D + kappa S``, :mod:`sph3learn.selection.exact`)
   bounds the error of the lower candidate degree and runs far above the
-  actual error; this one is what ``bandwidth_`` reports.
+  actual error; this one is what ``bandwidth_`` reports (:func:`exact_error`,
+  computed on the first read of ``bandwidth_``, not at fit).
 
 :func:`warn_fit` turns them into one
 :class:`~sph3learn.exceptions.Sph3learnWarning` each; the estimator warns of the
@@ -84,8 +85,6 @@ class FitDiagnostics:
     noise_dominated : ndarray (k,) of bool or None
         Columns whose estimate is below :data:`NOISE_DOMINATED` standard errors
         at every probe.
-    expected_error : float or None
-        Exact data with ``h="auto"``: the estimated error (module docstring).
     """
 
     used_h: float | None = None
@@ -93,7 +92,6 @@ class FitDiagnostics:
     end_zone: tuple[float, float] | None = None
     end_variance: float | None = None
     noise_dominated: NDArray[np.bool_] | None = None
-    expected_error: float | None = None
 
 
 def probe_indices(n: int, count: int = PROBES) -> IntArray:
@@ -189,7 +187,7 @@ def exact_error(scheme: Any) -> float:
     norm = point.weight_norm
     assert norm is not None
     norm = norm[:, 0, :] if norm.ndim == 3 else norm[:, 0][:, None]
-    rounding = ROUNDING_STD * norm * np.max(np.abs(p.f), axis=0)[None, :]
+    rounding = ROUNDING_STD * norm * p.f_scale[None, :]
     error = np.max(np.maximum(gap, rounding), axis=1)
     return float(np.quantile(error, ERROR_QUANTILE, method="higher"))
 
@@ -216,7 +214,7 @@ def short_windows(scheme: Any, queries: FloatArray) -> bool:
     return bool(np.any(np.asarray(counts) < basis_size(p.dim, scheme.degree)))
 
 
-def diagnose(scheme: Any, noisy: bool, auto: bool = False) -> FitDiagnostics:
+def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
     """Probe the fitted ``scheme`` (see the module docstring).
 
     Parameters
@@ -226,19 +224,12 @@ def diagnose(scheme: Any, noisy: bool, auto: bool = False) -> FitDiagnostics:
     noisy : bool
         Whether the noise level was estimated and is positive somewhere (the
         end zone and the noise test need it; a fixed ``h`` never estimates it).
-    auto : bool
-        ``h="auto"`` (on exact data: measure ``expected_error``).
 
     Returns
     -------
     FitDiagnostics
     """
     p = scheme.particles
-    if auto and not noisy and p.dim == 1:
-        try:
-            return FitDiagnostics(expected_error=exact_error(scheme))
-        except ValueError:  # a probe the fit cannot solve: predict names it where queried
-            return FitDiagnostics()
     user_h = bool(getattr(scheme, "user_h", False))
     noisy = noisy and p.dim == 1
     q = p.x[probe_indices(p.n)]

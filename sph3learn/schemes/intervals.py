@@ -171,9 +171,34 @@ def varies(scheme: Any) -> bool:
     return bool(np.any(np.max(sigma, axis=0) > HETERO_RATIO * np.where(low > 0, low, np.inf)))
 
 
-def heteroscedastic_error(
-    scheme: LocalFit, queries: FloatArray, order: IntArray, own: bool = False
-) -> FloatArray:
+def _weight_errors(
+    scheme: LocalFit, queries: FloatArray, order: IntArray
+) -> tuple[FloatArray, FloatArray]:
+    """``sqrt(sum_j w_j^2 sigma^2(x_j))`` and ``sigma(x_q) sqrt(sum_j w_j^2)``, each ``(Q, k)``,
+    from one explicit weight matrix (:meth:`weights`), :data:`CHUNK` queries at a time,
+    per column group (``w_j^2`` divided by the multiplicities ``c_j``)."""
+    p = scheme.particles
+    variance = scheme.noise_profile.local_at(p.x1) ** 2  # (n, k)
+    spread = np.ones(p.n)
+    if p.counts is not None:
+        variance = variance / p.counts[:, None]
+        spread = spread / p.counts
+    groups = (
+        scheme.groups if isinstance(scheme, ColumnGroups) else [(np.arange(p.f.shape[1]), scheme)]
+    )
+    hetero = np.empty((len(queries), p.f.shape[1]))
+    norm = np.empty_like(hetero)
+    for cols, sub in groups:
+        for start in range(0, len(queries), CHUNK):
+            rows = slice(start, start + CHUNK)
+            W = sub.weights(queries[rows], order).matrix()
+            W2 = W.multiply(W)
+            hetero[rows, cols] = np.sqrt(W2 @ variance[:, cols])
+            norm[rows, cols] = np.sqrt(W2 @ spread)[:, None]
+    return hetero, norm * scheme.noise_profile.local_at(queries[:, 0])
+
+
+def heteroscedastic_error(scheme: LocalFit, queries: FloatArray, order: IntArray) -> FloatArray:
     """``sqrt(sum_j w_j^2 sigma^2(x_j))`` per query and column, ``(Q, k)``.
 
     The standard error with the noise of each particle in the window rather
@@ -190,32 +215,12 @@ def heteroscedastic_error(
         Query positions.
     order : ndarray (1,) of int
         The derivative order.
-    own : bool
-        Instead, ``sigma(x_q) sqrt(sum_j w_j^2)``: the query's own level with the
-        same explicit weights (the ratio of the two is the heteroscedastic
-        correction alone).
 
     Returns
     -------
     ndarray (Q, k)
     """
-    p = scheme.particles
-    variance = scheme.noise_profile.local_at(p.x1) ** 2  # (n, k)
-    if own:
-        variance = np.ones_like(variance)
-    if p.counts is not None:
-        variance = variance / p.counts[:, None]
-    groups = (
-        scheme.groups if isinstance(scheme, ColumnGroups) else [(np.arange(p.f.shape[1]), scheme)]
-    )
-    out = np.empty((len(queries), p.f.shape[1]))
-    for cols, sub in groups:
-        for start in range(0, len(queries), CHUNK):
-            W = sub.weights(queries[start : start + CHUNK], order).matrix()
-            out[start : start + CHUNK, cols] = np.sqrt(W.multiply(W) @ variance[:, cols])
-    if own:
-        out *= scheme.noise_profile.local_at(queries[:, 0])
-    return out
+    return _weight_errors(scheme, queries, order)[0]
 
 
 def heteroscedastic_scaled(
@@ -253,36 +258,41 @@ def heteroscedastic_scaled(
     order_q = np.argsort(xq, kind="stable")
     pick = order_q[probe_indices(len(xq), RATIO_QUERIES)]
     pick = pick[np.unique(xq[pick], return_index=True)[1]]  # distinct, in x order
-    exact = heteroscedastic_error(scheme, queries[pick], order)
-    own = heteroscedastic_error(scheme, queries[pick], order, own=True)
+    exact, own = _weight_errors(scheme, queries[pick], order)
     ratio = np.where(own > 0, exact / np.where(own > 0, own, 1.0), 1.0)
     scale = np.stack([np.interp(xq, xq[pick], col) for col in ratio.T], axis=1)
     return base * scale
 
 
+def exact_columns(sigma: FloatArray) -> NDArray[np.bool_]:
+    """Columns of ``sigma (Q, k)`` that are 0 at every query (exact data), ``(k,)``."""
+    return np.all(sigma == 0, axis=0)
+
+
 def interval_bounds(
-    point: Estimate,
+    point: Estimate | None,
     corrected: Estimate,
     sigma: FloatArray,
     level: float,
-    f_scale: FloatArray,
+    f_scale: FloatArray | None,
     se: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``(centre, half-width, se_q)``, each ``(Q, k)``, of the RBC interval.
 
     Parameters
     ----------
-    point : Estimate
-        The point estimate ``theta_p``, with its weight norms where a column
-        is exact (``sigma = 0``).
+    point : Estimate or None
+        The point estimate ``theta_p`` with its weight norms, needed only where
+        a column is exact (``sigma = 0`` at every query; :func:`exact_columns`).
     corrected : Estimate
         The fit of degree ``q`` with its weight norms.
     sigma : ndarray (Q, k)
         Noise standard deviation at the queries.
     level : float
         Confidence level in (0, 1).
-    f_scale : ndarray (k,)
-        ``max_j |f_j|`` per column (the rounding of exact samples).
+    f_scale : ndarray (k,) or None
+        ``max_j |f_j|`` per column (the rounding of exact samples); needed only
+        where a column is exact.
     se : ndarray (Q, k), optional
         ``se_q`` when already known (:func:`heteroscedastic_error`), else
         ``sigma ||w^(q)||``.
@@ -298,8 +308,9 @@ def interval_bounds(
     if se is None:
         se = standard_error(corrected, sigma)
     half = z * se
-    exact = np.all(sigma == 0, axis=0)
+    exact = exact_columns(sigma)
     if np.any(exact):
+        assert point is not None and f_scale is not None
         gap = np.abs(point.values[:, 0, :] - centre)
         weights = point if point.weight_norm is not None else corrected  # CSPM: no norms
         rounding = standard_error(weights, ROUNDING_STD * f_scale[None, :])
