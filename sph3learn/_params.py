@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -44,14 +45,53 @@ def check_choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
     return value
 
 
-def check_h(h: Any, name: str = "h") -> float | str:
-    """``"auto"`` or a positive finite number (a float)."""
+def _time_span(h: Any, name: str) -> Any:
+    """``h`` as a positive ``numpy.timedelta64`` (ns), or ``None`` when it is not a time span.
+
+    Numbers, and strings that cannot start a time span (``"300ms"``, ``"5 min"``,
+    ``"P1D"``), are answered without importing NumPy or pandas.
+    """
+    if _is_real(h) or (isinstance(h, str) and not re.match(r"\s*(\d|\.\d|P)", h)):
+        return None
+    import datetime
+
+    import numpy as np
+
     if isinstance(h, str):
-        if h == "auto":
-            return "auto"
-        raise ValueError(f"{name} must be a positive number or 'auto', got {h!r}")
-    if not _is_real(h):
-        raise ValueError(f"{name} must be a positive number or 'auto', got {h!r}")
+        import pandas as pd  # a string h other than "auto": read it as a time span
+
+        try:
+            h = pd.Timedelta(h)
+        except (ValueError, TypeError):
+            return None
+    if isinstance(h, datetime.timedelta):  # pandas.Timedelta included
+        import pandas as pd
+
+        h = pd.Timedelta(h).to_timedelta64()
+    if not isinstance(h, np.timedelta64):
+        return None
+    if np.isnat(h) or h <= np.timedelta64(0, "ns"):
+        raise ValueError(f"{name} must be a positive time span, got {h!r}")
+    return h.astype("timedelta64[ns]")
+
+
+def check_h(h: Any, name: str = "h") -> Any:
+    """``"auto"``, a positive finite number (a float), or a positive time span.
+
+    A time span (``pandas.Timedelta``, ``datetime.timedelta``,
+    ``numpy.timedelta64`` or a string such as ``"300ms"``) is kept as a
+    ``numpy.timedelta64`` and converted to the time coordinates' unit at fit.
+    """
+    if isinstance(h, str) and h == "auto":
+        return "auto"
+    span = _time_span(h, name)
+    if span is not None:
+        return span
+    if isinstance(h, str) or not _is_real(h):
+        raise ValueError(
+            f"{name} must be a positive number or 'auto' (for time x also a time span such as "
+            f"'300ms' or a pandas.Timedelta), got {h!r}"
+        )
     value = float(h)
     if not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a positive finite number, got {h!r}")
@@ -111,8 +151,26 @@ def check_n_jobs(n_jobs: Any, name: str = "n_jobs") -> int | None:
     return int(n_jobs)
 
 
+def check_unit(unit: Any, name: str = "unit") -> str | None:
+    """``None`` (seconds) or a pandas timedelta unit such as ``"ms"``, ``"min"``, ``"D"``."""
+    if unit is None:
+        return None
+    from ._validation import time_step
+
+    time_step(unit, name)  # a clear ValueError for an unknown unit
+    return str(unit)
+
+
 def _parse_auto_float(text: str) -> Any:
     return "auto" if text == "auto" else float(text)
+
+
+def _parse_h(text: str) -> Any:
+    """``auto``, a number, or a time span's text (``300ms``, ``5min``), read by :func:`check_h`."""
+    try:
+        return _parse_auto_float(text)
+    except ValueError:
+        return text
 
 
 def _parse_auto_int(text: str) -> Any:
@@ -165,7 +223,10 @@ PARAMETERS: dict[str, Param] = {
             "corrected (default), trapezoid (eq. 12), simpson (eq. 13) or cspm (eq. 15)",
             choices=SCHEMES,
         ),
-        Param("h", "auto", check_h, "smoothing length, or 'auto'", _parse_auto_float),
+        Param(
+            "h", "auto", check_h,
+            "smoothing length, 'auto', or a time span such as 300ms (time x)", _parse_h,
+        ),
         Param("degree", "auto", check_degree, "local degree 3-15, or 'auto'", _parse_auto_int),
         Param(
             "window", "triweight", _choice(WINDOWS), "window of the corrected fit",
@@ -201,6 +262,10 @@ PARAMETERS: dict[str, Param] = {
             "N-D: the third partial, e.g. 2,1 for d3f/dx0^2dx1", _parse_tuple,
         ),
         Param("n_jobs", None, check_n_jobs, "threads for predictions (-1: all cores)", _parse_jobs),
+        Param(
+            "unit", None, check_unit,
+            "time x (datetimes, timedeltas, periods): elapsed time in this unit (default s)",
+        ),
     )
 }  # fmt: skip
 """Every parameter of ``ThirdDerivativeEstimator``, in signature order."""

@@ -99,11 +99,26 @@ e.g. x - x.min()
         )
 
 
+def _periods_as_times(values: Any) -> Any:
+    """pandas periods (a ``PeriodIndex``, a period Series or array) as their start times."""
+    if hasattr(values, "dt") and hasattr(values.dt, "to_timestamp"):
+        return values.dt.to_timestamp(how="start")
+    return values.to_timestamp(how="start")
+
+
+def _is_period(values: Any) -> bool:
+    return type(getattr(values, "dtype", None)).__name__ == "PeriodDtype"
+
+
 def time_array(values: Any) -> NDArray[Any] | None:
     """``values`` as a datetime64 or timedelta64 array, or ``None`` when not temporal.
 
-    pandas datetimes with a time zone become UTC (``datetime64[ns]``).
+    pandas datetimes with a time zone become UTC (``datetime64[ns]``); pandas
+    periods (a ``PeriodIndex``, e.g. monthly data) become their start times,
+    so that a monthly series is spaced by the months' true lengths.
     """
+    if _is_period(values):
+        values = _periods_as_times(values)
     kind = getattr(getattr(values, "dtype", None), "kind", None)
     if kind is None and isinstance(values, (list, tuple)):
         kind = np.asarray(values).dtype.kind
@@ -123,17 +138,69 @@ def time_origin(times: NDArray[Any]) -> Any:
     return valid.min() if valid.size else None
 
 
-def time_to_seconds(times: NDArray[Any], origin: Any) -> FloatArray:
-    """Datetimes as seconds since ``origin``, timedeltas as their length in seconds; NaT is NaN.
+DEFAULT_TIME_UNIT = "s"
+"""Time coordinates are elapsed time in seconds unless a ``unit`` is given."""
+
+
+def time_step(unit: str | None, name: str = "unit") -> np.timedelta64:
+    """One ``unit`` (a pandas timedelta unit: ``"ns"`` ... ``"s"``, ``"min"``, ``"h"``, ``"D"``).
+
+    Examples
+    --------
+    >>> time_step("min")
+    np.timedelta64(60000000000,'ns')
+    """
+    if unit is not None and not isinstance(unit, str):
+        raise ValueError(f"{name} must be a time unit such as 's' or 'min', got {unit!r}")
+    import pandas as pd  # only for time coordinates
+
+    try:
+        step = pd.Timedelta(1, unit=unit or DEFAULT_TIME_UNIT).to_timedelta64()
+    except (ValueError, TypeError):
+        raise ValueError(
+            f"unknown {name} {unit!r}; use a pandas timedelta unit such as 'ms', 's', 'min', "
+            "'h' or 'D' (months and years have no fixed length)"
+        ) from None
+    return step.astype("timedelta64[ns]")
+
+
+def time_to_units(times: NDArray[Any], origin: Any, unit: str | None = None) -> FloatArray:
+    """Datetimes as time since ``origin``, timedeltas as their length, in ``unit``; NaT is NaN.
 
     Examples
     --------
     >>> t = np.array(["2024-01-01T00:00", "2024-01-01T00:02"], dtype="datetime64[s]")
-    >>> time_to_seconds(t, time_origin(t))
-    array([  0., 120.])
+    >>> time_to_units(t, time_origin(t)), time_to_units(t, time_origin(t), "min")
+    (array([  0., 120.]), array([0., 2.]))
     """
     delta = times - origin if times.dtype.kind == "M" else times
-    return np.asarray(delta / np.timedelta64(1, "s"), dtype=np.float64)
+    return np.asarray(delta / time_step(unit), dtype=np.float64)
+
+
+def time_to_seconds(times: NDArray[Any], origin: Any) -> FloatArray:
+    """:func:`time_to_units` in seconds."""
+    return time_to_units(times, origin, "s")
+
+
+def resolve_h(h: Any, unit: str | None, is_time: bool, name: str = "h") -> Any:
+    """``h`` in the coordinates' units: a time span (``np.timedelta64``) divided by ``unit``.
+
+    A time span is refused for coordinates that are not time; numbers and
+    ``"auto"`` pass unchanged.
+
+    Examples
+    --------
+    >>> resolve_h(np.timedelta64(300, "ms"), None, True), resolve_h(0.5, None, False)
+    (0.3, 0.5)
+    """
+    if not isinstance(h, np.timedelta64):
+        return h
+    if not is_time:
+        raise ValueError(
+            f"{name}={h!r} is a time span, but x is not time (datetimes, timedeltas or "
+            f"periods); pass {name} as a number in x's units"
+        )
+    return float(h / time_step(unit))
 
 
 def check_finite(arr: FloatArray, name: str) -> None:

@@ -118,6 +118,15 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         ``-1``: all cores).  Queries are split into contiguous chunks of at
         least 20 000 (:mod:`sph3learn.parallel`); the result is identical to
         the serial one to rounding.
+    unit : str or None, default=None
+        Time positions (``datetime64``, ``DatetimeIndex`` with or without a
+        time zone, ``TimedeltaIndex``, ``PeriodIndex``) are elapsed time in
+        this pandas timedelta unit (``"ms"``, ``"s"``, ``"min"``, ``"h"``,
+        ``"D"``; ``None``: seconds), as :func:`sph3learn.third_derivative`
+        reads them; ``h_`` and ``particles_`` are then in ``unit`` and f''' is
+        per ``unit**3``.  ``h`` may then be a time span (``pandas.Timedelta``,
+        ``datetime.timedelta`` or a string such as ``"300ms"``).  A ``unit``
+        with numeric positions is a ``ValueError``.
 
     Attributes
     ----------
@@ -172,6 +181,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         outliers: str = "clip",
         derivative: tuple[int, ...] | None = None,
         n_jobs: int | None = None,
+        unit: str | None = None,
     ) -> None:
         self.scheme = scheme
         self.h = h
@@ -185,6 +195,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         self.outliers = outliers
         self.derivative = derivative
         self.n_jobs = n_jobs
+        self.unit = unit
 
     # ------------------------------------------------------------------ fit
     def fit(self, X: Any, y: Any, df: Any = None, d2f: Any = None) -> ThirdDerivativeEstimator:
@@ -194,12 +205,13 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         ----------
         X : array-like of shape (n,) or (n, d)
             Particle positions.  One-dimensional datetimes (``datetime64``,
-            ``DatetimeIndex``, time-zone aware ones in UTC) become seconds since
-            the earliest sample, timedeltas their length in seconds, as
+            ``DatetimeIndex``, time-zone aware ones in UTC, periods at their
+            start) become time since the earliest sample, timedeltas their
+            length, in ``unit`` (seconds by default), as
             :func:`sph3learn.third_derivative` reads them; f''' is then per
-            second cubed, ``particles_`` and ``h_`` are in seconds, and
+            ``unit**3``, ``particles_`` and ``h_`` are in ``unit``, and
             ``predict`` takes datetimes (converted with the same origin) or
-            seconds.  A masked array with masked entries is refused.
+            numbers in ``unit``.  A masked array with masked entries is refused.
         y : array-like of shape (n,) or (n, k)
             Samples of f (``k`` signals at once are allowed).  Masked entries
             of a masked array are missing samples: NaN, handled by ``nan_policy``.
@@ -220,7 +232,14 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             raise ValueError(
                 f"datetime or timedelta X must be one-dimensional, got shape {times.shape}"
             )
-        x = V.check_points(X if times is None else V.time_to_seconds(times, origin), "X")
+        unit = params["unit"]
+        if times is None and unit is not None:
+            raise ValueError(
+                f"unit={unit!r} applies to time X (datetimes, timedeltas or periods); X is "
+                "numeric: leave unit=None"
+            )
+        params["h"] = V.resolve_h(params["h"], unit, times is not None)
+        x = V.check_points(X if times is None else V.time_to_units(times, origin, unit), "X")
         if len(x) == 1:
             raise ValueError("too few particles: n_samples=1; a third derivative needs several")
         x, y, df, d2f = V.apply_nan_policy(x, y, df, d2f, params["nan_policy"])
@@ -246,7 +265,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             diag = diagnose(scheme, noisy)
             warn_fit(diag, float(params["h"]) if params["h"] != "auto" else float("nan"))
         kind = None if times is None else times.dtype.kind
-        scheme = replace(scheme, frame=QueryFrame(alpha, kind, origin, diag))
+        scheme = replace(scheme, frame=QueryFrame(alpha, kind, origin, diag, time_unit=unit))
         validate_data(self, X, reset=True, skip_check_array=True)  # feature names
         self.n_features_in_ = dim  # sklearn skips it for 1-D X: never leave a stale one
         self.scheme_ = scheme  # the one swap of fitted state
@@ -410,7 +429,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
                 f"X holds {kinds[times.dtype.kind]} but the estimator was fitted on "
                 f"{kinds[fitted]}; pass queries of the same kind"
             )
-        return V.time_to_seconds(times, self._frame().time_origin)
+        return V.time_to_units(times, self._frame().time_origin, self._frame().time_unit)
 
     def _out(self, values: FloatArray) -> FloatArray:
         return values[..., 0] if self._fitted().particles.single_output else values

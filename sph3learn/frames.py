@@ -85,17 +85,30 @@ def _cached_weights(x: FloatArray, h: float, degree: int, window: str) -> Sparse
     return W
 
 
-def coordinates(values: Any, unit: str | None = None, name: str = "the index") -> FloatArray:
-    """Float coordinates from numeric, datetime or timedelta values.
+def is_time(values: Any) -> bool:
+    """Whether ``values`` are time: datetimes (tz-aware included), timedeltas or periods."""
+    if isinstance(values, np.ma.MaskedArray):
+        values = np.ma.getdata(values)
+    if isinstance(values, (list, tuple)):
+        values = pd.Index(values)
+    return V.time_array(values) is not None
 
-    Datetimes become time since the earliest one, timedeltas their length, both
-    in ``unit`` (a pandas timedelta unit; default seconds).
+
+def coordinates(values: Any, unit: str | None = None, name: str = "the index") -> FloatArray:
+    """Float coordinates from numeric, datetime, timedelta or period values.
+
+    Datetimes (tz-aware ones in UTC) and periods (at their start) become time
+    since the earliest one, timedeltas their length, all in ``unit`` (a pandas
+    timedelta unit; default seconds), as :class:`~sph3learn.ThirdDerivativeEstimator`
+    reads them (:func:`sph3learn._validation.time_to_units`).
 
     Examples
     --------
     >>> import pandas as pd
     >>> coordinates(pd.date_range("2024", periods=3, freq="90s"), unit="min")
     array([0. , 1.5, 3. ])
+    >>> coordinates(pd.period_range("2024-01", periods=3, freq="M"), unit="D")
+    array([ 0., 31., 60.])
     """
     if isinstance(values, pd.Index):
         idx = values
@@ -111,26 +124,20 @@ def coordinates(values: Any, unit: str | None = None, name: str = "the index") -
         if arr.ndim != 1:
             raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}")
         idx = pd.Index(arr)
-    kind = idx.dtype.kind
-    if kind in "Mm":
-        try:
-            step = pd.Timedelta(1, unit=unit or "s")
-        except (ValueError, TypeError):
-            raise ValueError(
-                f"unknown unit {unit!r}; use a pandas timedelta unit such as "
-                "'ms', 's', 'min', 'h' or 'D'"
-            ) from None
-        delta = idx - idx.min() if kind == "M" else idx
-        x = np.asarray((delta / step), dtype=np.float64)
+    times = V.time_array(idx)
+    if times is not None:
+        step_unit = unit  # checked by time_to_units: a clear error for an unknown unit
+        x = V.time_to_units(times, V.time_origin(times), step_unit)
     else:
         if unit is not None:
             raise ValueError(
-                f"unit={unit!r} applies to datetime or timedelta coordinates only; "
+                f"unit={unit!r} applies to datetime, timedelta or period coordinates only; "
                 f"{name} has dtype {idx.dtype}"
             )
+        kind = idx.dtype.kind
         if not (pd.api.types.is_numeric_dtype(idx.dtype) and kind != "b"):
             raise ValueError(
-                f"{name} must be numeric, datetime or timedelta to serve as x; "
+                f"{name} must be numeric, datetime, timedelta or period to serve as x; "
                 f"it has dtype {idx.dtype}" + (" (pass x=...)" if name == "the index" else "")
             )
         x = idx.to_numpy(dtype=np.float64, na_value=np.nan)
@@ -171,6 +178,7 @@ def derivative_columns(
     progress: Callable[[float], None] | None = None,
     bands: tuple[str, ...] = (),
     level: float = 0.95,
+    time_x: bool = False,
     **estimator_params: Any,
 ) -> tuple[FloatArray, list[dict[str, Any]], dict[str, FloatArray]]:
     """f''' of each column of ``Y`` (n, k) at the rows' ``x``; NaN where omitted.
@@ -182,6 +190,8 @@ def derivative_columns(
     estimate (noise only), ``"lower"``/``"upper"`` the bias-corrected interval
     at ``level`` (:meth:`~sph3learn.ThirdDerivativeEstimator.predict_interval`).
     Bands need the noise level, so they bypass the shared-x fast path.
+    ``time_x``: ``x`` is elapsed time in ``estimator_params["unit"]`` (seconds by
+    default), so that ``h`` may be a time span (:func:`sph3learn._params.check_h`).
 
     Examples
     --------
@@ -200,6 +210,8 @@ def derivative_columns(
         raise ValueError(f"unknown band {unknown[0]!r}; choose from {', '.join(BANDS)}")
     V.check_choice(nan_policy, "nan_policy", V.NAN_POLICIES)
     params = check_params(estimator_params, where="third_derivative")
+    params["h"] = V.resolve_h(params["h"], params["unit"], time_x)
+    params["unit"] = None  # x is already in the time unit
     _default_order(params["derivative"], 1)  # 1-D: None or (3,), on the fast path too
     params["nan_policy"] = "raise"
     est = ThirdDerivativeEstimator(**params)
@@ -284,9 +296,11 @@ def third_derivative(
         as they are; datetimes become time since the earliest sample and
         timedeltas their length, in ``unit``.
     unit : str, optional
-        Time unit of datetime/timedelta coordinates: ``"ms"``, ``"s"``
-        (default), ``"min"``, ``"h"``, ``"D"``, ... The result is then per
-        ``unit**3``.
+        Time unit of datetime, timedelta or period coordinates (periods are
+        read at their start): ``"ms"``, ``"s"`` (default), ``"min"``, ``"h"``,
+        ``"D"``, ... ``h`` is then in ``unit`` or a time span (``"300ms"``, a
+        ``pandas.Timedelta``), and the result is per ``unit**3``, as
+        :class:`~sph3learn.ThirdDerivativeEstimator` reads the same data.
     nan_policy : {"raise", "omit"}, default="raise"
         ``"raise"``: NaN in ``obj`` is a ``ValueError``.  ``"omit"``: each
         column is fitted without its NaN samples and is NaN at those rows.
@@ -350,11 +364,12 @@ def third_derivative(
         raise ValueError(f"obj has no rows: a third derivative needs samples (shape {obj.shape})")
     frame = obj.to_frame() if isinstance(obj, pd.Series) else obj
     if x is None:
-        coord = coordinates(obj.index, unit, "the index")
+        coord, time_x = coordinates(obj.index, unit, "the index"), is_time(obj.index)
     elif np.ndim(x) == 0 or _is_column(obj, x):
         coord, frame = _column_coordinates(obj, x, unit)
+        time_x = is_time(obj[x])
     else:
-        coord = coordinates(x, unit, "x")
+        coord, time_x = coordinates(x, unit, "x"), is_time(x)
         if len(coord) != len(obj):
             raise ValueError(f"length mismatch: obj has {len(obj)} rows but x has {len(coord)}")
     labels = list(frame.columns)
@@ -368,7 +383,7 @@ def third_derivative(
     bands = (("std",) if return_std else ()) + (("lower", "upper") if level is not None else ())
     values, info, extra = derivative_columns(
         coord, Y, labels, nan_policy, bands=bands, level=0.95 if level is None else level,
-        **estimator_params,
+        time_x=time_x, unit=unit, **estimator_params,
     )  # fmt: skip
     attrs = {label: dict(entry) for label, entry in zip(labels, info)}
 

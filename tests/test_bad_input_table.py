@@ -42,9 +42,9 @@ NF = "NotFittedError"
 # fmt: off
 CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator param", "unknown scheme", "E(scheme='euler').fit(x, y)", "ValueError", r"unknown scheme 'euler'; choose one of corrected, trapezoid, simpson, cspm"),  # noqa: E501
-    ("estimator param", "h not a number", "E(h='big').fit(x, y)", "ValueError", r"h must be a positive number or 'auto', got 'big'"),  # noqa: E501
-    ("estimator param", "h a bool", "E(h=True).fit(x, y)", "ValueError", r"h must be a positive number or 'auto', got True"),  # noqa: E501
-    ("estimator param", "h a list", "E(h=[0.1]).fit(x, y)", "ValueError", r"h must be a positive number or 'auto', got \[0.1\]"),  # noqa: E501
+    ("estimator param", "h not a number", "E(h='big').fit(x, y)", "ValueError", r"h must be a positive number or 'auto' .*got 'big'"),  # noqa: E501
+    ("estimator param", "h a bool", "E(h=True).fit(x, y)", "ValueError", r"h must be a positive number or 'auto' .*got True"),  # noqa: E501
+    ("estimator param", "h a list", "E(h=[0.1]).fit(x, y)", "ValueError", r"h must be a positive number or 'auto' .*got \[0.1\]"),  # noqa: E501
     ("estimator param", "h <= 0", "E(h=-1.0).fit(x, y)", "ValueError", r"h must be a positive finite number, got -1.0"),  # noqa: E501
     ("estimator param", "h = 0", "E(h=0.0).fit(x, y)", "ValueError", r"h must be a positive finite number, got 0.0"),  # noqa: E501
     ("estimator param", "h NaN", "E(h=float('nan')).fit(x, y)", "ValueError", r"h must be a positive finite number, got nan"),  # noqa: E501
@@ -127,12 +127,12 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("third_derivative", "x column name twice", "third_derivative(pd.DataFrame(np.c_[x, x, y], columns=['t', 't', 'f']), x='t')", "ValueError", r"column 't' appears 2 times in obj; rename the copies"),  # noqa: E501
     ("third_derivative", "x masked", "third_derivative(pd.Series(y), x=np.ma.array(x, mask=x > 0.5))", "ValueError", r"x is a masked array with masked entries"),  # noqa: E501
     ("third_derivative", "integer index beyond 2**53", "third_derivative(pd.Series(y, index=2**62 + np.arange(20)))", "ValueError", r"float64 loses the precision of the index: its 20 distinct integers become 1"),  # noqa: E501
-    ("third_derivative", "string index", "third_derivative(pd.Series(y, index=[str(i) for i in range(20)]))", "ValueError", r"the index must be numeric, datetime or timedelta to serve as x; .*\(pass x=...\)"),  # noqa: E501
-    ("third_derivative", "bool index", "third_derivative(pd.Series([1.0, 2.0], index=[True, False]))", "ValueError", r"the index must be numeric, datetime or timedelta"),  # noqa: E501
+    ("third_derivative", "string index", "third_derivative(pd.Series(y, index=[str(i) for i in range(20)]))", "ValueError", r"the index must be numeric, datetime, timedelta or period to serve as x; .*\(pass x=...\)"),  # noqa: E501
+    ("third_derivative", "bool index", "third_derivative(pd.Series([1.0, 2.0], index=[True, False]))", "ValueError", r"the index must be numeric, datetime, timedelta or period"),  # noqa: E501
     ("third_derivative", "x of another length", "third_derivative(pd.Series(y), x=x[:5])", "ValueError", r"length mismatch: obj has 20 rows but x has 5"),  # noqa: E501
     ("third_derivative", "x 2-D", "third_derivative(pd.Series(y), x=np.zeros((20, 2)))", "ValueError", r"x must be one-dimensional, got shape \(20, 2\)"),  # noqa: E501
     ("third_derivative", "index holds NaN", "third_derivative(pd.Series(y, index=np.where(x > 0.5, np.nan, x)))", "ValueError", r"the index contains NaN, NaT or inf \(first at row 10\)"),  # noqa: E501
-    ("third_derivative", "unit with numeric x", "third_derivative(pd.Series(y, index=x), unit='s')", "ValueError", r"unit='s' applies to datetime or timedelta coordinates only"),  # noqa: E501
+    ("third_derivative", "unit with numeric x", "third_derivative(pd.Series(y, index=x), unit='s')", "ValueError", r"unit='s' applies to datetime, timedelta or period coordinates only"),  # noqa: E501
     ("third_derivative", "unknown unit", "third_derivative(pd.Series(y, index=pd.date_range('2024', periods=20, freq='s')), unit='parsec')", "ValueError", r"unknown unit 'parsec'"),  # noqa: E501
     ("third_derivative", "non-numeric column", "third_derivative(pd.DataFrame({'a': ['q'] * 20}, index=x))", "ValueError", r"column 'a' must be numeric"),  # noqa: E501
     ("third_derivative", "NaN, nan_policy='raise'", "third_derivative(pd.Series(np.where(x > 0.5, np.nan, y), index=x))", "ValueError", r"column 0 contains NaN \(first at row 10\).*nan_policy='omit'"),  # noqa: E501
@@ -194,7 +194,7 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("CLI", "bad --n-jobs", "cli('good.csv', '--x', 't', '--n-jobs', '0')", "exit 2", r"argument --n-jobs: n_jobs must be None or a non-zero integer, got 0"),  # noqa: E501
     ("CLI", "bad --derivative", "cli('good.csv', '--x', 't', '--derivative=-1,4')", "exit 2", r"argument --derivative: derivative must be .*non-negative integers"),  # noqa: E501
     ("CLI", "--derivative not integers", "cli('good.csv', '--x', 't', '--derivative', 'x')", "exit 2", r"argument --derivative: derivative: cannot read 'x'"),  # noqa: E501
-    ("CLI", "--unit with numeric x", "cli('good.csv', '--x', 't', '--y', 'f', '--unit', 's')", "exit 1", r"unit='s' applies to datetime or timedelta coordinates only"),  # noqa: E501
+    ("CLI", "--unit with numeric x", "cli('good.csv', '--x', 't', '--y', 'f', '--unit', 's')", "exit 1", r"unit='s' applies to datetime, timedelta or period coordinates only"),  # noqa: E501
     ("CLI", "boolean y column", "cli('bool.csv', '--x', 't', '--y', 'b')", "exit 1", r"column 'b' is boolean \('False' at row 0\), not numeric"),  # noqa: E501
     ("CLI", "--output is the input", "cli('good.csv', '--x', 't', '--y', 'f', '--output', 'good.csv')", "exit 1", r"output file '.*good.csv' is the input file; refusing to overwrite it"),  # noqa: E501
     ("CLI", "--output is the input, --force", "cli('good.csv', '--x', 't', '--y', 'f', '--output', 'good.csv', '--force')", "exit 1", r"output file '.*good.csv' is the input file"),  # noqa: E501

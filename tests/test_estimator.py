@@ -84,7 +84,7 @@ def test_bad_fit_input(kwargs, match):
 BAD_PARAMS = [
     (dict(h=0.0), r"h must be a positive finite number, got 0\.0"),
     (dict(h=-1), r"h must be a positive finite number"),
-    (dict(h="wide"), r"h must be a positive number or 'auto', got 'wide'"),
+    (dict(h="wide"), r"h must be a positive number or 'auto' .*got 'wide'"),
     (dict(h=np.nan), r"h must be a positive finite number"),
     (dict(scheme="euler"), r"unknown scheme 'euler'; choose one of corrected, trapezoid"),
     (dict(degree=2), r"degree must be between 3 and 15"),

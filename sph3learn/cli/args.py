@@ -38,6 +38,10 @@ def _sep(text: str) -> str:
     return value
 
 
+CLI_OWN = ("unit",)
+"""Estimator parameters the CLI declares itself (``--unit`` belongs with the date options)."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``sph3learn``.
 
@@ -89,6 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     est = p.add_argument_group("estimator parameters (see ThirdDerivativeEstimator)")
     for name, param in PARAMETERS.items():
+        if name in CLI_OWN:
+            continue
         metavar = "{" + ",".join(param.choices) + "}" if param.choices else None
         est.add_argument(
             "--" + name.replace("_", "-"),

@@ -147,8 +147,9 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", Sph3learnWarning)
             d3, info, extra = derivative_columns(
-                x, Y, ys, nan_policy, progress=bar, bands=bands, level=args.level, **params
-            )
+                x, Y, ys, nan_policy, progress=bar, bands=bands, level=args.level,
+                time_x=coords.dates is not None, **params,
+            )  # fmt: skip
     finally:
         bar.close()
     for w in caught:  # the library's warnings as CLI lines (even with -q); others unchanged

@@ -46,7 +46,7 @@ class QueryFrame:
     derivative : ndarray (d,) of int
         The partial ``predict`` returns (``(3, 0, ...)`` by default).
     time_kind : {"M", "m"} or None
-        Datetime (``"M"``) or timedelta (``"m"``) positions, read as seconds.
+        Datetime (``"M"``) or timedelta (``"m"``) positions, read in ``time_unit``.
     time_origin : object
         The earliest datetime of the fit (seconds are counted from it).
     diagnostics : FitDiagnostics or None
@@ -55,6 +55,8 @@ class QueryFrame:
         Warnings already given for this fit (the end zone warns once).
     cache : dict
         Diagnostics computed on first use (``bandwidth_``'s measured error).
+    time_unit : str or None
+        The unit of time positions (``None``: seconds).
     """
 
     derivative: IntArray
@@ -63,6 +65,7 @@ class QueryFrame:
     diagnostics: Any = None
     warned: dict[str, bool] = field(default_factory=dict, compare=False)
     cache: dict[str, Any] = field(default_factory=dict, compare=False)
+    time_unit: str | None = None
 
 
 class Scheme(Protocol):
