@@ -1,0 +1,196 @@
+"""xarray face: derivatives of a ``DataArray`` along a named dimension.
+
+``third_derivative(da, dim="x")`` (or the accessor ``da.sph3.third_derivative("x")``,
+registered when this module is imported) returns a ``DataArray`` with the same
+dims (in the same order), coords and name, and the attrs carried over with the
+``units`` divided by the coordinate's units cubed.  The work is
+:func:`sph3learn.fields.derivative` along ``dim`` through ``xr.apply_ufunc``:
+every line along ``dim`` is a column of one fit.
+
+Dask-backed arrays go through ``xr.apply_ufunc(..., dask="parallelized")``:
+``dim`` is a core dimension and must be a single chunk (rechunk with
+``da.chunk({dim: -1})``); every chunk of the other dimensions is one fit of
+its own lines, computed lazily.
+
+Needs the optional ``xarray`` extra (``pip install "sph3learn[xarray]"``).
+This module is named ``sph3learn.xarray``; with absolute imports its own
+``import xarray`` is the real xarray.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from sph3learn.fields import derivative as _field_derivative
+
+__all__ = ["Sph3Accessor", "derivative", "third_derivative"]
+
+
+def _coordinate(da: xr.DataArray, dim: str) -> tuple[np.ndarray | None, str | None]:
+    """The numeric coordinate along ``dim`` (``None``: unit spacing) and its units."""
+    if dim not in da.coords:
+        return None, None
+    coord = da.coords[dim]
+    values = np.asarray(coord.values)
+    units = coord.attrs.get("units")
+    if values.dtype.kind == "M":  # datetimes: seconds since the first sample
+        values = (values - values[0]) / np.timedelta64(1, "s")
+        units = "s"
+    elif values.dtype.kind == "m":
+        values = values / np.timedelta64(1, "s")
+        units = "s"
+    elif values.dtype.kind not in "fiu":
+        raise ValueError(
+            f"the coordinate {dim!r} must be numeric or datetime to differentiate along it, "
+            f"got dtype {values.dtype}"
+        )
+    return values.astype(np.float64), None if units is None else str(units)
+
+
+def _power(units: str, order: int) -> str:
+    wrapped = f"({units})" if any(c in units for c in " /*") else units
+    return wrapped if order == 1 else f"{wrapped}^{order}"
+
+
+def derivative_attrs(attrs: dict[str, Any], dim: str, x_units: str | None, order: int) -> dict:
+    """The attrs of ``d^order f / d dim^order``: ``units`` divided by ``x_units^order``.
+
+    Parameters
+    ----------
+    attrs : dict
+        The input's attrs (copied, never modified).
+    dim : str
+        The dimension differentiated along.
+    x_units : str or None
+        Units of its coordinate (``None``: unknown, ``units`` left as they were).
+    order : int
+        The derivative order.
+
+    Returns
+    -------
+    dict
+        The same keys; ``units`` (when both units are known) and ``long_name``
+        (when present) updated, and ``sph3learn`` recording the operation.
+    """
+    out = dict(attrs)
+    if order == 0:
+        return out
+    units = attrs.get("units")
+    if x_units is not None:
+        base = "1" if units in (None, "", "1") else str(units)
+        out["units"] = f"{_power(base, 1)} / {_power(x_units, order)}"
+    if "long_name" in attrs:
+        out["long_name"] = f"d^{order}({attrs['long_name']})/d{dim}^{order}"
+    out["sph3learn"] = f"derivative of order {order} along {dim}"
+    return out
+
+
+def derivative(da: xr.DataArray, dim: str, order: int = 3, **kwargs: Any) -> xr.DataArray:
+    """``d^order f / d dim^order`` of a DataArray (order 0 to 3).
+
+    Parameters
+    ----------
+    da : xarray.DataArray
+        The field; NumPy- or Dask-backed.  Along ``dim`` at least 4 samples,
+        all finite.
+    dim : str
+        The dimension to differentiate along.  Its coordinate (numeric, uniform
+        or not, or datetime: seconds) gives the positions; without one the
+        spacing is 1.
+    order : int, default=3
+        0 (the local fit's smoothed f), 1, 2 or 3.
+    **kwargs
+        Passed to :func:`sph3learn.fields.derivative` (``h``, ``degree``,
+        ``flag_ends``, ``sample_lines``, ``quiet``, ...).
+
+    Returns
+    -------
+    xarray.DataArray
+        Same dims (same order), coords and name; attrs carried over with
+        ``units`` divided by the coordinate's units to the ``order``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``dim``, a chunked core dimension, or any
+        :func:`sph3learn.fields.derivative` error.
+    """
+    if not isinstance(da, xr.DataArray):
+        raise ValueError(f"expected an xarray.DataArray, got {type(da).__name__}")
+    if dim not in da.dims:
+        raise ValueError(f"dimension {dim!r} not in the DataArray's dims {tuple(da.dims)}")
+    if not isinstance(order, (int, np.integer)) or isinstance(order, bool):
+        raise ValueError(f"order must be one integer 0 to 3, got {order!r}")
+    if kwargs.get("return_std"):
+        raise ValueError("return_std is not available here; use sph3learn.fields.derivative")
+    chunks = da.chunksizes.get(dim) if da.chunks is not None else None
+    if chunks is not None and len(chunks) > 1:
+        raise ValueError(
+            f"dimension {dim!r} is split into {len(chunks)} dask chunks; the derivative needs "
+            f"the whole line: rechunk with da.chunk({{{dim!r}: -1}})"
+        )
+    x, x_units = _coordinate(da, dim)
+
+    def apply(values: np.ndarray) -> np.ndarray:
+        return _field_derivative(values, axis=-1, x=x, order=int(order), **kwargs)
+
+    out = xr.apply_ufunc(
+        apply,
+        da,
+        input_core_dims=[[dim]],
+        output_core_dims=[[dim]],
+        dask="parallelized",
+        output_dtypes=[np.float64],
+        keep_attrs=True,
+    ).transpose(*da.dims)
+    out.attrs = derivative_attrs(da.attrs, dim, x_units, int(order))
+    out.name = da.name
+    return out
+
+
+def third_derivative(da: xr.DataArray, dim: str = "x", **kwargs: Any) -> xr.DataArray:
+    """f''' of a DataArray along ``dim`` (:func:`derivative` with ``order=3``).
+
+    Parameters
+    ----------
+    da : xarray.DataArray
+        The field.
+    dim : str, default="x"
+        The dimension to differentiate along.
+    **kwargs
+        See :func:`derivative`.
+
+    Returns
+    -------
+    xarray.DataArray
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr
+    >>> from sph3learn.xarray import third_derivative
+    >>> x = np.linspace(0.0, 1.0, 21)
+    >>> da = xr.DataArray(x**3, dims="x", coords={"x": x}, attrs={"units": "m"})
+    >>> out = third_derivative(da, "x")
+    >>> float(out[10].round(8)), out.attrs["units"]
+    (6.0, 'm')
+    """
+    return derivative(da, dim, 3, **kwargs)
+
+
+@xr.register_dataarray_accessor("sph3")
+class Sph3Accessor:
+    """``da.sph3``: :func:`derivative` and :func:`third_derivative` as methods."""
+
+    def __init__(self, da: xr.DataArray) -> None:
+        self._da = da
+
+    def derivative(self, dim: str, order: int = 3, **kwargs: Any) -> xr.DataArray:
+        """See :func:`sph3learn.xarray.derivative`."""
+        return derivative(self._da, dim, order, **kwargs)
+
+    def third_derivative(self, dim: str = "x", **kwargs: Any) -> xr.DataArray:
+        """See :func:`sph3learn.xarray.third_derivative`."""
+        return derivative(self._da, dim, 3, **kwargs)
