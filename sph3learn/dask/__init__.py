@@ -1,0 +1,1 @@
+"""Scale-out on Dask (``pip install "sph3learn[dask]"``); imports dask only when used."""
