@@ -69,8 +69,8 @@ class FieldDerivative:
         Standard error of each estimate from the noise alone,
         ``sigma(x) sqrt(sum_j w_j^2)`` (0 on data exact to rounding).
     flagged : ndarray of bool
-        Estimates whose ``std`` exceeds ``flag_ends`` times the median ``std``
-        of their line and order (all False without ``flag_ends``).
+        Estimates flagged by :func:`end_flags` with ``k = flag_ends``
+        (all False without ``flag_ends``).
     estimator : ThirdDerivativeEstimator
         The one fitted estimator (columns are the lines, in C order of the
         other axes).
@@ -134,7 +134,13 @@ def coordinates(x: ArrayLike | float | None, n: int) -> tuple[FloatArray, bool]:
 
 
 def end_flags(std: FloatArray, k: float, axis: int = 0) -> BoolArray:
-    """``std > k * median(std)`` along ``axis``, per line (the ends' high-variance zone).
+    """The ends' high-variance runs: ``std > k * median(std)``, connected to an end.
+
+    Along each line (``axis``) a node is flagged when its standard error
+    exceeds ``k`` times the line's median and every node between it and the
+    nearer end of the line is flagged too.  Peaks of ``std`` inside the line
+    (where ``h(x)`` narrows around a feature) are informative data, not ends,
+    and stay.
 
     Parameters
     ----------
@@ -143,15 +149,25 @@ def end_flags(std: FloatArray, k: float, axis: int = 0) -> BoolArray:
     k : float
         The factor, > 1.
     axis : int
-        The axis the median is taken along.
+        The axis the lines run along.
 
     Returns
     -------
     ndarray of bool, like ``std``
         False wherever the median is 0 (data exact to rounding).
+
+    Examples
+    --------
+    >>> std = np.array([90.0, 20.0, 1.0, 30.0, 1.0, 1.0, 1.0, 1.0, 40.0])
+    >>> end_flags(std, 10).tolist()
+    [True, True, False, False, False, False, False, False, True]
     """
-    med = np.median(std, axis=axis, keepdims=True)
-    return (std > k * med) & (med > 0)
+    s = np.moveaxis(std, axis, 0)
+    med = np.median(s, axis=0, keepdims=True)
+    high = (s > k * med) & (med > 0)
+    left = np.cumprod(high, axis=0, dtype=np.int8).astype(bool)
+    right = np.cumprod(high[::-1], axis=0, dtype=np.int8)[::-1].astype(bool)
+    return np.moveaxis(left | right, 0, axis)
 
 
 def _orders(order: int | Sequence[int]) -> tuple[list[int], bool]:
@@ -208,7 +224,8 @@ def derivative(
         Local polynomial degree (3 to 15).
     flag_ends : float or None, default=None
         ``k``: estimates whose standard error exceeds ``k`` times the median
-        standard error of their line (and order) are returned as NaN (and
+        standard error of their line (and order), in the runs connected to
+        the line's ends (:func:`end_flags`), are returned as NaN (and
         ``flagged`` in the full result): the high-variance end points, which a
         PDE regression should drop rather than fit.  Only noisy lines flag
         anything (exact lines have zero standard error).
@@ -351,8 +368,9 @@ def _sample_grid(rest: tuple[int, ...], target: int) -> tuple[NDArray[np.intp], 
         Position in ``sample`` of each line's nearest sampled line.
     """
     sizes = np.array(rest if rest else (1,), dtype=np.float64)
-    scale = (target / np.prod(sizes)) ** (1.0 / len(sizes))
-    counts = np.clip(np.round(sizes * scale), 1, sizes).astype(int)
+    long = sizes > 1  # singleton axes take one sample and leave the budget to the others
+    scale = (target / np.prod(sizes[long])) ** (1.0 / max(int(long.sum()), 1))
+    counts = np.where(long, np.clip(np.round(sizes * scale), 1, sizes), 1).astype(int)
     picks = [
         np.unique(np.linspace(0, r - 1, c).round().astype(np.intp))
         for r, c in zip(sizes.astype(int), counts)

@@ -1,0 +1,211 @@
+"""PySINDy face: sph3learn's local fits as a PySINDy differentiation method.
+
+:class:`SPHDerivative` subclasses PySINDy's ``BaseDifferentiation``.  It serves
+both places PySINDy differentiates:
+
+* the time derivative, ``SINDy(differentiation_method=SPHDerivative(axis=-2))``
+  (PySINDy's PDE data are ``(n_x, n_t, n_features)``; ``axis=-2`` is time);
+* the spatial derivatives of ``PDELibrary``, which instantiates
+  ``differentiation_method(d=order, axis=axis, **diff_kwargs)`` for every
+  derivative term: ``PDELibrary(..., differentiation_method=SPHDerivative,
+  diff_kwargs={...})``.  The orders d = 1, 2, 3 along one axis come from the
+  same local fits (:func:`sph3learn.fields.derivative`); the last field's fit
+  is cached, so the library's three calls cost one fit.
+
+Two silent bugs of PySINDy 2.1.0 this avoids: ``SINDyDerivative`` inside
+``PDELibrary`` ignores the order ``d`` (its ``u_xxx`` is the first
+derivative), and ``SmoothedFiniteDifference(axis=-2)`` smooths along the
+first axis (x) rather than along ``axis``.  A third: its
+``drop_nan_samples`` keeps a sample when *any* entry is finite, so NaN
+estimates (``flag_ends``) reach the least squares and fail there;
+:func:`drop_nan_rows` wraps an optimizer so that such rows are dropped.
+
+Needs the optional ``pysindy`` extra (``pip install "sph3learn[pysindy]"``).
+
+Examples
+--------
+>>> import numpy as np, pysindy as ps                      # doctest: +SKIP
+>>> from sph3learn.pysindy import SPHDerivative, drop_nan_rows
+>>> lib = ps.PDELibrary(function_library=ps.PolynomialLibrary(degree=2, include_bias=False),
+...                     derivative_order=3, spatial_grid=x, include_bias=True,
+...                     differentiation_method=SPHDerivative, diff_kwargs={"flag_ends": 10})
+>>> model = ps.SINDy(feature_library=lib,
+...                  optimizer=drop_nan_rows(ps.STLSQ(threshold=5, alpha=1e-5,
+...                                                   normalize_columns=True)),
+...                  differentiation_method=SPHDerivative(axis=-2, flag_ends=10))
+>>> model.fit(u[:, :, None], t=dt)
+"""
+
+from __future__ import annotations
+
+import hashlib
+from typing import Any
+
+import numpy as np
+from pysindy.differentiation import BaseDifferentiation
+
+from sph3learn.fields import derivative as _field_derivative
+
+__all__ = ["SPHDerivative", "clear_cache", "drop_nan_rows"]
+
+_ORDERS = (0, 1, 2, 3)
+_CACHE: dict[tuple[Any, ...], np.ndarray] = {}
+_CACHE_SIZE = 4
+
+
+def clear_cache() -> None:
+    """Forget the cached fits (:class:`SPHDerivative` keeps the last few fields)."""
+    _CACHE.clear()
+
+
+def _fingerprint(a: np.ndarray) -> tuple[Any, ...]:
+    data = np.ascontiguousarray(a)
+    return (data.shape, data.dtype.str, hashlib.blake2b(data.tobytes(), digest_size=16).digest())
+
+
+class SPHDerivative(BaseDifferentiation):
+    """d-th derivative (d = 0..3) along one axis with sph3learn's corrected local fits.
+
+    The estimate at node ``x_i`` is ``sum_j w_ij f_j`` with the weights of the
+    local polynomial of degree ``p`` fitted in a window of half-width ``h``
+    (exact for polynomials of degree ``p``, ends included); with ``h="auto"``
+    each line along ``axis`` gets its own choice of noise level, ``h(x)`` and
+    degree (:func:`sph3learn.fields.derivative`).
+
+    Parameters
+    ----------
+    d : int, default=1
+        Derivative order, 0 (the smoothed field) to 3.
+    axis : int, default=0
+        Axis to differentiate along (``-2`` is time in PySINDy's PDE layout).
+    h, degree : float or "auto", int or "auto"
+        Half-width and degree of the local fits (:func:`sph3learn.fields.derivative`).
+    flag_ends : float or None, default=None
+        NaN where the estimate's standard error exceeds ``flag_ends`` times its
+        line's median: the high-variance ends.  Pair with :func:`drop_nan_rows`.
+    sample_lines : int or None, default=16
+        ``h="auto"``: lines the choice is made on (``None``: every line).
+    window : str, default="triweight"
+        Window weight of the local fits.
+    save_smooth : bool, default=False
+        Keep the order-0 fit as ``smoothed_x_`` (else ``x`` itself).  SINDy
+        builds its library from ``smoothed_x_``: with ``True`` the library of
+        the time derivative's fit is smoothed along t, which moving
+        structures (solitons) turn into a smoothing along x as well; on the
+        KdV benchmark at 1% noise that biases the coefficients by 2-5%
+        (``docs/pde.md``), so the raw field is the default.
+
+    Attributes
+    ----------
+    smoothed_x_ : ndarray
+        The local fits' f (or ``x``), set by each call.
+    """
+
+    def __init__(
+        self,
+        d: int = 1,
+        axis: int = 0,
+        h: float | str = "auto",
+        degree: int | str = "auto",
+        flag_ends: float | None = None,
+        sample_lines: int | None = 16,
+        window: str = "triweight",
+        save_smooth: bool = False,
+    ) -> None:
+        self.d = d
+        self.axis = axis
+        self.h = h
+        self.degree = degree
+        self.flag_ends = flag_ends
+        self.sample_lines = sample_lines
+        self.window = window
+        self.save_smooth = save_smooth
+
+    def _all_orders(self, x: np.ndarray, t: Any) -> np.ndarray:
+        """f, f', f'', f''' along ``axis`` (leading axis of 4), from one fit (cached)."""
+        axis = self.axis % x.ndim if -x.ndim <= self.axis < x.ndim else self.axis
+        n = x.shape[axis] if isinstance(axis, int) and 0 <= axis < x.ndim else 0
+        coords: Any
+        if np.ndim(t) == 0:
+            coords = float(t)
+        else:
+            coords = np.asarray(t, dtype=np.float64).reshape(-1)
+        params = (self.h, self.degree, self.flag_ends, self.sample_lines, self.window)
+        tkey = coords if np.ndim(coords) == 0 else _fingerprint(coords)
+        key = (_fingerprint(x), axis, n, tkey, params)
+        if key in _CACHE:
+            return _CACHE[key]
+        out = _field_derivative(
+            x, axis=self.axis, x=coords, order=_ORDERS, h=self.h, degree=self.degree,
+            flag_ends=self.flag_ends, sample_lines=self.sample_lines, window=self.window,
+            quiet=True,
+        )  # fmt: skip
+        while len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = out
+        return out
+
+    def _differentiate(self, x: Any, t: Any = 1) -> np.ndarray:
+        """The ``d``-th derivative of ``x`` along ``axis``.
+
+        Parameters
+        ----------
+        x : array-like
+            Data; lines along ``axis`` (at least 4 samples each).
+        t : float or array-like
+            The spacing along ``axis``, or the coordinates there (uniform or
+            not).
+
+        Returns
+        -------
+        ndarray like ``x``
+            NaN where ``flag_ends`` flags an estimate.
+        """
+        if isinstance(self.d, bool) or self.d not in _ORDERS:
+            raise ValueError(f"SPHDerivative: d must be 0, 1, 2 or 3, got {self.d!r}")
+        arr = np.asarray(x, dtype=np.float64)
+        if np.ndim(t) == 0 and not float(t) > 0:
+            raise ValueError(f"t must be a positive spacing or the coordinates, got {t!r}")
+        allorders = self._all_orders(arr, t)
+        self.smoothed_x_ = allorders[0] if self.save_smooth else arr
+        return allorders[self.d].copy()
+
+
+def drop_nan_rows(optimizer: Any) -> Any:
+    """``optimizer`` (any PySINDy optimizer) dropping samples with a NaN anywhere.
+
+    PySINDy 2.1.0 drops a sample only when all its entries are NaN, so rows
+    with NaN estimates (the flagged ends) fail its finite check.  The returned
+    optimizer, of a subclass of ``type(optimizer)`` with the same parameters,
+    fits on the rows of ``x`` and ``y`` that are finite throughout.
+
+    Parameters
+    ----------
+    optimizer : pysindy.optimizers.BaseOptimizer
+        E.g. ``STLSQ(threshold=5, alpha=1e-5, normalize_columns=True)``.
+
+    Returns
+    -------
+    BaseOptimizer
+        ``kept_rows_`` (the number of samples used) is set by ``fit``.
+    """
+    base = type(optimizer)
+    dropping = _DROPPING.get(base)
+    if dropping is None:
+
+        def fit(self: Any, x_: Any, y: Any, *args: Any, **kwargs: Any) -> Any:
+            xa, ya = np.asarray(x_), np.asarray(y)
+            keep = np.isfinite(xa.reshape(len(xa), -1)).all(axis=1)
+            keep &= np.isfinite(ya.reshape(len(ya), -1)).all(axis=1)
+            if not keep.any():
+                raise ValueError("every sample holds a NaN: nothing left to fit")
+            self.kept_rows_ = int(keep.sum())
+            return base.fit(self, xa[keep], ya[keep], *args, **kwargs)
+
+        dropping = type(f"NaNDropping{base.__name__}", (base,), {"fit": fit})
+        dropping.__module__ = __name__
+        _DROPPING[base] = dropping
+    return dropping(**optimizer.get_params(deep=False))
+
+
+_DROPPING: dict[type, type] = {}
