@@ -1,19 +1,23 @@
-"""pandas face: :func:`third_derivative` of a Series or of each column of a DataFrame.
+"""pandas face: :func:`third_derivative` of a Series, of each column of a DataFrame, or of each group.
 
 The coordinate is the index (numeric, or datetime/timedelta converted to a time
-unit) or an explicit ``x``.  Each column is fitted on its own, so with
-``h="auto"`` every signal gets its own smoothing length.  With a fixed numeric
-``h`` and ``degree`` (``scheme="corrected"``) the weights depend on ``x`` only;
-they are cached and applied as one sparse product, which makes
-``groupby(...).transform`` over many trajectories sampled at the same ``x``
-cheap.
+unit) or an explicit ``x``.  Each column (and each group of a groupby) is
+fitted on its own, so with ``h="auto"`` every signal gets its own smoothing
+length; with ``n_jobs`` the series are spread over worker processes, with a
+progress display on a terminal (:mod:`sph3learn.progress`).  With a fixed
+numeric ``h`` and ``degree`` (``scheme="corrected"``) the weights depend on
+``x`` only; they are cached and applied as one sparse product to all the series
+sampled at the same ``x``, which makes many trajectories on one grid cheap.
 """
 
 from __future__ import annotations
 
+import functools
+import re
 import warnings
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -22,13 +26,20 @@ from numpy.typing import NDArray
 from scipy import sparse
 
 from . import _validation as V
-from ._params import check_params
+from ._params import check_n_jobs, check_params
 from .estimator import ThirdDerivativeEstimator, _default_order
 from .exceptions import Sph3learnWarning
 from .local.window1d import THIN_MIN_PARTICLES
 from .local.windows import TAPER
+from .parallel import resolve_n_jobs
 from .particles import ParticleSet
+from .progress import progress_bar
 from .schemes import SparseWeights, fit_corrected, rows_weight_matrix
+
+try:  # pandas >= 2.1
+    from pandas.api.typing import DataFrameGroupBy, SeriesGroupBy
+except ImportError:  # pragma: no cover - older pandas
+    from pandas.core.groupby import DataFrameGroupBy, SeriesGroupBy
 
 FloatArray = NDArray[np.float64]
 
@@ -168,6 +179,313 @@ def _fast_path(params: dict[str, Any], x: FloatArray) -> bool:
 BANDS = ("std", "lower", "upper")
 """What :func:`derivative_columns` can add: the standard error of ``predict``
 (``return_std=True``) and the bounds of ``predict_interval``."""
+CHUNKS_PER_WORKER = 4
+"""Batches of series per worker process when the series are spread over processes:
+few enough that dispatch and pickling stay small beside the fits, enough to even
+out series of unequal cost."""
+MIN_DISTINCT = 4
+"""Fewest distinct x in one group: a third derivative needs at least a cubic's four."""
+_NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")
+
+
+@dataclass(frozen=True)
+class _Unit:
+    """One piece of work: a series fitted on its own, or equal-x series stacked.
+
+    ``fast``: the shared-x fast path, ``y`` of shape ``(n, m)`` for ``m`` series
+    at the same sorted ``x``; else one series, ``y`` of shape ``(n,)``.
+    """
+
+    x: FloatArray
+    y: FloatArray
+    fast: bool
+
+
+@dataclass
+class _Done:
+    """What a worker returns for one :class:`_Unit`."""
+
+    values: FloatArray | None = None
+    extra: dict[str, FloatArray] = field(default_factory=dict)
+    info: list[dict[str, Any]] = field(default_factory=list)
+    in_zone: int = 0
+    warned: list[tuple[type[Warning], str]] = field(default_factory=list)
+    error: tuple[int, str] | None = None
+    """``(member, message)`` of the ``ValueError`` that stopped the unit."""
+
+
+class _MemberError(Exception):
+    """A ``ValueError`` of one member of a unit, carried to the caller to be named."""
+
+    def __init__(self, member: int, exc: ValueError) -> None:
+        super().__init__(str(exc))
+        self.member = member
+
+
+def _fit_unit(
+    unit: _Unit,
+    est: ThirdDerivativeEstimator,
+    params: dict[str, Any],
+    bands: tuple[str, ...],
+    level: float,
+    report: Callable[[float], None] | None,
+) -> _Done:
+    """f''' (and the ``bands``) of one unit at its own ``x``."""
+    if unit.fast:
+        h, degree = float(params["h"]), int(params["degree"])
+        for m in range(unit.y.shape[1]):
+            try:
+                V.check_scales(unit.x[:, None], unit.y[:, m], h, degree, "x")  # as fit does
+            except ValueError as exc:
+                raise _MemberError(m, exc) from exc
+        W = _cached_weights(unit.x, h, degree, params["window"])
+        entry = {"h": h, "degree": degree, "noise_std": None, "end_zone": None}
+        return _Done(values=W.apply(unit.y), info=[dict(entry) for _ in range(unit.y.shape[1])])
+    x, n = unit.x, len(unit.x)
+    try:
+        est.fit(x, unit.y)
+        est.scheme_.frame.warned["ends"] = True  # one warning for all series, by the caller
+        values = np.empty(n)
+        extra = {b: np.empty(n) for b in bands}
+        for lo in range(0, n, PREDICT_CHUNK):
+            part = slice(lo, lo + PREDICT_CHUNK)
+            if "std" in bands:
+                values[part], extra["std"][part] = est.predict(x[part], return_std=True)
+            else:
+                values[part] = est.predict(x[part])
+            if "lower" in bands or "upper" in bands:
+                lower, upper = est.predict_interval(x[part], level=level)
+                for name, bound in (("lower", lower), ("upper", upper)):
+                    if name in extra:
+                        extra[name][part] = bound
+            if report is not None:
+                report(min(n, lo + PREDICT_CHUNK) / n)
+    except ValueError as exc:
+        raise _MemberError(0, exc) from exc
+    noise = getattr(est, "noise_std_", None)
+    zone = getattr(est, "end_zone_", None)
+    in_zone = 0 if zone is None else int(np.sum((x < zone[0]) | (x > zone[1])))
+    info = {"h": est.h_, "degree": est.degree_, "noise_std": noise, "end_zone": zone}
+    return _Done(values=values, extra=extra, info=[info], in_zone=in_zone)
+
+
+def _fit_units(
+    units: list[_Unit],
+    params: dict[str, Any],
+    bands: tuple[str, ...],
+    level: float,
+    report: Callable[[int, float], None] | None = None,
+) -> list[_Done]:
+    """Fit ``units`` one after another (in a worker process, or in the caller's).
+
+    Each unit's warnings are recorded, not shown, for the caller to show once
+    for all series; a ``ValueError`` stops the batch and is returned with the
+    member it belongs to.  ``report(i, fraction)``: progress within unit ``i``.
+    """
+    est = ThirdDerivativeEstimator(**params)
+    done: list[_Done] = []
+    for i, unit in enumerate(units):
+        step = None if report is None else functools.partial(report, i)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                res = _fit_unit(unit, est, params, bands, level, step)
+            except _MemberError as err:
+                res = _Done(error=(err.member, str(err)))
+        res.warned = [(w.category, str(w.message)) for w in caught]
+        done.append(res)
+        if res.error is not None:
+            break
+        if step is not None:
+            step(1.0)
+    return done
+
+
+def _split(costs: list[int], parts: int) -> list[tuple[int, int]]:
+    """Contiguous ``(lo, hi)`` ranges of ``costs`` with roughly equal sums.
+
+    Examples
+    --------
+    >>> _split([1, 1, 1, 1, 4], 2)
+    [(0, 4), (4, 5)]
+    """
+    total = float(sum(costs))
+    bounds, lo, acc = [], 0, 0.0
+    for i, cost in enumerate(costs):
+        acc += cost
+        if acc >= total * (len(bounds) + 1) / parts and i + 1 < len(costs):
+            bounds.append((lo, i + 1))
+            lo = i + 1
+    bounds.append((lo, len(costs)))
+    return bounds
+
+
+def _show_warnings(
+    records: list[tuple[int, type[Warning], str]], names: list[str], noun: str, stacklevel: int
+) -> None:
+    """Show each kind of recorded warning once, naming the series it came from.
+
+    Messages that differ only in their numbers are one kind; the first one is
+    shown, with how many series warned alike.
+    """
+    kinds: dict[tuple[type[Warning], str], list[tuple[int, str]]] = {}
+    for s, category, message in records:
+        kinds.setdefault((category, _NUMBER.sub("#", message)), []).append((s, message))
+    for (category, _), hits in kinds.items():
+        s, message = hits[0]
+        if len(names) > 1:
+            count = len({hit[0] for hit in hits})
+            more = f" and {count - 1} more of {len(names)} {noun}" if count > 1 else ""
+            message = f"{message} [{names[s]}{more}]"
+        warnings.warn(message, category, stacklevel=stacklevel)
+
+
+def _derivatives(
+    x: FloatArray,
+    Y: FloatArray,
+    series: list[tuple[str, NDArray[np.intp], int]],
+    nan_policy: str,
+    params: dict[str, Any],
+    bands: tuple[str, ...],
+    level: float,
+    workers: int,
+    progress: Callable[[float], None] | None,
+    noun: str = "column(s)",
+    zone_attrs: str = "[label]",
+    min_distinct: int = 0,
+    stacklevel: int = 2,
+) -> tuple[FloatArray, list[dict[str, Any]], dict[str, FloatArray]]:
+    """f''' of each series ``(name, rows, col)``: ``Y[rows, col]`` at ``x[rows]``.
+
+    The output is ``Y``'s shape, NaN where no series (or a NaN sample) fills
+    it.  Series at a fixed setting on the shared-x fast path are stacked by
+    their sorted ``x`` (one weight matrix, one product for all of them); the
+    others are fitted one by one.  With ``workers > 1`` the units are split
+    into contiguous batches (:data:`CHUNKS_PER_WORKER` per worker) fitted in
+    joblib worker processes; the result is the serial one.
+    """
+    n, k = Y.shape
+    out = np.full((n, k), np.nan)
+    extra = {b: np.full((n, k), np.nan) for b in bands}
+    fixed = not bands and params["scheme"] == "corrected" and "auto" not in (
+        params["h"], params["degree"]
+    )  # fmt: skip
+    units: list[_Unit] = []
+    members: list[list[tuple[int, NDArray[np.intp], int]]] = []
+    stacks: dict[bytes, tuple[int, FloatArray, list[FloatArray]]] = {}
+    for s, (name, rows, col) in enumerate(series):
+        y = Y[rows, col]
+        nan = np.isnan(y)
+        if nan.any():
+            if nan_policy == "raise":
+                raise ValueError(
+                    f"{name} contains NaN (first at row {rows[nan][0]}); fill it, or pass "
+                    "nan_policy='omit' to leave NaN samples out"
+                )
+            if nan.all():
+                raise ValueError(f"{name} is NaN at every row: nothing left to fit")
+            rows, y = rows[~nan], y[~nan]
+        inf = np.isinf(y)
+        if inf.any():
+            raise ValueError(
+                f"{name} contains inf (first at row {rows[inf][0]}); remove or fill "
+                "non-finite values"
+            )
+        xs = x[rows]
+        if min_distinct and len(xs) and (distinct := len(np.unique(xs))) < min_distinct:
+            raise ValueError(
+                f"{name} has {distinct} distinct x value(s): a third derivative needs at least "
+                f"{min_distinct}; drop that group or merge it with another"
+            )
+        if fixed and _fast_path(params, xs):
+            order = np.argsort(xs, kind="stable")
+            xs, y, rows = xs[order], y[order], rows[order]
+            key = xs.tobytes()
+            if key not in stacks:
+                stacks[key] = (len(units), xs, [])
+                units.append(_Unit(xs, np.empty((0, 0)), True))  # its y stacked below
+                members.append([])
+            u, _, ys = stacks[key]
+            ys.append(y)
+            members[u].append((s, rows, col))
+        else:
+            units.append(_Unit(xs, y, False))
+            members.append([(s, rows, col)])
+    for u, xs, ys in stacks.values():
+        units[u] = _Unit(xs, np.column_stack(ys), True)
+    costs = [len(unit.x) for unit in units]
+    starts = np.cumsum([0, *costs])
+    total = max(int(starts[-1]), 1)
+    info: list[dict[str, Any]] = [{} for _ in series]
+    records: list[tuple[int, type[Warning], str]] = []
+    names = [entry[0] for entry in series]
+    in_zone = 0
+
+    def take(u: int, res: _Done) -> None:
+        nonlocal in_zone
+        first = members[u][0][0]
+        records.extend((first, category, message) for category, message in res.warned)
+        if res.error is not None:
+            member, message = res.error
+            name = names[members[u][member][0]]
+            _show_warnings(records, names, noun, stacklevel + 2)
+            raise ValueError(f"{name}: {message}" if len(series) > 1 else message)
+        assert res.values is not None
+        for i, (s, rows, col) in enumerate(members[u]):
+            out[rows, col] = res.values[:, i] if units[u].fast else res.values
+            for b in bands:
+                extra[b][rows, col] = res.extra[b]
+            info[s] = res.info[i]
+        in_zone += res.in_zone
+
+    if workers > 1 and len(units) > 1:
+        from joblib import Parallel, delayed
+
+        batches = _split(costs, min(len(units), workers * CHUNKS_PER_WORKER))
+        run = Parallel(n_jobs=workers, prefer="processes", return_as="generator")
+        results = run(delayed(_fit_units)(units[lo:hi], params, bands, level) for lo, hi in batches)
+        try:
+            for (lo, hi), part in zip(batches, results):
+                for u, res in enumerate(part, start=lo):
+                    take(u, res)
+                if progress is not None:
+                    progress(float(starts[hi]) / total)
+        finally:
+            results.close()
+    else:
+
+        def report(u: int, fraction: float) -> None:
+            assert progress is not None
+            progress((float(starts[u]) + fraction * costs[u]) / total)
+
+        for u, res in enumerate(
+            _fit_units(units, params, bands, level, None if progress is None else report)
+        ):
+            take(u, res)
+    _show_warnings(records, names, noun, stacklevel + 1)
+    if in_zone:
+        zoned = sum(1 for entry in info if entry.get("end_zone") is not None)
+        one = noun.removesuffix("(s)")
+        whose = one + ("'" if one.endswith("s") else "'s")
+        warnings.warn(
+            f"{in_zone} estimates in {zoned} of {len(series)} {noun} lie within their ends' "
+            f"zone, where the variance is over 10x the interior's (each {whose} zone: the "
+            f"result's attrs['sph3learn']{zone_attrs}['end_zone'], or the CLI's summary); weigh "
+            "them with return_std=True or level=0.95 (CLI: --std), or drop them",
+            Sph3learnWarning,
+            stacklevel=stacklevel,
+        )
+    return out, info, extra
+
+
+def _setting(estimator_params: dict[str, Any], time_x: bool) -> dict[str, Any]:
+    """The estimator's checked parameters for coordinates already in the time unit."""
+    params = check_params(estimator_params, where="third_derivative")
+    params["h"] = V.resolve_h(params["h"], params["unit"], time_x)
+    params["unit"] = None  # x is already in the time unit
+    _default_order(params["derivative"], 1)  # 1-D: None or (3,), on the fast path too
+    params["nan_policy"] = "raise"
+    return params
 
 
 def derivative_columns(
@@ -179,6 +497,7 @@ def derivative_columns(
     bands: tuple[str, ...] = (),
     level: float = 0.95,
     time_x: bool = False,
+    workers: int | None = 1,
     **estimator_params: Any,
 ) -> tuple[FloatArray, list[dict[str, Any]], dict[str, FloatArray]]:
     """f''' of each column of ``Y`` (n, k) at the rows' ``x``; NaN where omitted.
@@ -192,6 +511,11 @@ def derivative_columns(
     Bands need the noise level, so they bypass the shared-x fast path.
     ``time_x``: ``x`` is elapsed time in ``estimator_params["unit"]`` (seconds by
     default), so that ``h`` may be a time span (:func:`sph3learn._params.check_h`).
+    ``workers``: processes the columns are spread over (scikit-learn's reading
+    of ``n_jobs``; ``1``: in this process), while ``estimator_params["n_jobs"]``
+    stays the estimator's threads over the queries of one column.
+    ``progress(fraction)`` is called as the work advances, last with ``1.0``.
+    Warnings are shown once for all columns.
 
     Examples
     --------
@@ -209,92 +533,43 @@ def derivative_columns(
     if unknown:
         raise ValueError(f"unknown band {unknown[0]!r}; choose from {', '.join(BANDS)}")
     V.check_choice(nan_policy, "nan_policy", V.NAN_POLICIES)
-    params = check_params(estimator_params, where="third_derivative")
-    params["h"] = V.resolve_h(params["h"], params["unit"], time_x)
-    params["unit"] = None  # x is already in the time unit
-    _default_order(params["derivative"], 1)  # 1-D: None or (3,), on the fast path too
-    params["nan_policy"] = "raise"
-    est = ThirdDerivativeEstimator(**params)
-    n, k = Y.shape
-    out = np.full((n, k), np.nan)
-    extra = {b: np.full((n, k), np.nan) for b in bands}
-    info: list[dict[str, Any]] = []
-    in_zone = 0
-    for j in range(k):
-        keep = ~np.isnan(Y[:, j])
-        if not keep.all() and nan_policy == "raise":
-            raise ValueError(
-                f"column {labels[j]!r} contains NaN (first at row {np.flatnonzero(~keep)[0]}); "
-                "fill it, or pass nan_policy='omit' to leave NaN samples out"
-            )
-        xj, yj = x[keep], Y[keep, j]
-        V.check_finite(yj, f"column {labels[j]!r}")
-        if not keep.any():
-            raise ValueError(f"column {labels[j]!r} is NaN at every row: nothing left to fit")
-        if not bands and _fast_path(params, xj):
-            h, degree = float(params["h"]), int(params["degree"])
-            V.check_scales(xj[:, None], yj, h, degree, "x")  # as the estimator's fit does
-            W = _cached_weights(xj, h, degree, params["window"])
-            out[keep, j] = W.apply(yj)
-            info.append({"h": h, "degree": degree, "noise_std": None, "end_zone": None})
-        else:
-            est.fit(xj, yj)
-            est.scheme_.frame.warned["ends"] = True  # one warning for all columns, below
-            rows = np.flatnonzero(keep)
-            for lo in range(0, len(rows), PREDICT_CHUNK):
-                part = rows[lo : lo + PREDICT_CHUNK]
-                if "std" in bands:
-                    out[part, j], extra["std"][part, j] = est.predict(x[part], return_std=True)
-                else:
-                    out[part, j] = est.predict(x[part])
-                if "lower" in bands or "upper" in bands:
-                    lower, upper = est.predict_interval(x[part], level=level)
-                    for name, values in (("lower", lower), ("upper", upper)):
-                        if name in extra:
-                            extra[name][part, j] = values
-                if progress is not None:
-                    progress((j + (lo + len(part)) / len(rows)) / k)
-            noise = getattr(est, "noise_std_", None)
-            zone = getattr(est, "end_zone_", None)
-            info.append({"h": est.h_, "degree": est.degree_, "noise_std": noise, "end_zone": zone})
-            if zone is not None:
-                in_zone += int(np.sum((xj < zone[0]) | (xj > zone[1])))
-        if progress is not None:
-            progress((j + 1) / k)
-    if in_zone:
-        zoned = [labels[j] for j, e in enumerate(info) if e["end_zone"] is not None]
-        warnings.warn(
-            f"{in_zone} estimates in {len(zoned)} of {k} column(s) lie within their ends' zone, "
-            "where the variance is over 10x the interior's (each column's zone: the result's "
-            "attrs['sph3learn'][label]['end_zone'], or the CLI's summary); weigh them with "
-            "return_std=True or level=0.95 (CLI: --std), or drop them",
-            Sph3learnWarning,
-            stacklevel=3,
-        )
-    return out, info, extra
+    params = _setting(estimator_params, time_x)
+    rows = np.arange(Y.shape[0])
+    series = [(f"column {label!r}", rows, j) for j, label in enumerate(labels)]
+    return _derivatives(
+        x, Y, series, nan_policy, params, bands, level, resolve_n_jobs(workers), progress,
+        stacklevel=3,
+    )  # fmt: skip
 
 
 def third_derivative(
-    obj: pd.Series | pd.DataFrame,
+    obj: pd.Series | pd.DataFrame | SeriesGroupBy | DataFrameGroupBy,
     x: Any = None,
     unit: str | None = None,
     nan_policy: str = "raise",
     return_std: bool = False,
     level: float | None = None,
+    n_jobs: int | None = None,
+    progress: bool | None = None,
     **estimator_params: Any,
 ) -> Any:
-    """Third derivative of a Series, or of every column of a DataFrame.
+    """Third derivative of a Series, of every column of a DataFrame, or of every group.
 
     Parameters
     ----------
-    obj : pandas.Series or pandas.DataFrame
-        Samples; each DataFrame column is a signal, fitted on its own.
+    obj : pandas.Series, pandas.DataFrame or a groupby of either
+        Samples; each DataFrame column is a signal, fitted on its own.  A
+        groupby (``df.groupby("traj")["pos"]``, ``df.groupby("traj")``)
+        fits every group of every column on its own, as
+        ``groupby(...).transform(third_derivative)`` would, and returns one
+        object aligned with the rows of the grouped data.
     x : array-like or column label, optional
         Coordinates, used positionally (an index on ``x`` is ignored).  A
         column label of a DataFrame ``obj`` uses that column, which is then
-        left out of the result.  Default: the index.  Numeric values are used
-        as they are; datetimes become time since the earliest sample and
-        timedeltas their length, in ``unit``.
+        left out of the result; for a groupby, a column of the grouped frame
+        (also with ``df.groupby(key)[col]``).  Default: the index.  Numeric
+        values are used as they are; datetimes become time since the earliest
+        sample and timedeltas their length, in ``unit``.
     unit : str, optional
         Time unit of datetime, timedelta or period coordinates (periods are
         read at their start): ``"ms"``, ``"s"`` (default), ``"min"``, ``"h"``,
@@ -311,6 +586,20 @@ def third_derivative(
         Also return the bounds of the bias-corrected confidence interval at
         this level (:meth:`~sph3learn.ThirdDerivativeEstimator.predict_interval`),
         the band to trust.
+    n_jobs : int, optional
+        Cores, read as scikit-learn reads ``n_jobs`` (``None``: 1 unless in a
+        ``joblib.parallel_config`` context; ``-1``: all).  With several series
+        (columns, groups) the series are spread over ``n_jobs`` worker
+        processes (joblib, in a few contiguous batches per worker), each fit
+        on one thread; the result is the serial one.  With a single series it
+        is the estimator's ``n_jobs``: threads over the queries of that one
+        fit, which pays only for long series
+        (:class:`~sph3learn.ThirdDerivativeEstimator`).
+    progress : bool, optional
+        Show progress on stderr (``tqdm`` if installed, else a one-line bar).
+        ``None`` (default): only when stderr is a terminal and the work lasts
+        over half a second, never in non-interactive output; ``True``: always;
+        ``False``: never.
     **estimator_params
         Passed to :class:`~sph3learn.ThirdDerivativeEstimator` (``scheme``,
         ``h``, ``degree``, ``window``, ...).
@@ -322,19 +611,32 @@ def third_derivative(
         names as ``obj`` (names are not changed: use ``.add_suffix("_d3")`` or
         ``.rename(...)`` for a new name).  Rows keep their order, sorted or
         not; rows with equal ``x`` get the same value (their samples are
-        averaged).  With ``return_std`` and/or ``level`` a tuple
+        averaged).  A groupby gives a Series (of a ``SeriesGroupBy``) or a
+        DataFrame of the grouped columns other than the keys and ``x``, in the
+        rows' order, as ``transform`` does; rows outside every group (a NaN
+        key) are NaN.  With ``return_std`` and/or ``level`` a tuple
         ``(d3, std)``, ``(d3, lower, upper)`` or ``(d3, std, lower, upper)``
         of such objects.  Every returned object's ``attrs["sph3learn"]``
         maps each column label to the ``h``, ``degree``, ``noise_std`` and
-        ``end_zone`` its fit used.
+        ``end_zone`` its fit used; for a groupby it maps each group key to
+        such a mapping of that group's columns.
 
     Raises
     ------
     TypeError
-        If ``obj`` is not a Series or DataFrame.
+        If ``obj`` is not a Series, DataFrame or a groupby of one.
     ValueError
         On non-numeric data or coordinates, NaN with ``nan_policy="raise"``,
-        too few rows, or invalid estimator parameters.
+        too few rows (for a groupby: a group with fewer than 4 distinct
+        ``x``), or invalid estimator parameters.  With several series the
+        message names the column or group.
+
+    Notes
+    -----
+    Warnings are shown once for all series, naming the first series that
+    raised each and how many others did alike.  At a fixed numeric ``h`` and
+    ``degree`` (``scheme="corrected"``, no bands) the series sampled at the
+    same ``x`` share one cached weight matrix, applied to all of them at once.
 
     Examples
     --------
@@ -353,13 +655,32 @@ def third_derivative(
     >>> d3, lower, upper = third_derivative(s, level=0.95)
     >>> bool(lower.iloc[10] <= 6.0 <= upper.iloc[10]), d3.attrs["sph3learn"]["u"]["degree"]
     (True, 6)
+
+    Many trajectories at once, aligned with the rows (``n_jobs=2``: two processes):
+
+    >>> df = pd.DataFrame({"traj": np.repeat(["a", "b"], 20), "t": np.tile(np.arange(20.0), 2)})
+    >>> df["pos"] = np.where(df["traj"] == "a", 1.0, 2.0) * df["t"] ** 3
+    >>> jerk = third_derivative(df.groupby("traj")["pos"], x="t", h=8.0, degree=4)
+    >>> jerk.name, jerk.index.equals(df.index), np.round(jerk.iloc[[0, 39]].to_numpy(), 8)
+    ('pos', True, array([ 6., 12.]))
+    >>> jerk.attrs["sph3learn"]["b"]["pos"]["h"]
+    8.0
     """
     if not isinstance(return_std, (bool, np.bool_)):
         raise ValueError(f"return_std must be True or False, got {return_std!r}")
     if level is not None:
         level = V.check_level(level)
+    if progress is not None and not isinstance(progress, (bool, np.bool_)):
+        raise ValueError(f"progress must be None, True or False, got {progress!r}")
+    V.check_choice(nan_policy, "nan_policy", V.NAN_POLICIES)
+    bands = (("std",) if return_std else ()) + (("lower", "upper") if level is not None else ())
+    if isinstance(obj, (SeriesGroupBy, DataFrameGroupBy)):
+        return _grouped(obj, x, unit, nan_policy, bands, level, n_jobs, progress, estimator_params)
     if not isinstance(obj, (pd.Series, pd.DataFrame)):
-        raise TypeError(f"obj must be a pandas Series or DataFrame, got {type(obj).__name__}")
+        raise TypeError(
+            f"obj must be a pandas Series or DataFrame, got {type(obj).__name__} "
+            "(a groupby of either works too)"
+        )
     if len(obj) == 0:
         raise ValueError(f"obj has no rows: a third derivative needs samples (shape {obj.shape})")
     frame = obj.to_frame() if isinstance(obj, pd.Series) else obj
@@ -373,17 +694,12 @@ def third_derivative(
         if len(coord) != len(obj):
             raise ValueError(f"length mismatch: obj has {len(obj)} rows but x has {len(coord)}")
     labels = list(frame.columns)
-    for j, label in enumerate(labels):
-        dtype = frame.dtypes.iloc[j]
-        if pd.api.types.is_complex_dtype(dtype):
-            raise ValueError(f"Complex data not supported: column {label!r} must be real")
-        if not pd.api.types.is_numeric_dtype(dtype):
-            raise ValueError(f"column {label!r} must be numeric; it has dtype {dtype}")
-    Y = frame.to_numpy(dtype=np.float64, na_value=np.nan)
-    bands = (("std",) if return_std else ()) + (("lower", "upper") if level is not None else ())
-    values, info, extra = derivative_columns(
-        coord, Y, labels, nan_policy, bands=bands, level=0.95 if level is None else level,
-        time_x=time_x, unit=unit, **estimator_params,
+    Y = _samples(frame)
+    rows = np.arange(len(frame))
+    series = [(f"column {label!r}", rows, j) for j, label in enumerate(labels)]
+    values, info, extra = _run(
+        coord, Y, series, nan_policy, bands, level, time_x, unit, n_jobs, progress,
+        estimator_params, noun="column(s)", zone_attrs="[label]",
     )  # fmt: skip
     attrs = {label: dict(entry) for label, entry in zip(labels, info)}
 
@@ -398,6 +714,152 @@ def third_derivative(
     if not bands:
         return wrap(values)
     return (wrap(values), *(wrap(extra[b]) for b in bands))
+
+
+def _samples(frame: pd.DataFrame) -> FloatArray:
+    """The frame's columns as float64 ``(n, k)``, after checking that they are real numbers."""
+    for j, label in enumerate(frame.columns):
+        dtype = frame.dtypes.iloc[j]
+        if pd.api.types.is_complex_dtype(dtype):
+            raise ValueError(f"Complex data not supported: column {label!r} must be real")
+        if not pd.api.types.is_numeric_dtype(dtype):
+            raise ValueError(f"column {label!r} must be numeric; it has dtype {dtype}")
+    return frame.to_numpy(dtype=np.float64, na_value=np.nan)
+
+
+def _run(
+    coord: FloatArray,
+    Y: FloatArray,
+    series: list[tuple[str, NDArray[np.intp], int]],
+    nan_policy: str,
+    bands: tuple[str, ...],
+    level: float | None,
+    time_x: bool,
+    unit: str | None,
+    n_jobs: int | None,
+    progress: bool | None,
+    estimator_params: dict[str, Any],
+    noun: str,
+    zone_attrs: str,
+    min_distinct: int = 0,
+) -> tuple[FloatArray, list[dict[str, Any]], dict[str, FloatArray]]:
+    """:func:`_derivatives` with ``n_jobs`` read as :func:`third_derivative` documents it."""
+    if len(series) > 1:
+        workers = resolve_n_jobs(check_n_jobs(n_jobs))
+    else:  # one series: the estimator's threads over its queries
+        workers = 1
+        estimator_params = {**estimator_params, "n_jobs": n_jobs}
+    params = _setting({**estimator_params, "unit": unit}, time_x)
+    bar = None if progress is False else progress_bar(len(series), progress, "third_derivative")
+    try:
+        return _derivatives(
+            coord, Y, series, nan_policy, params, bands, 0.95 if level is None else level,
+            workers, bar, noun=noun, zone_attrs=zone_attrs, min_distinct=min_distinct,
+            stacklevel=5,
+        )  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _grouped(
+    gb: SeriesGroupBy | DataFrameGroupBy,
+    x: Any,
+    unit: str | None,
+    nan_policy: str,
+    bands: tuple[str, ...],
+    level: float | None,
+    n_jobs: int | None,
+    progress: bool | None,
+    estimator_params: dict[str, Any],
+) -> Any:
+    """:func:`third_derivative` of a groupby: every group of every column on its own."""
+    data = gb.obj
+    single = isinstance(gb, SeriesGroupBy)
+    frame = data.to_frame() if single else _selected(gb)
+    if len(data) == 0:
+        raise ValueError("the grouped data have no rows: a third derivative needs samples")
+    if x is None:
+        coord, time_x = coordinates(data.index, unit, "the index"), is_time(data.index)
+    elif np.ndim(x) == 0 or (not single and _is_column(data, x)):
+        parent = _parent_frame(gb) if single else data
+        if parent is None or not _is_column(parent, x):
+            where = f"in {list(parent.columns)[:10]}" if parent is not None else "with it"
+            raise ValueError(
+                f"x={x!r} is a single value, but no column {x!r} of the grouped frame comes "
+                f"{where}; pass the coordinates (x=df[{x!r}]), or group a frame that holds "
+                f"that column: df.groupby(key)[[{x!r}, ...]]"
+            )
+        coord = _column_coordinates(parent, x, unit)[0]
+        time_x = is_time(parent[x])
+        if not single:
+            frame = frame.loc[:, [not _same_label(c, x) for c in frame.columns]]
+    else:
+        coord, time_x = coordinates(x, unit, "x"), is_time(x)
+        if len(coord) != len(data):
+            raise ValueError(
+                f"length mismatch: the grouped data have {len(data)} rows but x has {len(coord)}"
+            )
+    if frame.shape[1] == 0:
+        raise ValueError("the groupby selects no column to differentiate (besides keys and x)")
+    labels = list(frame.columns)
+    Y = _samples(frame)
+    groups = [(key, np.asarray(pos, dtype=np.intp)) for key, pos in gb.indices.items()]
+    groups = [(key, pos) for key, pos in groups if len(pos)]
+    if not groups:
+        raise ValueError("the groupby has no group with rows (are all keys NaN?)")
+    series = [
+        (f"group {key!r}" + ("" if len(labels) == 1 else f", column {label!r}"), pos, j)
+        for key, pos in groups
+        for j, label in enumerate(labels)
+    ]
+    values, info, extra = _run(
+        coord, Y, series, nan_policy, bands, level, time_x, unit, n_jobs, progress,
+        estimator_params, noun="series", zone_attrs="[group][label]", min_distinct=MIN_DISTINCT,
+    )  # fmt: skip
+    attrs = {
+        key: {label: dict(info[g * len(labels) + j]) for j, label in enumerate(labels)}
+        for g, (key, _) in enumerate(groups)
+    }
+
+    def wrap(arr: FloatArray) -> pd.Series | pd.DataFrame:
+        if single:
+            res: pd.Series | pd.DataFrame = pd.Series(arr[:, 0], index=data.index, name=data.name)
+        else:
+            res = pd.DataFrame(arr, index=data.index, columns=frame.columns)
+        res.attrs["sph3learn"] = attrs
+        return res
+
+    if not bands:
+        return wrap(values)
+    return (wrap(values), *(wrap(extra[b]) for b in bands))
+
+
+def _selected(gb: DataFrameGroupBy) -> pd.DataFrame:
+    """The grouped columns without the keys, as ``transform`` sees them."""
+    selected = getattr(gb, "_obj_with_exclusions", None)  # pandas' own view
+    if isinstance(selected, pd.DataFrame):
+        return selected
+    exclusions = getattr(gb, "exclusions", frozenset())
+    return gb.obj.loc[:, [c not in exclusions for c in gb.obj.columns]]
+
+
+def _parent_frame(gb: SeriesGroupBy) -> pd.DataFrame | None:
+    """The frame a ``df.groupby(key)[col]`` was taken from, if pandas keeps it, else ``None``.
+
+    Only a frame with the column's rows (same length and index) is returned, so
+    that its columns are row-aligned with the grouped column.
+    """
+    grouper = getattr(gb, "_grouper", None)
+    for grouping in getattr(grouper, "groupings", ()):
+        parent = getattr(grouping, "obj", None)
+        if (
+            isinstance(parent, pd.DataFrame)
+            and len(parent) == len(gb.obj)
+            and parent.index.equals(gb.obj.index)
+        ):
+            return parent
+    return None
 
 
 def _same_label(label: Any, x: Any) -> bool:
