@@ -71,14 +71,20 @@ class FieldDerivative:
     flagged : ndarray of bool
         Estimates flagged by :func:`end_flags` with ``k = flag_ends``
         (all False without ``flag_ends``).
-    estimator : ThirdDerivativeEstimator
-        The one fitted estimator (columns are the lines, in C order of the
-        other axes).
+    scheme : CorrectedScheme or DegreeBlend or ColumnGroups
+        The fitted scheme (:mod:`sph3learn.schemes`); its columns are the
+        lines in C order of the other axes (with ``h="auto"`` and sampling:
+        the sampled lines).
+    estimator : ThirdDerivativeEstimator or None
+        With ``h="auto"``: the fitted estimator (``h_``, ``degree_``,
+        ``end_zone_`` per fitted column); ``None`` for a fixed ``h``, which is
+        fitted without the estimator's diagnostics.
     """
 
     values: FloatArray
     std: FloatArray
     flagged: BoolArray
+    scheme: Any
     estimator: Any
 
 
@@ -302,16 +308,21 @@ def derivative(
     with warnings.catch_warnings():
         if quiet:
             warnings.simplefilter("ignore", Sph3learnWarning)
-        est.fit(coords, columns if sampled is None else columns[:, sampled[0]])
-    if not _local(est.scheme_):
+        if h == "auto":
+            est.fit(coords, columns if sampled is None else columns[:, sampled[0]])
+            scheme = est.scheme_
+        else:  # a fixed setting: the scheme alone, without the estimator's fit diagnostics
+            scheme = _fit_fixed(est, coords, columns)
+            est = None
+    if not _local(scheme):
         raise ValueError(f"derivative needs scheme='corrected', got {params.get('scheme')!r}")
     q = coords[:, None]
     alphas = np.array(orders, dtype=np.intp)[:, None]
     need = return_std or flag_ends is not None
     if sampled is None:
-        out, std = _evaluate(est.scheme_, q, alphas, need, coords)
+        out, std = _evaluate(scheme, q, alphas, need, coords)
     else:
-        out, std = _evaluate_sampled(est.scheme_, columns, sampled[1], q, alphas, need)
+        out, std = _evaluate_sampled(scheme, columns, sampled[1], q, alphas, need)
     flagged = np.zeros(out.shape, dtype=bool)
     if flag_ends is not None:
         flagged = end_flags(std, float(flag_ends), axis=0)
@@ -328,7 +339,20 @@ def derivative(
     values_out = back(out)
     if not return_std:
         return values_out
-    return FieldDerivative(values_out, back(std), back(flagged), est)
+    return FieldDerivative(values_out, back(std), back(flagged), scheme, est)
+
+
+def _fit_fixed(est: Any, coords: FloatArray, columns: FloatArray) -> Any:
+    """The scheme of a fixed ``h``: parameters checked as the estimator checks them."""
+    from ._params import check_params
+    from .parallel import resolve_n_jobs
+    from .particles import ParticleSet
+    from .schemes import fit_scheme
+
+    checked = check_params(est.get_params())
+    return fit_scheme(
+        ParticleSet(coords[:, None], columns), checked, resolve_n_jobs(checked["n_jobs"])
+    )
 
 
 def _local(scheme: Any) -> bool:
@@ -341,11 +365,15 @@ def _evaluate(
     scheme: Any, q: FloatArray, alphas: NDArray[np.intp], need: bool, coords: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """Values ``(n, T, m)`` and their standard errors (zeros unless ``need``)."""
-    result = scheme.evaluate(q, alphas, need_norm=need)
-    out = result.values
+    op = _cached_operator(scheme, coords, [int(a) for a in alphas[:, 0]])
+    if op is not None:
+        out, norm = _apply_operator(op, scheme.particles.f, need)
+    else:
+        result = scheme.evaluate(q, alphas, need_norm=need)
+        out, norm = result.values, result.weight_norm
     if not need:
         return out, np.zeros_like(out)
-    norm = result.weight_norm
+    assert norm is not None
     norm = norm if norm.ndim == 3 else norm[:, :, None]
     profile = getattr(scheme, "noise_profile", None)
     sigma = scheme.noise_std()[None, :] if profile is None else profile.at(coords)
@@ -448,3 +476,104 @@ def _evaluate_sampled(
         return out, np.zeros_like(out)
     sigma = estimate_noise(ParticleSet(q, columns), scheme.window)
     return out, norm * sigma[None, None, :]
+
+
+def _uniform_operator(
+    scheme: Any, coords: FloatArray, orders: list[int]
+) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray, list[Any]] | None:
+    """One setting on a uniform grid: the interior stencil and the ends' rows, per order.
+
+    At a fixed ``h`` (no ``h(x)``) on a uniform grid every interior node's
+    window holds the same relative positions, so its weights are one stencil
+    ``w_k`` (offsets ``-r..r``); only the nodes whose window meets an end need
+    their own rows.  Both come from the scheme's own weight matrices
+    (:meth:`CorrectedScheme.weights`), at one interior node and at the end
+    nodes, so the result equals :meth:`CorrectedScheme.evaluate` to rounding.
+
+    Returns
+    -------
+    None where it does not apply (``h(x)``, thinning, no grid, few interior
+    nodes); else ``(interior, ends, stencil (T, 2r + 1), end_rows)``, the
+    last T sparse ``(E, n)`` matrices.
+    """
+    from .local.convolve1d import interior_nodes
+    from .schemes import CorrectedScheme
+
+    p = scheme.particles
+    if not isinstance(scheme, CorrectedScheme) or scheme.profile is not None:
+        return None
+    if scheme.max_neighbours is not None or p.counts is not None or p.grid is None:
+        return None
+    if len(p.x1) != len(coords) or not np.array_equal(p.x1, coords):
+        return None  # positions restored or merged: the general path
+    n = len(coords)
+    rows, nodes, reach = interior_nodes(coords, coords, float(scheme.h))
+    if len(rows) < 3 or reach == 0 or not np.array_equal(rows, nodes):
+        return None
+    if not np.array_equal(rows, np.arange(rows[0], rows[-1] + 1)):
+        return None
+    inside = np.zeros(n, dtype=bool)
+    inside[rows] = True
+    ends = np.flatnonzero(~inside)
+    centre = int(rows[len(rows) // 2])
+    probe = coords[np.concatenate([[centre], ends])][:, None]
+    stencil = np.zeros((len(orders), 2 * reach + 1))
+    end_rows = []
+    for t, order in enumerate(orders):
+        W = scheme.weights(probe, np.array([order], dtype=np.intp)).matrix()
+        first = W[[0]].toarray()[0]
+        stencil[t] = first[centre - reach : centre + reach + 1]
+        if np.abs(first).sum() - np.abs(stencil[t]).sum() > 1e-12 * np.abs(first).sum():
+            return None  # the window reaches farther than the grid test said
+        end_rows.append(W[1:])  # sparse: dense BLAS crawls on subnormal samples
+    return rows, ends, stencil, end_rows
+
+
+_OPERATORS: dict[tuple[Any, ...], Any] = {}
+_OPERATOR_CACHE = 8
+
+
+def _cached_operator(scheme: Any, coords: FloatArray, orders: list[int]) -> Any:
+    """:func:`_uniform_operator`, kept for the last few (grid, setting, orders).
+
+    The weights depend on the positions and the setting only, never on the
+    samples, so a second field on the same grid at the same setting reuses them.
+    """
+    from .schemes import CorrectedScheme
+
+    if not isinstance(scheme, CorrectedScheme) or scheme.profile is not None:
+        return None
+    key = (
+        len(coords), float(coords[0]), float(coords[-1]), hash(coords.tobytes()),
+        float(scheme.h), int(scheme.degree), scheme.window, scheme.max_neighbours, tuple(orders),
+    )  # fmt: skip
+    if key not in _OPERATORS:
+        while len(_OPERATORS) >= _OPERATOR_CACHE:
+            _OPERATORS.pop(next(iter(_OPERATORS)))
+        _OPERATORS[key] = _uniform_operator(scheme, coords, orders)
+    return _OPERATORS[key]
+
+
+def _apply_operator(
+    op: tuple[NDArray[np.intp], NDArray[np.intp], FloatArray, list[Any]],
+    columns: FloatArray,
+    need: bool,
+) -> tuple[FloatArray, FloatArray]:
+    """``sum_k w_k f_{i+k}`` at the interior nodes and the end rows at the ends."""
+    from scipy.ndimage import correlate1d
+
+    rows, ends, stencil, end_rows = op
+    n, m = columns.shape
+    T = stencil.shape[0]
+    out = np.empty((n, T, m))
+    lo, hi = int(rows[0]), int(rows[-1]) + 1  # the interior nodes are contiguous
+    for t in range(T):
+        # correlate1d: sum_k w_k f[i + k - r], the stencil's offsets -r..r
+        out[lo:hi, t] = correlate1d(columns, stencil[t], axis=0, mode="nearest")[lo:hi]
+        out[ends, t] = end_rows[t] @ columns
+    if not need:
+        return out, np.zeros((n, T, 1))
+    norm = np.empty((n, T, 1))
+    norm[rows, :, 0] = np.sqrt(np.sum(stencil**2, axis=1))[None, :]
+    norm[ends, :, 0] = np.stack([np.sqrt((e.multiply(e)).sum(axis=1)) for e in end_rows], 1)
+    return out, norm
