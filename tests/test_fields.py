@@ -1,0 +1,166 @@
+"""sph3learn.fields.derivative: derivatives along one axis of gridded N-D arrays."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from sph3learn import ThirdDerivativeEstimator
+from sph3learn.exceptions import Sph3learnWarning
+from sph3learn.fields import _sample_grid, coordinates, derivative, end_flags
+
+
+def cubic_field(x, shape_before=(3,), shape_after=(2,)):
+    """f = a x^3 + b x^2 + c, with a, b, c varying over the other axes."""
+    rng = np.random.default_rng(0)
+    a = rng.uniform(-2, 2, shape_before + shape_after)
+    b = rng.uniform(-2, 2, shape_before + shape_after)
+    xs = x.reshape((1,) * len(shape_before) + (-1,) + (1,) * len(shape_after))
+    A = np.expand_dims(a, len(shape_before))
+    B = np.expand_dims(b, len(shape_before))
+    return A * xs**3 + B * xs**2 + 1.0, A, B, xs
+
+
+@pytest.mark.parametrize("h", [0.35, "auto"])
+def test_exact_on_cubics_along_a_middle_axis_with_nonuniform_x(h):
+    x = np.sort(np.random.default_rng(1).uniform(0.0, 2.0, 60))
+    f, A, B, xs = cubic_field(x)
+    d = derivative(f, axis=1, x=x, order=(0, 1, 2, 3), h=h, degree=6)
+    assert d.shape == (4,) + f.shape
+    scale = np.abs(6 * A).max()
+    np.testing.assert_allclose(d[0], f, atol=1e-9 * scale)
+    np.testing.assert_allclose(d[1], 3 * A * xs**2 + 2 * B * xs, atol=1e-8 * scale)
+    np.testing.assert_allclose(d[2], 6 * A * xs + 2 * B, atol=1e-8 * scale)
+    np.testing.assert_allclose(d[3], np.broadcast_to(6 * A, f.shape), atol=1e-7 * scale)
+
+
+def test_uniform_grid_stencil_path_equals_the_estimator_column_by_column():
+    x = np.linspace(0.0, 3.0, 120)
+    rng = np.random.default_rng(2)
+    field = np.sin(np.outer(rng.uniform(1, 3, 7), x)) + 1e-3 * rng.standard_normal((7, 120))
+    got = derivative(field, axis=1, x=x, h=0.4, degree=6, order=(1, 3), return_std=True)
+    for i, line in enumerate(field):
+        est = ThirdDerivativeEstimator(h=0.4, degree=6).fit(x, line)
+        ref = est.predict_derivatives(x, [1, 3])
+        np.testing.assert_allclose(got.values[:, i].T, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+        _, std = est.predict(x, return_std=True)
+        np.testing.assert_allclose(got.std[1, i], std, rtol=1e-8)
+
+
+def test_auto_every_line_equals_the_multicolumn_estimator():
+    x = np.linspace(-3.0, 3.0, 150)
+    rng = np.random.default_rng(3)
+    lines = np.stack([np.exp(-(x**2)), np.tanh(2 * x), np.sin(3 * x)])
+    noisy = lines + 1e-3 * rng.standard_normal(lines.shape)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        got = derivative(noisy.T, axis=0, x=x, sample_lines=None)
+        est = ThirdDerivativeEstimator().fit(x, noisy.T)
+    np.testing.assert_allclose(got, est.predict(x), rtol=1e-12, atol=1e-12)
+    assert got.shape == (150, 3)
+
+
+def test_sampled_lines_get_their_own_fit_and_the_rest_their_nearest_sampled_setting():
+    x = np.linspace(-3.0, 3.0, 150)
+    rng = np.random.default_rng(4)
+    shift = np.linspace(0, 1, 9)
+    field = np.exp(-((x[None, :] - shift[:, None]) ** 2)) + 1e-3 * rng.standard_normal((9, 150))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        out = derivative(field, axis=1, x=x, sample_lines=3, return_std=True)
+        sample, nearest = _sample_grid((9,), 3)
+        alone = ThirdDerivativeEstimator().fit(x, field[sample].T).predict(x)
+    assert sample.tolist() == [0, 4, 8]
+    np.testing.assert_allclose(out.values[sample].T, alone, rtol=1e-10, atol=1e-10)
+    assert out.estimator is not None and out.estimator.n_features_in_ == 1
+    truth = -2 * (x - shift[:, None]) * (2 * (x - shift[:, None]) ** 2 - 3)
+    truth *= np.exp(-((x - shift[:, None]) ** 2))
+    truth = 2 * truth  # d3/dx3 exp(-x^2) = -4x(2x^2 - 3) exp(-x^2)
+    middle = slice(20, 130)
+    err = np.abs(out.values[:, middle] - truth[:, middle]).mean() / np.abs(truth).mean()
+    assert err < 0.1, err
+
+
+def test_decreasing_coordinates_read_the_field_back_to_front():
+    x = np.linspace(0.0, 2.0, 40)
+    f = np.stack([x**3, x**4])
+    up = derivative(f, axis=1, x=x, order=(1, 3), h=0.5, degree=6)
+    down = derivative(f[:, ::-1], axis=1, x=x[::-1], order=(1, 3), h=0.5, degree=6)
+    np.testing.assert_allclose(down[:, :, ::-1], up, atol=1e-9)
+    np.testing.assert_allclose(up[1, 0], 6.0, atol=1e-9)
+
+
+def test_spacing_and_unit_spacing():
+    x = 0.1 * np.arange(30)
+    f = x**3
+    np.testing.assert_allclose(derivative(f, x=0.1, h=0.5, degree=5), 6.0, atol=1e-8)
+    np.testing.assert_allclose(derivative(np.arange(30.0) ** 3, h=5, degree=5), 6.0, atol=1e-8)
+
+
+def test_mixed_partial_by_axis_is_exact_on_tensor_polynomials():
+    x = np.linspace(-1.0, 1.0, 31)
+    y = np.linspace(0.0, 2.0, 25)
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    f = X**2 * Y + 3 * X * Y**2 - X**3 * Y**2
+    fxx = derivative(f, axis=0, x=x, order=2, h=0.4, degree=5)
+    fxxy = derivative(fxx, axis=1, x=y, order=1, h=0.5, degree=5)
+    np.testing.assert_allclose(fxxy, 2.0 - 12 * X * Y, atol=1e-9)
+
+
+def test_flag_ends_marks_runs_at_the_ends_only():
+    x = np.linspace(0.0, 1.0, 200)
+    rng = np.random.default_rng(5)
+    field = np.sin(2 * np.pi * x) + 1e-3 * rng.standard_normal((4, 200))
+    plain = derivative(field, axis=1, x=x, h=0.12, degree=5, return_std=True)
+    flagged = derivative(field, axis=1, x=x, h=0.12, degree=5, flag_ends=10, return_std=True)
+    mask = flagged.flagged
+    assert mask.any() and not mask[:, 60:140].any()
+    assert np.all(np.isnan(flagged.values[mask]))
+    np.testing.assert_array_equal(flagged.values[~mask], plain.values[~mask])
+    # every flagged node is connected to an end through flagged nodes
+    for row in mask:
+        left = np.argmin(row) if not row.all() else len(row)
+        right = np.argmin(row[::-1])
+        assert row.sum() == left + right
+    ratio = plain.std / np.median(plain.std, axis=1, keepdims=True)
+    assert np.all(ratio[mask] > 10)
+
+
+def test_end_flags_ignore_exact_lines():
+    std = np.zeros((5, 3))
+    assert not end_flags(std, 10).any()
+
+
+def test_coordinates():
+    c, flipped = coordinates([3.0, 2.0, 1.0], 3)
+    assert c.tolist() == [1.0, 2.0, 3.0] and flipped
+    assert coordinates(None, 3)[0].tolist() == [0.0, 1.0, 2.0]
+    assert coordinates(0.5, 3)[0].tolist() == [0.0, 0.5, 1.0]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(axis=2), "out of range"),
+        (dict(x=np.linspace(0, 1, 9)), "one value per sample"),
+        (dict(x=np.array([0, 1, 3, 2, 4, 5, 6, 7, 8, 9.0])), "strictly increasing"),
+        (dict(x=np.array([0, 1, 1, 2, 4, 5, 6, 7, 8, 9.0])), "strictly increasing"),
+        (dict(x=-0.1), "positive"),
+        (dict(order=4), "orders are integers 0 to 3"),
+        (dict(order=[]), "order is empty"),
+        (dict(flag_ends=0.5), "flag_ends"),
+    ],
+)
+def test_bad_input(kwargs, match):
+    f = np.ones((3, 10))
+    with pytest.raises(ValueError, match=match):
+        derivative(f, **{"axis": 1, **kwargs})
+
+
+def test_bad_values():
+    with pytest.raises(ValueError, match="NaN"):
+        derivative(np.array([[1.0, np.nan, 2.0, 3.0, 4.0]]), axis=1)
+    with pytest.raises(ValueError, match="at least 4 samples"):
+        derivative(np.ones((5, 3)), axis=1)
+    with pytest.raises(ValueError, match="scalar"):
+        derivative(np.float64(1.0))

@@ -1,0 +1,93 @@
+"""sph3learn.xarray: DataArray in, the same DataArray out (coords, dims, name, attrs)."""
+
+import numpy as np
+import pytest
+
+xr = pytest.importorskip("xarray")
+import sph3learn.xarray as sx  # noqa: E402  (registers the da.sph3 accessor)
+from sph3learn.fields import derivative  # noqa: E402
+
+
+def field():
+    t = np.linspace(0.0, 1.0, 5)
+    x = np.sort(np.random.default_rng(0).uniform(0.0, 2.0, 40))
+    z = np.array([10.0, 20.0, 30.0])
+    T, X, Z = np.meshgrid(t, x, z, indexing="ij")
+    values = (1 + T) * X**3 - Z * X**2 + T * Z
+    da = xr.DataArray(
+        values,
+        dims=("t", "x", "z"),
+        coords={"t": t, "x": x, "z": z, "label": ("z", ["a", "b", "c"])},
+        name="height",
+        attrs={"units": "m", "long_name": "film height", "source": "test"},
+    )
+    da["x"].attrs["units"] = "cm"
+    return da, (1 + T) * 6.0
+
+
+def test_round_trip_keeps_coords_dims_name_and_attrs():
+    da, truth = field()
+    out = sx.third_derivative(da, "x", h=0.6, degree=5)
+    assert out.dims == da.dims and out.name == "height"
+    for name, coord in da.coords.items():
+        np.testing.assert_array_equal(out.coords[name].values, coord.values)
+    assert out.coords["x"].attrs == {"units": "cm"}
+    assert out.attrs["units"] == "m / cm^3"
+    assert out.attrs["long_name"] == "d^3(film height)/dx^3"
+    assert out.attrs["source"] == "test"
+    assert da.attrs["units"] == "m"  # the input is untouched
+    np.testing.assert_allclose(out.values, truth, atol=1e-8)
+
+
+def test_accessor_and_lower_orders_match_fields():
+    da, _ = field()
+    first = da.sph3.derivative("x", order=1, h=0.6, degree=5)
+    ref = derivative(da.values, axis=1, x=da.x.values, order=1, h=0.6, degree=5)
+    np.testing.assert_allclose(first.values, ref, rtol=0, atol=0)
+    assert first.attrs["units"] == "m / cm"
+    third = da.sph3.third_derivative("x", h=0.6, degree=5)
+    np.testing.assert_array_equal(third.values, sx.third_derivative(da, "x", h=0.6, degree=5))
+
+
+def test_dimension_order_is_kept_when_dim_is_not_last():
+    da, truth = field()
+    out = sx.third_derivative(da.transpose("x", "z", "t"), "x", h=0.6, degree=5)
+    assert out.dims == ("x", "z", "t")
+    np.testing.assert_allclose(out.transpose("t", "x", "z").values, truth, atol=1e-8)
+
+
+def test_dask_backed_array_is_lazy_and_equal():
+    pytest.importorskip("dask")
+    da, truth = field()
+    lazy = da.chunk({"t": 2, "z": 1})
+    out = sx.third_derivative(lazy, "x", h=0.6, degree=5)
+    assert out.chunks is not None  # nothing computed yet
+    np.testing.assert_allclose(out.compute().values, truth, atol=1e-8)
+    with pytest.raises(ValueError, match="rechunk"):
+        sx.third_derivative(da.chunk({"x": 10}), "x")
+
+
+def test_no_coordinate_means_unit_spacing_and_units_kept():
+    da = xr.DataArray(np.arange(20.0) ** 3, dims="i", attrs={"units": "K"})
+    out = sx.third_derivative(da, "i", h=4, degree=5)
+    np.testing.assert_allclose(out.values, 6.0, atol=1e-8)
+    assert out.attrs["units"] == "K"
+
+
+def test_datetime_coordinate_is_seconds():
+    t = np.datetime64("2024-01-01") + np.arange(30) * np.timedelta64(2, "s")
+    secs = 2.0 * np.arange(30)
+    da = xr.DataArray(secs**3, dims="time", coords={"time": t}, attrs={"units": "m"})
+    out = sx.third_derivative(da, "time", h=10.0, degree=5)
+    np.testing.assert_allclose(out.values, 6.0, atol=1e-7)
+    assert out.attrs["units"] == "m / s^3"
+
+
+def test_bad_input():
+    da, _ = field()
+    with pytest.raises(ValueError, match="not in the DataArray"):
+        sx.third_derivative(da, "y")
+    with pytest.raises(ValueError, match="numeric or datetime"):
+        sx.third_derivative(da.assign_coords(x=[str(v) for v in da.x.values]), "x")
+    with pytest.raises(ValueError, match="DataArray"):
+        sx.third_derivative(da.values, "x")
