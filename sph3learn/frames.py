@@ -1,4 +1,4 @@
-"""pandas face: :func:`third_derivative` of a Series, of each column of a DataFrame, or of each group.
+"""pandas face: :func:`third_derivative` of a Series, of DataFrame columns, or of each group.
 
 The coordinate is the index (numeric, or datetime/timedelta converted to a time
 unit) or an explicit ``x``.  Each column (and each group of a groupby) is
@@ -17,7 +17,7 @@ import re
 import warnings
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -199,6 +199,8 @@ class _Unit:
     x: FloatArray
     y: FloatArray
     fast: bool
+    names: tuple[str, ...] = ()
+    """How an error names each member (empty: a lone series, not named)."""
 
 
 @dataclass
@@ -210,8 +212,6 @@ class _Done:
     info: list[dict[str, Any]] = field(default_factory=list)
     in_zone: int = 0
     warned: list[tuple[type[Warning], str]] = field(default_factory=list)
-    error: tuple[int, str] | None = None
-    """``(member, message)`` of the ``ValueError`` that stopped the unit."""
 
 
 class _MemberError(Exception):
@@ -238,7 +238,10 @@ def _fit_unit(
                 V.check_scales(unit.x[:, None], unit.y[:, m], h, degree, "x")  # as fit does
             except ValueError as exc:
                 raise _MemberError(m, exc) from exc
-        W = _cached_weights(unit.x, h, degree, params["window"])
+        try:
+            W = _cached_weights(unit.x, h, degree, params["window"])
+        except ValueError as exc:  # of the shared x: named by the first series at it
+            raise _MemberError(0, exc) from exc
         entry = {"h": h, "degree": degree, "noise_std": None, "end_zone": None}
         return _Done(values=W.apply(unit.y), info=[dict(entry) for _ in range(unit.y.shape[1])])
     x, n = unit.x, len(unit.x)
@@ -279,8 +282,9 @@ def _fit_units(
     """Fit ``units`` one after another (in a worker process, or in the caller's).
 
     Each unit's warnings are recorded, not shown, for the caller to show once
-    for all series; a ``ValueError`` stops the batch and is returned with the
-    member it belongs to.  ``report(i, fraction)``: progress within unit ``i``.
+    for all series.  A ``ValueError`` of a series is raised with the series'
+    name in front (in a worker, joblib raises it in the caller and stops the
+    other batches).  ``report(i, fraction)``: progress within unit ``i``.
     """
     est = ThirdDerivativeEstimator(**params)
     done: list[_Done] = []
@@ -291,11 +295,12 @@ def _fit_units(
             try:
                 res = _fit_unit(unit, est, params, bands, level, step)
             except _MemberError as err:
-                res = _Done(error=(err.member, str(err)))
+                message = str(err)
+                if unit.names:
+                    message = f"{unit.names[err.member]}: {message}"
+                raise ValueError(message) from err.__cause__
         res.warned = [(w.category, str(w.message)) for w in caught]
         done.append(res)
-        if res.error is not None:
-            break
         if step is not None:
             step(1.0)
     return done
@@ -413,6 +418,11 @@ def _derivatives(
             members.append([(s, rows, col)])
     for u, xs, ys in stacks.values():
         units[u] = _Unit(xs, np.column_stack(ys), True)
+    if len(series) > 1:
+        units = [
+            replace(unit, names=tuple(series[s][0] for s, _, _ in members[u]))
+            for u, unit in enumerate(units)
+        ]
     costs = [len(unit.x) for unit in units]
     starts = np.cumsum([0, *costs])
     total = max(int(starts[-1]), 1)
@@ -425,11 +435,6 @@ def _derivatives(
         nonlocal in_zone
         first = members[u][0][0]
         records.extend((first, category, message) for category, message in res.warned)
-        if res.error is not None:
-            member, message = res.error
-            name = names[members[u][member][0]]
-            _show_warnings(records, names, noun, stacklevel + 2)
-            raise ValueError(f"{name}: {message}" if len(series) > 1 else message)
         assert res.values is not None
         for i, (s, rows, col) in enumerate(members[u]):
             out[rows, col] = res.values[:, i] if units[u].fast else res.values
@@ -444,14 +449,11 @@ def _derivatives(
         batches = _split(costs, min(len(units), workers * CHUNKS_PER_WORKER))
         run = Parallel(n_jobs=workers, prefer="processes", return_as="generator")
         results = run(delayed(_fit_units)(units[lo:hi], params, bands, level) for lo, hi in batches)
-        try:
-            for (lo, hi), part in zip(batches, results):
-                for u, res in enumerate(part, start=lo):
-                    take(u, res)
-                if progress is not None:
-                    progress(float(starts[hi]) / total)
-        finally:
-            results.close()
+        for (lo, hi), part in zip(batches, results):
+            for u, res in enumerate(part, start=lo):
+                take(u, res)
+            if progress is not None:
+                progress(float(starts[hi]) / total)
     else:
 
         def report(u: int, fraction: float) -> None:

@@ -1,0 +1,202 @@
+"""Many series (issue 15, item 5): groupby, n_jobs across series, progress, warnings once."""
+
+import io
+import sys
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sph3learn import Sph3learnWarning, third_derivative
+from sph3learn import progress as progress_module
+from sph3learn.frames import derivative_columns, weight_matrix
+
+
+def trajectories(groups=8, n=60, seed=0, shuffle=True, shared_x=False, duplicates=False):
+    """Noisy sin trajectories with their own irregular x, keys out of order, rows shuffled."""
+    rng = np.random.default_rng(seed)
+    keys = [f"g{k}" for k in rng.permutation(groups)]  # unsorted group keys
+    grid = np.linspace(0.0, 6.0, n)
+    parts = []
+    for j, key in enumerate(keys):
+        t = grid if shared_x else np.sort(rng.uniform(0.0, 6.0, n))
+        if duplicates:
+            t = np.r_[t[:-2], t[-4:-2]]  # two repeated positions
+        pos = (1 + j) * np.sin(t) + 1e-3 * rng.standard_normal(n)
+        parts.append(pd.DataFrame({"traj": key, "t": t, "pos": pos, "vel": np.cos(t) * (1 + j)}))
+    df = pd.concat(parts, ignore_index=True)
+    if shuffle:
+        df = df.sample(frac=1.0, random_state=seed)
+    return df.set_axis(pd.Index(1000 + np.arange(len(df)) * 3, name="row"))
+
+
+def quiet(func, *args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        return func(*args, **kwargs)
+
+
+def test_groupby_n_jobs_2_equals_serial_and_each_group_alone():
+    df = trajectories(groups=8)
+    gb = df.groupby("traj")["pos"]
+    serial = quiet(third_derivative, gb, x="t")
+    parallel = quiet(third_derivative, gb, x="t", n_jobs=2)
+    scale = float(np.abs(serial).max())
+    assert scale > 0.5  # f''' of k sin(t) is of order k
+    np.testing.assert_allclose(parallel.to_numpy(), serial.to_numpy(), rtol=1e-12, atol=1e-12)
+    assert parallel.index.equals(df.index) and parallel.name == "pos"
+    assert parallel.attrs["sph3learn"] == serial.attrs["sph3learn"]
+    for key, part in df.groupby("traj"):  # each group as third_derivative fits it alone
+        alone = quiet(third_derivative, pd.Series(part["pos"].to_numpy(), index=part["t"]))
+        mine = parallel.loc[part.index].to_numpy()
+        np.testing.assert_allclose(mine, alone.to_numpy(), rtol=1e-12)
+        assert parallel.attrs["sph3learn"][key]["pos"]["h"] == alone.attrs["sph3learn"][0]["h"]
+
+
+def test_bands_and_data_frame_columns_with_n_jobs_2():
+    df = trajectories(groups=3, n=50)
+    gb = df.groupby("traj")[["t", "pos", "vel"]]
+    d3, std = quiet(third_derivative, gb, x="t", return_std=True, n_jobs=2)
+    ref, ref_std = quiet(third_derivative, gb, x="t", return_std=True)
+    assert list(d3.columns) == ["pos", "vel"] and d3.index.equals(df.index)
+    np.testing.assert_allclose(d3.to_numpy(), ref.to_numpy(), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(std.to_numpy(), ref_std.to_numpy(), rtol=1e-12)
+    assert np.all(std["pos"] > 1e-4) and np.all(std["vel"] < 1e-6)  # vel is noise-free
+    wide = pd.DataFrame(np.sin(np.linspace(0, 6, 80))[:, None] * np.arange(1.0, 5.0))
+    wide.index = np.linspace(0, 6, 80)
+    cols = quiet(third_derivative, wide, n_jobs=2)
+    ref = quiet(third_derivative, wide)
+    np.testing.assert_allclose(cols.to_numpy(), ref.to_numpy(), rtol=1e-12)
+    assert set(cols.attrs["sph3learn"]) == {0, 1, 2, 3}
+
+
+def test_rows_aligned_with_shuffled_rows_and_unsorted_groups():
+    df = trajectories(groups=4, n=40, seed=3)
+    keys = df["traj"].unique()
+    assert list(keys) != sorted(keys) and not df["t"].is_monotonic_increasing
+    # exact cubics of different size per group: f''' = 6 * scale, fixed setting
+    scale = {key: float(k + 1) for k, key in enumerate(sorted(keys))}
+    df["pos"] = df["traj"].map(scale) * df["t"] ** 3
+    out = third_derivative(df.groupby("traj")["pos"], x="t", h=3.0, degree=4, n_jobs=2)
+    np.testing.assert_allclose(out.to_numpy(), 6.0 * df["traj"].map(scale).to_numpy(), rtol=1e-8)
+    # x as a positional array, and the index as x, give the same
+    by_array = third_derivative(df.groupby("traj")["pos"], x=df["t"].to_numpy(), h=3.0, degree=4)
+    by_index = third_derivative(df.set_index("t").groupby("traj")["pos"], h=3.0, degree=4)
+    np.testing.assert_allclose(by_array.to_numpy(), out.to_numpy(), rtol=1e-12)
+    np.testing.assert_allclose(by_index.to_numpy(), out.to_numpy(), rtol=1e-12)
+
+
+def test_equal_x_groups_share_the_fast_path_weights():
+    df = trajectories(groups=5, n=40, shared_x=True, seed=1)
+    out = third_derivative(df.groupby("traj")["pos"], x="t", h=1.5, degree=6)
+    grid = np.linspace(0.0, 6.0, 40)
+    W = weight_matrix(grid, grid, h=1.5, degree=6)
+    for key, part in df.groupby("traj"):
+        order = np.argsort(part["t"].to_numpy())
+        expected = W @ part["pos"].to_numpy()[order]
+        np.testing.assert_allclose(out.loc[part.index].to_numpy()[order], expected, rtol=1e-10)
+        assert out.attrs["sph3learn"][key]["pos"] == {
+            "h": 1.5, "degree": 6, "noise_std": None, "end_zone": None,
+        }  # fmt: skip
+
+
+def test_nan_key_rows_are_nan_and_nan_policy_names_the_group():
+    df = trajectories(groups=3, n=30, seed=2)
+    key = df["traj"].where(df["t"] > 0.3)  # NaN key: outside every group, as transform
+    out = third_derivative(df.groupby(key)["pos"], x=df["t"], h=3.0, degree=4)
+    assert np.isnan(out[key.isna()]).all() and np.isfinite(out[key.notna()]).all()
+    assert key.isna().sum() > 0
+    df.loc[df.index[5], "pos"] = np.nan
+    name = df.loc[df.index[5], "traj"]
+    with pytest.raises(ValueError, match=rf"group '{name}' contains NaN \(first at row 5\)"):
+        third_derivative(df.groupby("traj")["pos"], x="t", h=3.0, degree=4)
+    omit = third_derivative(df.groupby("traj")["pos"], x="t", h=3.0, degree=4, nan_policy="omit")
+    assert np.isnan(omit.iloc[5]) and int(np.isnan(omit).sum()) == 1
+
+
+def test_too_few_points_in_a_group_is_a_value_error_naming_it():
+    df = trajectories(groups=3, n=40)
+    tiny = pd.DataFrame({"traj": "tiny", "t": [0.0, 1.0, 2.0, 2.0], "pos": [0.0, 1.0, 8.0, 8.0]})
+    bad = pd.concat([df, tiny], ignore_index=True)
+    with pytest.raises(ValueError, match="group 'tiny' has 3 distinct x value"):
+        third_derivative(bad.groupby("traj")["pos"], x="t", n_jobs=2)
+    five = pd.DataFrame({"traj": "five", "t": np.arange(5.0), "pos": np.arange(5.0) ** 3})
+    bad = pd.concat([df, five], ignore_index=True)
+    for jobs in (1, 2):  # the estimator's own message, prefixed with the group
+        with pytest.raises(ValueError, match=r"group 'five': .*7 distinct x values, got 5"):
+            third_derivative(bad.groupby("traj")["pos"], x="t", h=2.0, degree=6, n_jobs=jobs)
+
+
+def test_x_label_errors_and_type_errors():
+    df = trajectories(groups=2, n=30)
+    series = df.set_index("traj")["pos"]
+    no_column = r"x='t' is a single value, but no column 't'.*x=df\['t'\]"
+    with pytest.raises(ValueError, match=no_column):
+        third_derivative(series.groupby(level=0), x="t")
+    with pytest.raises(ValueError, match="the grouped data have 60 rows but x has 5"):
+        third_derivative(df.groupby("traj")["pos"], x=np.arange(5.0))
+    with pytest.raises(ValueError, match="n_jobs must be None or a non-zero integer, got 0"):
+        third_derivative(df.groupby("traj")["pos"], x="t", n_jobs=0)
+    with pytest.raises(ValueError, match="progress must be None, True or False"):
+        third_derivative(df.groupby("traj")["pos"], x="t", progress="yes")
+
+
+@pytest.fixture
+def no_delay(monkeypatch):
+    monkeypatch.setattr(progress_module, "DELAY", 0.0)
+
+
+class Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+@pytest.mark.parametrize("use_tqdm", [False, True])
+def test_progress_only_when_enabled_or_on_a_terminal(no_delay, monkeypatch, use_tqdm):
+    if use_tqdm:
+        pytest.importorskip("tqdm")
+    monkeypatch.setattr(progress_module, "USE_TQDM", use_tqdm)
+    df = trajectories(groups=4, n=30)
+    gb = df.groupby("traj")["pos"]
+    shown = {}
+    for setting, stream in [(None, io.StringIO()), (False, Terminal()), (None, Terminal())]:
+        monkeypatch.setattr(sys, "stderr", stream)
+        third_derivative(gb, x="t", h=3.0, degree=4, progress=setting)
+        shown[setting, type(stream).__name__] = stream.getvalue()
+    for jobs in (1, 2):
+        stream = io.StringIO()
+        monkeypatch.setattr(sys, "stderr", stream)
+        third_derivative(gb, x="t", h=3.0, degree=4, progress=True, n_jobs=jobs)
+        shown[True, jobs] = stream.getvalue()
+    monkeypatch.undo()
+    assert shown[None, "StringIO"] == "" and shown[False, "Terminal"] == ""
+    for text in (shown[None, "Terminal"], shown[True, 1], shown[True, 2]):
+        assert "100%" in text and "4/4" in text.replace(" ", "")
+
+
+def test_progress_reaches_one_in_order_for_derivative_columns():
+    x = np.linspace(0, 6, 50)
+    Y = np.column_stack([np.sin(x) * k for k in range(1, 5)])
+    seen = []
+    out, info, _ = quiet(derivative_columns, x, Y, list("abcd"), progress=seen.append, workers=2)
+    assert seen == sorted(seen) and seen[-1] == 1.0 and 2 <= len(seen) <= 4 * 4
+    ref, _, _ = quiet(derivative_columns, x, Y, list("abcd"))
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_warnings_from_workers_reach_the_caller_once(jobs):
+    df = trajectories(groups=6, n=40, duplicates=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = third_derivative(df.groupby("traj")["pos"], x="t", n_jobs=jobs)
+    assert np.isfinite(out).all()
+    messages = [str(w.message) for w in caught if issubclass(w.category, Sph3learnWarning)]
+    assert len(messages) == len(set(messages)) and 2 <= len(messages) < 6
+    zone = [m for m in messages if "ends' zone" in m]
+    assert len(zone) == 1 and " 6 of 6 series" in zone[0]
+    assert "[group][label]['end_zone']" in zone[0]
+    alike = [m for m in messages if "and 5 more of 6 series]" in m]
+    assert len(alike) == 1  # the duplicated positions of every group, said once
+    assert all(w.filename == __file__ for w in caught)  # pointing at the caller's line
