@@ -77,8 +77,8 @@ class FieldDerivative:
         the sampled lines).
     estimator : ThirdDerivativeEstimator or None
         With ``h="auto"``: the fitted estimator (``h_``, ``degree_``,
-        ``end_zone_`` per fitted column); ``None`` for a fixed ``h``, which is
-        fitted without the estimator's diagnostics.
+        ``end_zone_`` per fitted column); ``None`` for a fixed ``h`` or with
+        ``quiet=True``, fitted without the estimator's diagnostics.
     """
 
     values: FloatArray
@@ -228,6 +228,16 @@ def derivative(
         line's own choice (noise level, ``h(x)`` and degree).
     degree : int or "auto", default="auto"
         Local polynomial degree (3 to 15).
+    sample_lines : int or None, default=16
+        ``h="auto"`` on more lines than this: the automatic choice (noise,
+        ``h(x)``, degree along x) is made on about ``sample_lines`` lines
+        spread evenly over the other axes (one multi-column fit), and every
+        line is then estimated from its own samples with the choice of its
+        nearest sampled line (nearest along every other axis), lines that
+        share a choice sharing its weights.  It assumes neighbouring lines of
+        the field are alike, as they are in a smooth field.  ``None``: every
+        line its own choice (one multi-column fit too, but the choice costs
+        about as much per line as a single-series fit).
     flag_ends : float or None, default=None
         ``k``: estimates whose standard error exceeds ``k`` times the median
         standard error of their line (and order), in the runs connected to
@@ -239,9 +249,10 @@ def derivative(
         Return a :class:`FieldDerivative` (values, std, flags, estimator)
         instead of the values alone.
     quiet : bool, default=False
-        Silence the estimator's :class:`~sph3learn.exceptions.Sph3learnWarning`
-        (per-line diagnostics such as an under-resolved line or clipped
-        outliers).
+        Fit the scheme without the estimator's fit diagnostics and silence its
+        :class:`~sph3learn.exceptions.Sph3learnWarning` (per-line notices such
+        as an under-resolved line, clipped outliers, the ends' zone); the
+        estimates are the same.
     **params
         Other :class:`~sph3learn.estimator.ThirdDerivativeEstimator`
         parameters (``window``, ``rtol``, ``adapt``, ``outliers``, ``n_jobs``).
@@ -308,11 +319,12 @@ def derivative(
     with warnings.catch_warnings():
         if quiet:
             warnings.simplefilter("ignore", Sph3learnWarning)
-        if h == "auto":
-            est.fit(coords, columns if sampled is None else columns[:, sampled[0]])
+        fitted = columns if sampled is None else columns[:, sampled[0]]
+        if h == "auto" and not quiet:
+            est.fit(coords, fitted)
             scheme = est.scheme_
-        else:  # a fixed setting: the scheme alone, without the estimator's fit diagnostics
-            scheme = _fit_fixed(est, coords, columns)
+        else:  # the scheme alone, without the estimator's fit diagnostics (warnings)
+            scheme = _fit_fixed(est, coords, fitted)
             est = None
     if not _local(scheme):
         raise ValueError(f"derivative needs scheme='corrected', got {params.get('scheme')!r}")
@@ -322,7 +334,7 @@ def derivative(
     if sampled is None:
         out, std = _evaluate(scheme, q, alphas, need, coords)
     else:
-        out, std = _evaluate_sampled(scheme, columns, sampled[1], q, alphas, need)
+        out, std = _evaluate_sampled(scheme, columns, sampled[1], q, alphas, need, return_std)
     flagged = np.zeros(out.shape, dtype=bool)
     if flag_ends is not None:
         flagged = end_flags(std, float(flag_ends), axis=0)
@@ -449,12 +461,14 @@ def _evaluate_sampled(
     q: FloatArray,
     alphas: NDArray[np.intp],
     need: bool,
+    scaled: bool = True,
 ) -> tuple[FloatArray, FloatArray]:
     """Every line evaluated with its nearest sampled line's setting, on its own samples.
 
     Lines whose nearest samples share one fitted scheme are evaluated together
     (one set of weights).  Standard errors use each line's own noise level
-    (:func:`sph3learn.schemes.corrected.estimate_noise`), constant along the line.
+    (:func:`sph3learn.schemes.corrected.estimate_noise`), constant along the line;
+    without ``scaled`` the weight norms alone (all :func:`end_flags` needs).
     """
     from .particles import ParticleSet
     from .schemes.corrected import estimate_noise
@@ -474,6 +488,8 @@ def _evaluate_sampled(
             norm[:, :, lines] = w if w.ndim == 3 else w[:, :, None]
     if norm is None:
         return out, np.zeros_like(out)
+    if not scaled:  # flags only: std / median(std) along a line is norm / median(norm)
+        return out, norm
     sigma = estimate_noise(ParticleSet(q, columns), scheme.window)
     return out, norm * sigma[None, None, :]
 
