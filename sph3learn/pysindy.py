@@ -24,16 +24,28 @@ Needs the optional ``pysindy`` extra (``pip install "sph3learn[pysindy]"``).
 
 Examples
 --------
->>> import numpy as np, pysindy as ps                      # doctest: +SKIP
->>> from sph3learn.pysindy import SPHDerivative, drop_nan_rows
->>> lib = ps.PDELibrary(function_library=ps.PolynomialLibrary(degree=2, include_bias=False),
-...                     derivative_order=3, spatial_grid=x, include_bias=True,
-...                     differentiation_method=SPHDerivative, diff_kwargs={"flag_ends": 10})
->>> model = ps.SINDy(feature_library=lib,
-...                  optimizer=drop_nan_rows(ps.STLSQ(threshold=5, alpha=1e-5,
-...                                                   normalize_columns=True)),
-...                  differentiation_method=SPHDerivative(axis=-2, flag_ends=10))
->>> model.fit(u[:, :, None], t=dt)
+KdV by PDE-FIND (``examples/kdv_pysindy.py``), ``u`` of shape ``(n_x, n_t)``::
+
+    import pysindy as ps
+    from sph3learn.pysindy import SPHDerivative, drop_nan_rows
+
+    lib = ps.PDELibrary(
+        function_library=ps.PolynomialLibrary(degree=2, include_bias=False),
+        derivative_order=3, spatial_grid=x, include_bias=True,
+        differentiation_method=SPHDerivative, diff_kwargs={"flag_ends": 10},
+    )
+    model = ps.SINDy(
+        feature_library=lib,
+        optimizer=drop_nan_rows(ps.STLSQ(threshold=5, alpha=1e-5, normalize_columns=True)),
+        differentiation_method=SPHDerivative(axis=-2, flag_ends=10),
+    )
+    model.fit(u[:, :, None], t=dt)
+
+Or supply the derivatives yourself (any library, e.g. a ``CustomLibrary`` or
+your own least squares): ``sph3learn.fields.derivative(u, axis=0, x=x,
+order=(1, 2, 3))`` gives u_x, u_xx, u_xxx from one fit, and
+``derivative(u, axis=1, x=t, order=1)`` gives u_t; pass u_t to
+``SINDy.fit(..., x_dot=u_t[:, :, None])``.
 """
 
 from __future__ import annotations
