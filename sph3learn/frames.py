@@ -179,10 +179,11 @@ def _fast_path(params: dict[str, Any], x: FloatArray) -> bool:
 BANDS = ("std", "lower", "upper")
 """What :func:`derivative_columns` can add: the standard error of ``predict``
 (``return_std=True``) and the bounds of ``predict_interval``."""
-CHUNKS_PER_WORKER = 4
+CHUNKS_PER_WORKER = 8
 """Batches of series per worker process when the series are spread over processes:
 few enough that dispatch and pickling stay small beside the fits, enough to even
-out series of unequal cost."""
+out series of unequal cost and a core shared with other work, and to report
+progress."""
 MIN_DISTINCT = 4
 """Fewest distinct x in one group: a third derivative needs at least a cubic's four."""
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")

@@ -3,8 +3,8 @@
 Shown only where someone watches: by default (``enabled=None``) when the
 stream is a terminal, and only after :data:`DELAY` seconds, so that short calls
 and non-interactive output (logs, pipes, notebooks' captured stderr) stay
-clean.  ``enabled=True`` forces it (tests, or a log that wants it), ``False``
-silences it.  No numerical import: the command line imports this at start.
+clean.  ``enabled=True`` forces it at once (tests, or a log that wants it),
+``False`` silences it.  No numerical import: the command line imports this at start.
 """
 
 from __future__ import annotations
@@ -199,7 +199,8 @@ def progress_bar(
     stream : file-like, optional
         Default: ``sys.stderr`` at the time of the call.
     delay : float, optional
-        Seconds of work before it appears; default :data:`DELAY`.
+        Seconds of work before it appears; default :data:`DELAY`, or none
+        with ``enabled=True``.
 
     Returns
     -------
@@ -218,7 +219,7 @@ def progress_bar(
     """
     stream = sys.stderr if stream is None else stream
     show = is_interactive(stream) if enabled is None else bool(enabled)
-    wait = DELAY if delay is None else delay
+    wait = (0.0 if enabled else DELAY) if delay is None else delay  # asked for: at once
     if show and _has_tqdm():
         return TqdmBar(stream, True, wait, total, desc, unit)
     return ProgressBar(stream, show, delay=wait, total=total, desc=desc)
