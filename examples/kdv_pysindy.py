@@ -83,8 +83,9 @@ def pde_find(u: np.ndarray, x: np.ndarray, t: np.ndarray, method: str) -> dict:
         derivative_order=3, spatial_grid=x, include_bias=True,
     )  # fmt: skip
     optimizer = ps.STLSQ(threshold=5, alpha=1e-5, normalize_columns=True)
-    if method == "sph3learn":
-        flags = {"flag_ends": 10.0}
+    # "sph3learn": end flags at 10x the median std (dropped rows); "sph3learn, no flags"
+    if method in ("sph3learn", "sph3learn, no flags"):
+        flags = {"flag_ends": 10.0 if method == "sph3learn" else None}
         lib = ps.PDELibrary(**library, differentiation_method=SPHDerivative, diff_kwargs=flags)
         model = ps.SINDy(
             feature_library=lib, optimizer=drop_nan_rows(optimizer),
