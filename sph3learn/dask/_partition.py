@@ -184,6 +184,8 @@ class PartitionWindows(SortedWindows):
     def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
         """The anchors' fits (as the base class, with the whole data's cap), checked."""
         x, p = self.x, points[:, 0]
+        if len(p) == 0:  # a partition's queries all on the grid filter: no anchor needed
+            return
         h = np.minimum(self.half_widths(p), 0.5 * self._span)
         lo = np.searchsorted(x, p - TAPER * h)
         hi = np.searchsorted(x, p + TAPER * h, "right")

@@ -345,8 +345,10 @@ def fit_predict_frame(df: Any, coords: list[str], values: str | list[str], **kwa
     """
     import dask.dataframe as dd
 
-    X = df[list(coords)].to_dask_array(lengths=True)
-    y = df[values].to_dask_array(lengths=True)
+    names = [values] if isinstance(values, str) else list(values)
+    both = df[list(coords) + names].to_dask_array(lengths=True)
+    X = both[:, : len(coords)]
+    y = both[:, len(coords)] if isinstance(values, str) else both[:, len(coords) :]
     out = PointCloudEstimator(**kwargs).fit(X, y).predict()
     if out.ndim == 1:
         return dd.from_dask_array(out, columns=str(values), index=df.index)

@@ -79,8 +79,9 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
     Parameters
     ----------
     array : dask array (or array-like)
-        Samples; every line along ``axis`` is one signal.  NaN samples make
-        the outputs they reach NaN, as :meth:`ThirdDerivativeTransformer.transform`.
+        Samples; every line along ``axis`` is one signal.  NaN samples are an
+        error (raised at compute), or with ``nan_policy="omit"`` make the
+        outputs they reach NaN, as :meth:`ThirdDerivativeTransformer.transform`.
     x : array-like of shape (array.shape[axis],), optional
         Strictly increasing coordinates along ``axis`` (default ``0, 1, 2, ...``).
     axis : int, default=-1
@@ -104,7 +105,7 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
     --------
     >>> import dask.array as da
     >>> xg = np.linspace(0.0, 1.0, 201)
-    >>> a = da.from_array(np.outer([1.0, 2.0], xg**3), chunks=(1, 50))
+    >>> a = da.from_array(np.outer([1.0, 2.0], xg**3), chunks=(1, 67))
     >>> np.round(third_derivative_grid(a, xg, h=0.05, degree=6).compute()[:, [0, 100, 200]], 6)
     array([[ 6.,  6.,  6.],
            [12., 12., 12.]])
@@ -149,6 +150,7 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
             f"array.rechunk({{{axis}: {max(depth, 1)}}}) or larger"
         )
     starts = np.concatenate([[0], np.cumsum(sizes)])
+    omit = tr.nan_policy == "omit"
 
     def block(values: FloatArray, block_info: Any = None) -> FloatArray:
         i = block_info[0]["chunk-location"][axis]
@@ -157,6 +159,11 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
         g1 = g0 + values.shape[axis]
         lines = np.moveaxis(values, axis, 0).reshape(g1 - g0, -1)
         nan = np.isnan(lines)
+        if nan.any() and not omit:
+            raise ValueError(
+                "the array contains NaN; fill it, or pass nan_policy='omit' to mark the "
+                "outputs that depend on it as NaN"
+            )
         clean = np.where(nan, 0.0, lines) if nan.any() else lines
         out = _apply_rows(factors, slice(r0, r1), slice(g0, g1), clean)
         if nan.any():
