@@ -292,7 +292,7 @@ def _fit_units(
     for i, unit in enumerate(units):
         step = None if report is None else functools.partial(report, i)
         with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+            warnings.simplefilter("always", Sph3learnWarning)  # others: the usual filters
             try:
                 res = _fit_unit(unit, est, params, bands, level, step)
             except _MemberError as err:
@@ -446,9 +446,13 @@ def _derivatives(
 
     if workers > 1 and len(units) > 1:
         from joblib import Parallel, delayed
+        from joblib.parallel import get_active_backend
 
         batches = _split(costs, min(len(units), workers * CHUNKS_PER_WORKER))
-        run = Parallel(n_jobs=workers, prefer="processes", return_as="generator")
+        backend = get_active_backend(prefer="processes")[0]  # a parallel_config's, or loky
+        # threads would hold the GIL in the fits and share the warnings filters: processes
+        chosen = "loky" if getattr(backend, "uses_threads", False) else None
+        run = Parallel(n_jobs=workers, backend=chosen, prefer="processes", return_as="generator")
         results = run(delayed(_fit_units)(units[lo:hi], params, bands, level) for lo, hi in batches)
         for (lo, hi), part in zip(batches, results):
             for u, res in enumerate(part, start=lo):
@@ -593,8 +597,12 @@ def third_derivative(
         Cores, read as scikit-learn reads ``n_jobs`` (``None``: 1 unless in a
         ``joblib.parallel_config`` context; ``-1``: all).  With several series
         (columns, groups) the series are spread over ``n_jobs`` worker
-        processes (joblib, in a few contiguous batches per worker), each fit
-        on one thread; the result is the serial one.  With a single series it
+        processes (joblib's loky, or the process backend of a
+        ``joblib.parallel_config``; never threads, which the fits' GIL would
+        serialise), in a few contiguous batches per worker, each fit on one
+        thread; the result is the serial one.  The workers start (and import
+        sph3learn) once per session and are reused, so processes pay for
+        work well beyond that start-up (docs/many_series.md).  With a single series it
         is the estimator's ``n_jobs``: threads over the queries of that one
         fit, which pays only for long series
         (:class:`~sph3learn.ThirdDerivativeEstimator`).
