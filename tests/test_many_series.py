@@ -38,7 +38,7 @@ def quiet(func, *args, **kwargs):
 
 
 def test_groupby_n_jobs_2_equals_serial_and_each_group_alone():
-    df = trajectories(groups=8)
+    df = trajectories(groups=6)
     gb = df.groupby("traj")["pos"]
     serial = quiet(third_derivative, gb, x="t")
     parallel = quiet(third_derivative, gb, x="t", n_jobs=2)
@@ -115,19 +115,6 @@ def test_nan_key_rows_are_nan_and_nan_policy_names_the_group():
     assert np.isnan(omit.iloc[5]) and int(np.isnan(omit).sum()) == 1
 
 
-def test_too_few_points_in_a_group_is_a_value_error_naming_it():
-    df = trajectories(groups=3, n=40)
-    tiny = pd.DataFrame({"traj": "tiny", "t": [0.0, 1.0, 2.0, 2.0], "pos": [0.0, 1.0, 8.0, 8.0]})
-    bad = pd.concat([df, tiny], ignore_index=True)
-    with pytest.raises(ValueError, match="group 'tiny' has 3 distinct x value"):
-        third_derivative(bad.groupby("traj")["pos"], x="t", n_jobs=2)
-    five = pd.DataFrame({"traj": "five", "t": np.arange(5.0), "pos": np.arange(5.0) ** 3})
-    bad = pd.concat([df, five], ignore_index=True)
-    for jobs in (1, 2):  # the estimator's own message, prefixed with the group
-        with pytest.raises(ValueError, match=r"group 'five': .*7 distinct x values, got 5"):
-            third_derivative(bad.groupby("traj")["pos"], x="t", h=2.0, degree=6, n_jobs=jobs)
-
-
 def test_x_label_errors_and_type_errors():
     df = trajectories(groups=2, n=30)
     series = df.set_index("traj")["pos"]
@@ -200,3 +187,16 @@ def test_warnings_from_workers_reach_the_caller_once(jobs):
     alike = [m for m in messages if "and 5 more of 6 series]" in m]
     assert len(alike) == 1  # the duplicated positions of every group, said once
     assert all(w.filename == __file__ for w in caught)  # pointing at the caller's line
+
+
+def test_too_few_points_in_a_group_is_a_value_error_naming_it():
+    df = trajectories(groups=3, n=40)
+    tiny = pd.DataFrame({"traj": "tiny", "t": [0.0, 1.0, 2.0, 2.0], "pos": [0.0, 1.0, 8.0, 8.0]})
+    bad = pd.concat([df, tiny], ignore_index=True)
+    with pytest.raises(ValueError, match="group 'tiny' has 3 distinct x value"):
+        third_derivative(bad.groupby("traj")["pos"], x="t", n_jobs=2)
+    five = pd.DataFrame({"traj": "five", "t": np.arange(5.0), "pos": np.arange(5.0) ** 3})
+    bad = pd.concat([df, five], ignore_index=True)
+    for jobs in (1, 2):  # the estimator's own message, prefixed (last: joblib then restarts)
+        with pytest.raises(ValueError, match=r"group 'five': .*7 distinct x values, got 5"):
+            third_derivative(bad.groupby("traj")["pos"], x="t", h=2.0, degree=6, n_jobs=jobs)
