@@ -11,12 +11,14 @@ x in [-30, 30), t in [0, 20]):
    (every line its own choice);
 3. PDE-FIND (PySINDy's KdV setting) with each differentiation method at noise
    0, 0.1% and 1% of std(u): coefficients and wall time of ``SINDy.fit``;
-4. the xarray round trip.
+4. the xarray round trip;
+5. (``--sections 5``) PDE-FIND with sph3learn at ``sample_lines`` 4 to 32,
+   with and without end flags.
 
 Times are the fastest of ``--repeats`` runs, methods interleaved (the machine
 is shared: load only adds time).  Prints Markdown tables.
 
-Run:  python benchmarks/pde_fields.py [--repeats 5] [--skip-every-line]
+Run:  python benchmarks/pde_fields.py [--repeats 5] [--skip-every-line] [--sections 1234]
 """
 
 from __future__ import annotations
@@ -77,7 +79,6 @@ def fixed_h(kdv, repeats: int) -> None:
         "findiff acc=4": lambda: (Diff(0, dx, acc=4) ** 3)(u),
         "findiff acc=6": lambda: (Diff(0, dx, acc=6) ** 3)(u),
         "pysindy FiniteDifference(d=3)": lambda: fd3._differentiate(u, x),
-        "sph3learn h=4dx degree 8, cold": cold,
         "sph3learn h=4dx degree 8, warm": lambda: derivative(u, axis=0, x=x, h=4 * dx, degree=8),
         "sph3learn h=4dx degree 8, u_x, u_xx, u_xxx": lambda: derivative(
             u, axis=0, x=x, h=4 * dx, degree=8, order=(1, 2, 3)
@@ -86,7 +87,8 @@ def fixed_h(kdv, repeats: int) -> None:
             (Diff(0, dx, acc=6) ** k)(u) for k in (1, 2, 3)
         ],
     }
-    res = timed(fns, repeats)
+    res = timed({"sph3learn h=4dx degree 8, cold (weights built)": cold}, repeats)
+    res.update(timed(fns, repeats))  # after: the operators stay cached
     base = res["findiff acc=6"][0]
     print("\n### 1. One axis of the 512 x 201 field at a fixed h (exact data)\n")
     print("| method | time (ms) | / findiff acc=6 | max error of u_xxx / max |u_xxx| |")
@@ -159,6 +161,35 @@ def pde_find(kdv, repeats: int) -> None:
             )
 
 
+def sampling(kdv, repeats: int) -> None:
+    x, t = kdv.grid()
+    exact = kdv.two_soliton(x, t)
+    print("\n### 5. PDE-FIND with sph3learn: lines the choice is made on (``sample_lines``)\n")
+    print("| noise | sample_lines | flags | u u_x | u_xxx | max rel. error | spurious | "
+          "SINDy.fit (s) |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    for level in (1e-3, 1e-2):
+        u = kdv.noisy(exact["u"], level)
+        kdv.pde_find(u, x, t, "FiniteDifference")  # warm: imports, caches
+        kdv.pde_find(u, x, t, "sph3learn", sample_lines=4)
+        fns = {"FiniteDifference": lambda u=u: kdv.pde_find(u, x, t, "FiniteDifference")}
+        for lines in (4, 8, 16, 32):
+            for method in ("sph3learn", "sph3learn, no flags"):
+                fns[f"{lines}|{method}"] = lambda u=u, m=method, s=lines: kdv.pde_find(
+                    u, x, t, m, sample_lines=s
+                )
+        res = timed(fns, repeats)
+        fd = res.pop("FiniteDifference")[0]
+        for name, (sec, out) in res.items():
+            lines, method = name.split("|")
+            e1, e3, extra = kdv.verdict(out["coef"])
+            print(
+                f"| {level:.1%} | {lines} | {'no' if 'no flags' in method else 'k = 10'} | "
+                f"{out['coef'].get('uu_1', 0.0):.4f} | {out['coef'].get('u_111', 0.0):.4f} | "
+                f"{max(e1, e3):.2%} | {len(extra)} | {sec:.3f} ({sec / fd:.1f}x FD) |"
+            )
+
+
 def xarray_round_trip() -> None:
     import xarray as xr
 
@@ -191,13 +222,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--skip-every-line", action="store_true")
+    parser.add_argument("--sections", default="1234", help="sections to run, e.g. 135")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     kdv = load_example()
-    fixed_h(kdv, args.repeats)
-    defaults(kdv, args.repeats, not args.skip_every_line)
-    pde_find(kdv, max(1, args.repeats // 2 + 1))
-    xarray_round_trip()
+    if "1" in args.sections:
+        fixed_h(kdv, args.repeats)
+    if "2" in args.sections:
+        defaults(kdv, args.repeats, not args.skip_every_line)
+    if "3" in args.sections:
+        pde_find(kdv, max(1, args.repeats // 2 + 1))
+    if "4" in args.sections:
+        xarray_round_trip()
+    if "5" in args.sections:
+        sampling(kdv, max(1, args.repeats // 2))
 
 
 if __name__ == "__main__":

@@ -68,8 +68,12 @@ def noisy(u: np.ndarray, level: float, seed: int = 0) -> np.ndarray:
     return u + level * np.std(u) * np.random.default_rng(seed).standard_normal(u.shape)
 
 
-def pde_find(u: np.ndarray, x: np.ndarray, t: np.ndarray, method: str) -> dict:
+def pde_find(
+    u: np.ndarray, x: np.ndarray, t: np.ndarray, method: str, sample_lines: int | None = 16
+) -> dict:
     """PySINDy's KdV PDE-FIND on ``u (n_x, n_t)`` with one differentiation method.
+
+    ``sample_lines`` is sph3learn's (:func:`sph3learn.fields.derivative`).
 
     Returns the coefficients by term name, the wall time of ``SINDy.fit``
     (differentiation included) and the number of samples fitted.
@@ -85,7 +89,10 @@ def pde_find(u: np.ndarray, x: np.ndarray, t: np.ndarray, method: str) -> dict:
     optimizer = ps.STLSQ(threshold=5, alpha=1e-5, normalize_columns=True)
     # "sph3learn": end flags at 10x the median std (dropped rows); "sph3learn, no flags"
     if method in ("sph3learn", "sph3learn, no flags"):
-        flags = {"flag_ends": 10.0 if method == "sph3learn" else None}
+        flags = {
+            "flag_ends": 10.0 if method == "sph3learn" else None,
+            "sample_lines": sample_lines,
+        }
         lib = ps.PDELibrary(**library, differentiation_method=SPHDerivative, diff_kwargs=flags)
         model = ps.SINDy(
             feature_library=lib, optimizer=drop_nan_rows(optimizer),

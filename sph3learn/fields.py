@@ -54,7 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["FieldDerivative", "coordinates", "derivative", "end_flags"]
+__all__ = ["FieldDerivative", "coordinates", "derivative", "end_flags", "field_derivative"]
 
 
 @dataclass(frozen=True)
@@ -593,3 +593,7 @@ def _apply_operator(
     norm[rows, :, 0] = np.sqrt(np.sum(stencil**2, axis=1))[None, :]
     norm[ends, :, 0] = np.stack([np.sqrt((e.multiply(e)).sum(axis=1)) for e in end_rows], 1)
     return out, norm
+
+
+field_derivative = derivative
+"""The name :func:`derivative` goes by at the package's top level (``sph3learn.field_derivative``)."""
