@@ -596,4 +596,4 @@ def _apply_operator(
 
 
 field_derivative = derivative
-"""The name :func:`derivative` goes by at the package's top level (``sph3learn.field_derivative``)."""
+""":func:`derivative` under its top-level name, ``sph3learn.field_derivative``."""
