@@ -16,7 +16,9 @@ tunes the smoothing length ``h`` (nm) with the number of PLS components.  The
 same search on the raw spectra is the baseline: it fits the training spectra as
 well, but the unseen baseline curvature ruins its predictions.  The CV score
 rises with ``h`` and flattens above about 16 nm: larger windows smooth the
-noise, and PLS, being linear, still separates the bands.
+noise, and PLS, being linear, still separates the bands.  With ``h="auto"`` in
+the pipeline, the search over PLS components makes the automatic choice once
+per fold: the transformer caches it, since it depends on the training rows only.
 
 Run:  python examples/derivative_spectroscopy.py [--quick]
 """
@@ -91,6 +93,22 @@ def main(quick: bool = False) -> float:
     }
     print("CV R^2 by h (best n_components):", ", ".join(f"{h:g}: {v:.4f}" for h, v in by_h.items()))
     assert r2 > 0.99 and r2_raw < 0.9, (r2, r2_raw)
+    # h="auto" inside the search: the transformer's choice depends on the training rows
+    # only, so it is made once per fold and reused for every n_components candidate
+    auto = Pipeline([("d3", ThirdDerivativeTransformer(x=wl)), ("pls", PLSRegression())])
+    start = time.perf_counter()
+    one = ThirdDerivativeTransformer(x=wl).fit(X_train)
+    single = time.perf_counter() - start
+    start = time.perf_counter()
+    auto_search = GridSearchCV(auto, {"pls__n_components": n_comp}, cv=3).fit(X_train, y_train)
+    auto_elapsed = time.perf_counter() - start
+    fits = 3 * len(n_comp) + 1
+    print(
+        f"h='auto' in the pipeline: {fits} fits in {auto_elapsed:.2f} s, against {single:.2f} s "
+        f"for one automatic choice (made once per fold, not per fit); h = {one.h_:.3g} nm, "
+        f"test R^2 = {auto_search.score(X_test, y_test):.4f}"
+    )
+    assert auto_elapsed < 0.5 * fits * single, (auto_elapsed, single)
     save_plot(wl, X_test[:5], search.best_estimator_.named_steps["d3"].transform(X_test[:5]))
     return r2
 

@@ -18,11 +18,13 @@ if TYPE_CHECKING:  # what static tools see; at run time see _LAZY
     from .estimator import ThirdDerivativeEstimator
     from .exceptions import Sph3learnWarning
     from .frames import third_derivative
+    from .model_selection import InterleavedKFold
     from .selection.exact import BandwidthChoice, select_bandwidth
     from .transformer import ThirdDerivativeTransformer
 
 _LAZY: dict[str, str] = {
     "BandwidthChoice": ".selection.exact",
+    "InterleavedKFold": ".model_selection",
     "ThirdDerivativeEstimator": ".estimator",
     "ThirdDerivativeTransformer": ".transformer",
     "Sph3learnWarning": ".exceptions",
@@ -33,6 +35,7 @@ _LAZY: dict[str, str] = {
 
 __all__ = [
     "BandwidthChoice",
+    "InterleavedKFold",
     "Sph3learnWarning",
     "ThirdDerivativeEstimator",
     "ThirdDerivativeTransformer",

@@ -45,29 +45,64 @@ def check_choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
     return value
 
 
+SPAN_UNITS: dict[str, tuple[str, int]] = {
+    **dict.fromkeys(("ns", "nanosecond", "nanoseconds"), ("ns", 1)),
+    **dict.fromkeys(("us", "µs", "microsecond", "microseconds"), ("us", 1)),
+    **dict.fromkeys(("ms", "millisecond", "milliseconds"), ("ms", 1)),
+    **dict.fromkeys(("s", "sec", "secs", "second", "seconds"), ("s", 1)),
+    **dict.fromkeys(("min", "mins", "minute", "minutes", "t"), ("m", 1)),
+    **dict.fromkeys(("h", "hr", "hrs", "hour", "hours"), ("h", 1)),
+    **dict.fromkeys(("d", "day", "days"), ("D", 1)),
+    **dict.fromkeys(("w", "week", "weeks"), ("D", 7)),
+}
+"""Units of a time span's text (case-insensitive), as NumPy units and a multiple."""
+
+_SPAN_PART = re.compile(r"\s*(\d+(?:\.\d*)?|\.\d+)(?:e([+-]?\d+))?\s*([a-zµ]+)", re.I)
+
+
+def parse_time_span(text: str) -> Any:
+    """A time span's text (``"300ms"``, ``"5 min"``, ``"1h30min"``, ``"2.5s"``) as
+    ``numpy.timedelta64`` in ns, or ``None`` when ``text`` is not one.
+
+    Examples
+    --------
+    >>> parse_time_span("1h30min"), parse_time_span("300ms"), parse_time_span("big")
+    (np.timedelta64(5400000000000,'ns'), np.timedelta64(300000000,'ns'), None)
+    """
+    import numpy as np
+
+    total, pos, body = 0.0, 0, text.strip()
+    while pos < len(body):
+        match = _SPAN_PART.match(body, pos)
+        if match is None or match.group(3).lower() not in SPAN_UNITS:
+            return None
+        number = float(match.group(1)) * 10.0 ** int(match.group(2) or 0)
+        unit, multiple = SPAN_UNITS[match.group(3).lower()]
+        total += number * multiple * float(np.timedelta64(1, unit) / np.timedelta64(1, "ns"))
+        pos = match.end()
+    if pos == 0:
+        return None
+    return np.timedelta64(int(round(total)), "ns")
+
+
 def _time_span(h: Any, name: str) -> Any:
     """``h`` as a positive ``numpy.timedelta64`` (ns), or ``None`` when it is not a time span.
 
-    Numbers, and strings that cannot start a time span (``"300ms"``, ``"5 min"``,
-    ``"P1D"``), are answered without importing NumPy or pandas.
+    Numbers, and strings that cannot start a time span, are answered without
+    importing NumPy.
     """
-    if _is_real(h) or (isinstance(h, str) and not re.match(r"\s*(\d|\.\d|P)", h)):
+    if type(h).__name__ == "timedelta64":  # a NumPy integer, so test it first
+        pass
+    elif _is_real(h) or (isinstance(h, str) and not re.match(r"\s*(\d|\.\d)", h)):
         return None
     import datetime
 
     import numpy as np
 
     if isinstance(h, str):
-        import pandas as pd  # a string h other than "auto": read it as a time span
-
-        try:
-            h = pd.Timedelta(h)
-        except (ValueError, TypeError):
-            return None
-    if isinstance(h, datetime.timedelta):  # pandas.Timedelta included
-        import pandas as pd
-
-        h = pd.Timedelta(h).to_timedelta64()
+        h = parse_time_span(h)
+    elif isinstance(h, datetime.timedelta):  # pandas.Timedelta included
+        h = np.timedelta64(h)
     if not isinstance(h, np.timedelta64):
         return None
     if np.isnat(h) or h <= np.timedelta64(0, "ns"):

@@ -197,7 +197,8 @@ def resolve_h(h: Any, unit: str | None, is_time: bool, name: str = "h") -> Any:
         return h
     if not is_time:
         raise ValueError(
-            f"{name}={h!r} is a time span, but x is not time (datetimes, timedeltas or "
+            f"{name} is a time span ({h / np.timedelta64(1, 's'):g} s), but x is not time "
+            "(datetimes, timedeltas or "
             f"periods); pass {name} as a number in x's units"
         )
     return float(h / time_step(unit))

@@ -10,6 +10,7 @@ Every reported attribute (``h_``, ``degree_``, ``bandwidth_``, ...) is read from
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from math import factorial
 from typing import Any
@@ -21,7 +22,9 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
 from ._params import check_params
+from .exceptions import Sph3learnWarning
 from .local.basis import multi_indices
+from .local.gaps import queries_in_gaps, wide_gaps
 from .local.knn import third_order_indices
 from .parallel import resolve_n_jobs
 from .particles import ParticleSet
@@ -256,6 +259,14 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             raise ValueError("df and d2f (for scheme='cspm') are 1-D only")
         alpha = _default_order(params["derivative"], dim)
         particles = ParticleSet(x, values, *extras)
+        if dim == 1 and particles.n < MIN_DISTINCT:
+            raise ValueError(
+                f"too few particles: a third derivative needs at least {MIN_DISTINCT} distinct "
+                "x values; got "
+                f"{particles.n}" + (f" ({len(x)} samples)" if len(x) != particles.n else "")
+            )
+        if particles.n_merged:
+            _warn_duplicates(particles)
         bounds = np.stack([particles.lower, particles.upper])  # the span without a pass over x
         V.check_scales(bounds, particles.f, params["h"], params["degree"])
         scheme = fit_scheme(particles, params, n_jobs)
@@ -264,8 +275,12 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             noisy = params["h"] == "auto" and bool(np.any(scheme.noise_std() > 0))
             diag = diagnose(scheme, noisy)
             warn_fit(diag, float(params["h"]) if params["h"] != "auto" else float("nan"))
+        gaps = wide_gaps(scheme.particles.x1) if dim == 1 else None
+        if gaps is not None and gaps.size:
+            _warn_bridged_gaps(scheme, gaps)
         kind = None if times is None else times.dtype.kind
-        scheme = replace(scheme, frame=QueryFrame(alpha, kind, origin, diag, time_unit=unit))
+        frame = QueryFrame(alpha, kind, origin, diag, time_unit=unit, gaps=gaps)
+        scheme = replace(scheme, frame=frame)
         validate_data(self, X, reset=True, skip_check_array=True)  # feature names
         self.n_features_in_ = dim  # sklearn skips it for 1-D X: never leave a stale one
         self.scheme_ = scheme  # the one swap of fitted state
@@ -415,7 +430,41 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             distances, _ = p.tree.query(q, k=1)
             reach = float(np.min(scheme.h))  # per column: the smallest neighbourhood counts
             V.check_near_particles(np.asarray(distances, dtype=np.float64), reach)
+        else:
+            self._check_gaps(q[:, 0])
         return q
+
+    def _reach(self, q: FloatArray) -> FloatArray | float:
+        """Each 1-D query's window half-width: ``h(q)`` (the smallest column's), or ``h``."""
+        prof = self.h_profile_
+        if prof is None:
+            return float(np.min(self._fitted().h))
+        knots, h = prof
+        h = h.min(axis=1) if h.ndim == 2 else h
+        return np.exp(np.interp(q, knots, np.log(h)))
+
+    def _check_gaps(self, q: FloatArray) -> None:
+        """Refuse 1-D queries with no particle within their window inside a gap of x.
+
+        Gaps are the spacings over :data:`~sph3learn.local.gaps.GAP_RATIO` times the
+        median (found at fit); elsewhere a window too short for its fit is widened.
+        """
+        gaps = self._frame().gaps
+        if gaps is None or not gaps.size:
+            return
+        x = self._fitted().particles.x1
+        inside = queries_in_gaps(x, q, self._reach(q), gaps)
+        if inside.size:
+            first = float(q[inside[0]])
+            right = int(np.searchsorted(x, first))
+            a, b = float(x[right - 1]), float(x[right])
+            reach = self._reach(q[inside[:1]])
+            raise ValueError(
+                f"{inside.size} of {len(q)} queries lie in a gap of the data: x={first:.6g} "
+                f"(query {int(inside[0])}) has no particle within h={float(np.min(reach)):.4g}, "
+                f"inside the gap from {a:.6g} to {b:.6g} (width {b - a:.4g}); sph3learn never "
+                "extrapolates across a gap: drop those queries, or pass a larger h"
+            )
 
     def _time_queries(self, X: Any) -> Any:
         """Datetime or timedelta queries in the fit's seconds; other queries unchanged."""
@@ -562,9 +611,12 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n, d)
-            Held-out positions; those outside the fitted bounding box (in N-D,
-            also those farther than ``h_`` from every particle) are left out of
-            the score, never extrapolated.
+            Held-out positions.  A few outside the fitted bounding box or with
+            no particle within ``h_`` (in a gap; in N-D, farther than ``h_``
+            from every particle) are left out of the score, never extrapolated;
+            more than :data:`SCORE_OUTSIDE_SHARE` of them (contiguous folds,
+            such as ``cv=5`` on sorted x) is a ``ValueError`` that names the fix,
+            :class:`sph3learn.InterleavedKFold`.
         y : array-like of shape (n,) or (n, k)
             Held-out samples of f.
 
@@ -579,7 +631,20 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         target = V.check_values(y, len(q), "y").reshape(len(q), -1)
         inside = np.all((q >= p.lower) & (q <= p.upper), axis=1)
         if p.dim > 1:
-            inside &= p.tree.query(q, k=1)[0] <= float(scheme.h) * (1 + 1e-9)
+            inside &= p.tree.query(q, k=1)[0] <= float(np.min(scheme.h)) * (1 + 1e-9)
+        elif inside.any():
+            holes = wide_gaps(p.x1, SCORE_GAP_RATIO)  # a held-out block leaves such a hole
+            gap = queries_in_gaps(p.x1, q[inside, 0], self._reach(q[inside, 0]), holes)
+            inside[np.flatnonzero(inside)[gap]] = False
+        outside = int(np.sum(~inside))
+        if outside > max(SCORE_OUTSIDE_COUNT, SCORE_OUTSIDE_SHARE * len(q)):
+            raise ValueError(
+                f"score: {outside} of {len(q)} held-out points lie outside the fitted data "
+                f"[{p.lower[0]:.6g}, {p.upper[0]:.6g}] or in a gap of it, where sph3learn does "
+                "not extrapolate. Contiguous folds do this: GridSearchCV's cv=5 is KFold(5) "
+                "without shuffling; pass cv=sph3learn.InterleavedKFold(5) (or "
+                "KFold(5, shuffle=True))"
+            )
         if not inside.any():
             raise ValueError("score: no point of X lies inside the fitted data range")
         q, target = q[inside], target[inside]
@@ -705,6 +770,55 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         tags.target_tags.multi_output = True
         tags.regressor_tags.poor_score = True
         return tags
+
+
+def _warn_bridged_gaps(scheme: Scheme, gaps: NDArray[np.intp]) -> None:
+    """Warn when windows reach across a gap (``x[i]`` to ``x[i + 1]`` for ``i`` in ``gaps``)."""
+    x = scheme.particles.x1
+    width = x[gaps + 1] - x[gaps]
+    h = scheme.h if isinstance(scheme.h, float) else float(np.max(scheme.h))
+    profile = getattr(scheme, "profile", None)
+    if profile is not None:
+        h = float(np.max(profile.h))
+    bridged = gaps[2 * h >= width]
+    if not bridged.size:
+        return
+    i = int(bridged[np.argmax(x[bridged + 1] - x[bridged])])
+    a, b = float(x[i]), float(x[i + 1])
+    median = float(np.median(np.diff(x)))
+    warnings.warn(
+        f"x has {bridged.size} gap(s) that the windows reach across: the widest from "
+        f"{a:.6g} to {b:.6g} (width {b - a:.4g}, {(b - a) / median:.0f}x "
+        f"the median spacing) lies within 2h = {2 * h:.4g}; estimates near it rest on a "
+        "polynomial bridging the gap. If the two sides are separate records, fit each on its own",
+        Sph3learnWarning,
+        stacklevel=3,
+    )
+
+
+SCORE_OUTSIDE_SHARE = 0.05
+"""``score`` refuses held-out sets with more than this share of points it cannot score."""
+SCORE_OUTSIDE_COUNT = 2
+"""... and more than this many (a shuffled fold may hold out the first and last samples)."""
+SCORE_GAP_RATIO = 4.0
+"""``score``: spacings of the training x over this many times their median are holes."""
+"""... and more than this many (a shuffled fold may hold out the first and last samples)."""
+MIN_DISTINCT = 4
+"""A third derivative needs at least four distinct x values (the cubic through them)."""
+
+
+def _warn_duplicates(particles: ParticleSet) -> None:
+    """Warn, with the counts, that samples at repeated positions were averaged."""
+    counts = particles.counts
+    repeated = int(np.sum(counts > 1)) if counts is not None else 0
+    warnings.warn(
+        f"{particles.n_merged} of {particles.n_rows} samples repeat the position of another "
+        f"({repeated} positions occur more than once); each position's samples were "
+        "averaged and weighted by their count. Aggregate them yourself (e.g. "
+        "df.groupby(x).mean()) to choose otherwise",
+        Sph3learnWarning,
+        stacklevel=3,
+    )
 
 
 def _default_order(derivative: tuple[int, ...] | None, dim: int) -> IntArray:

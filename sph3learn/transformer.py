@@ -9,6 +9,8 @@ forming ``W``, which a wide ``h`` on many features makes dense in effect.
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -23,6 +25,20 @@ from .estimator import ThirdDerivativeEstimator
 from .schemes import rows_weight_matrix
 
 FloatArray = NDArray[np.float64]
+
+_FITS: OrderedDict[tuple[Any, ...], tuple[float, Any, Any]] = OrderedDict()
+FIT_CACHE_SIZE = 8
+"""Automatic choices kept for reuse: a GridSearchCV over a pipeline's later steps refits
+the transformer on the same training rows once per candidate; the choice depends on
+``x``, the parameters and the mean training row only, so it is made once per fold."""
+
+
+def _fit_key(x: FloatArray, x_out: FloatArray, params: dict[str, Any], mean: FloatArray) -> Any:
+    digest = hashlib.sha1()
+    for arr in (x, x_out, mean):
+        digest.update(np.ascontiguousarray(arr).tobytes())
+    return (digest.hexdigest(), tuple(sorted((k, repr(v)) for k, v in params.items())))
+
 
 ESTIMATOR_PARAMETERS = (
     "scheme", "h", "degree", "window", "boundary", "derivative_kernel", "rtol", "adapt",
@@ -182,10 +198,19 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
             raise ValueError("every row of X contains NaN: no complete row to fit h from")
         params = {name: getattr(self, name) for name in ESTIMATOR_PARAMETERS}
         check_params(params, where="ThirdDerivativeTransformer")
-        est = ThirdDerivativeEstimator(**{**params, "nan_policy": "raise"})
-        est.fit(x, X[complete].mean(axis=0))
-        self.h_, self.degree_ = float(est.h_), est.degree_
-        self.weight_map_ = rows_weight_matrix(est.scheme_, x_out)
+        mean = X[complete].mean(axis=0)
+        key = _fit_key(x, x_out, params, mean)
+        cached = _FITS.get(key)
+        if cached is None:
+            est = ThirdDerivativeEstimator(**{**params, "nan_policy": "raise"})
+            est.fit(x, mean)
+            cached = (float(est.h_), est.degree_, rows_weight_matrix(est.scheme_, x_out))
+            _FITS[key] = cached
+            while len(_FITS) > FIT_CACHE_SIZE:
+                _FITS.popitem(last=False)
+        else:
+            _FITS.move_to_end(key)
+        self.h_, self.degree_, self.weight_map_ = cached
         self.x_, self.x_out_ = x, x_out
         return self
 

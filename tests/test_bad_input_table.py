@@ -93,8 +93,13 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator fit", "df not shaped like y", "E(scheme='cspm').fit(x, y, df=np.zeros((20, 2)))", "ValueError", r"df must have the shape of y, \(20,\), got \(20, 2\)"),  # noqa: E501
     ("estimator fit", "d2f of another length", "E(scheme='cspm').fit(x, y, d2f=np.zeros(19))", "ValueError", r"length mismatch: X has 20 points but d2f has 19 values"),  # noqa: E501
     ("estimator fit", "fewer than degree+1 distinct x", "E(h=0.5, degree=6).fit(x[:5], y[:5])", "ValueError", r"too few particles: a degree-6 corrected fit needs at least 7 distinct x values, got 5"),  # noqa: E501
-    ("estimator fit", "duplicates leave too few distinct x", "E(h=0.5, degree=3).fit([0, 0, 1, 1, 1], [0, 0, 1, 1, 1])", "ValueError", r"needs at least 4 distinct x values, got 2"),  # noqa: E501
-    ("estimator fit", "too few particles for h='auto'", "E().fit(x[:3], y[:3])", "ValueError", r"too few particles for the corrected scheme's automatic h"),  # noqa: E501
+    ("estimator fit", "duplicates leave too few distinct x", "E(h=0.5, degree=3).fit([0, 0, 1, 1, 1], [0, 0, 1, 1, 1])", "ValueError", r"a third derivative needs at least 4 distinct x values; got 2 \(5 samples\)"),  # noqa: E501
+    ("estimator fit", "three points", "E().fit([0.0, 1.0, 2.0], [0.0, 1.0, 8.0])", "ValueError", r"a third derivative needs at least 4 distinct x values; got 3$"),  # noqa: E501
+    ("estimator fit", "h a time span, x numeric", "E(h='300ms').fit(x, y)", "ValueError", r"h is a time span \(0.3 s\), but x is not time"),  # noqa: E501
+    ("estimator fit", "unit with numeric X", "E(unit='min').fit(x, y)", "ValueError", r"unit='min' applies to time X .*leave unit=None"),  # noqa: E501
+    ("estimator fit", "unknown unit", "E(unit='month').fit(x, y)", "ValueError", r"unknown unit 'month'; use a pandas timedelta unit"),  # noqa: E501
+    ("estimator predict", "query inside a gap", "E(h=0.5, degree=4).fit(np.r_[x, x + 10], np.r_[y, y]).predict([5.0])", "ValueError", r"1 of 1 queries lie in a gap of the data: x=5 \(query 0\) has no particle within h=0.5, inside the gap from 1 to 10 \(width 9\)"),  # noqa: E501
+    ("estimator fit", "too few particles for h='auto'", "E().fit(x[:3], y[:3])", "ValueError", r"a third derivative needs at least 4 distinct x values; got 3"),  # noqa: E501
     ("estimator fit", "one particle, gridded scheme", "E(scheme='trapezoid', h=0.1).fit([0.0], [1.0])", "ValueError", r"too few particles: (scheme='trapezoid' needs at least 2, got 1|n_samples=1)"),  # noqa: E501
     ("estimator fit", "h='auto' gridded off a grid", "E(scheme='simpson').fit(x**2, y)", "ValueError", r"h='auto' for scheme='simpson' needs particles on a uniform grid"),  # noqa: E501
     ("estimator predict", "not fitted", "E().predict(x)", NF, r"not fitted yet"),

@@ -40,9 +40,10 @@ def test_1d_predict_and_std_equal_to_rounding_with_two_threads():
     serial = ThirdDerivativeEstimator(**setting).fit(x, y).predict(q, return_std=True)
     threads = ThirdDerivativeEstimator(n_jobs=2, **setting).fit(x, y).predict(q, return_std=True)
     # each chunk pads its anchors' windows to its own width, so the batched products
-    # round differently: measured 1.4e-11 absolute, 5e-14 of max |f'''|
+    # round differently: measured 1.4e-11 absolute (5e-14 of max |f'''|) with NumPy 2.3,
+    # 6.9e-10 (2.4e-12 of max |f'''|, 2.6e-12 of the value) with NumPy 2.4
     for a, b in zip(serial, threads):
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(a).max())
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-11 * np.abs(a).max())
 
 
 def test_nd_partials_identical_with_two_threads():

@@ -44,6 +44,7 @@ SAFETY = 64.0
 """Rounding bounds are multiplied by this (the floor is an estimate of size, not a bound)."""
 PROBLEMS = re.compile(
     r"too few particles|is singular even with all|outside the fitted data range"
+    r"|lie in a gap of the data"
     r"|stencil nodes|uniform grid|discrete moment M3 vanishes"
     r"|float64's range"  # scales a fit cannot carry (issue 18): refused with the remedy
 )

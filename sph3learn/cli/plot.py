@@ -13,6 +13,11 @@ if TYPE_CHECKING:  # matplotlib and numpy are imported only when a plot is drawn
     from .coords import Coordinates
 
 
+MIN_RELATIVE_SPAN = 1e-3
+"""The y-range spans at least this share of the interior's magnitude, so that an
+f''' constant up to rounding is drawn flat instead of zoomed into its rounding."""
+
+
 def robust_limits(
     values: np.ndarray, trim: float = 0.05, q: tuple[float, float] = (1.0, 99.0), pad: float = 0.1
 ) -> tuple[float, float] | None:
@@ -20,8 +25,9 @@ def robust_limits(
 
     The interior leaves out the first and last ``trim`` of the rows, where
     f''' estimates spike; the limits are its ``q`` percentiles widened by
-    ``pad`` of their span.  ``None`` when every finite value already fits (the
-    axis may then scale itself).
+    ``pad`` of their span, and at least :data:`MIN_RELATIVE_SPAN` of the
+    interior's magnitude.  ``None`` when every finite value already fits a
+    span that is not that floor (the axis may then scale itself).
 
     Examples
     --------
@@ -32,6 +38,8 @@ def robust_limits(
     True
     >>> robust_limits(np.linspace(-1.0, 1.0, 100)) is None
     True
+    >>> [round(b, 4) for b in robust_limits(6.0 + 1e-13 * np.sin(np.arange(100.0)))]
+    [5.9964, 6.0036]
     """
     import numpy as np
 
@@ -43,9 +51,13 @@ def robust_limits(
     if len(interior) < 2:
         return None
     lo, hi = (float(b) for b in np.percentile(interior, q))
+    floor = MIN_RELATIVE_SPAN * float(np.max(np.abs(interior)))
+    forced = hi - lo < floor  # constant up to rounding: never zoom into the rounding
+    if forced:
+        lo, hi = (lo + hi - floor) / 2, (lo + hi + floor) / 2
     span = hi - lo if hi > lo else max(abs(hi), 1e-300)
     lo, hi = lo - pad * span, hi + pad * span
-    if finite.min() >= lo and finite.max() <= hi:
+    if not forced and finite.min() >= lo and finite.max() <= hi:
         return None
     return lo, hi
 
@@ -96,9 +108,10 @@ def figure(
     if limits is not None:
         bottom.set_ylim(*limits)
         off = int(np.sum((d3 < limits[0]) | (d3 > limits[1])))
-        bottom.set_title(
-            f"{off} value(s) off the scale (y-limits: 1st-99th percentile)", fontsize=8
-        )
+        if off:
+            bottom.set_title(
+                f"{off} value(s) off the scale (y-limits: 1st-99th percentile)", fontsize=8
+            )
     if coords.dates is not None:
         from matplotlib.dates import AutoDateLocator, ConciseDateFormatter
 

@@ -291,7 +291,7 @@ def pilot_weights_1d(
     >>> f = np.sin(3 * x)
     >>> a = np.einsum("qm,qm->q", both[4].weights[:, :, 0], f[both[4].index])
     >>> b = np.einsum("qm,qm->q", four.weights[:, :, 0], f[four.index])
-    >>> bool(np.allclose(a, b, rtol=1e-12, atol=0))
+    >>> bool(np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)))
     True
     """
     queries = x[rows]

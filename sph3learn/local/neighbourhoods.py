@@ -156,6 +156,8 @@ class SortedWindows:
 
     def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
         """:meth:`Neighbourhood.fit_weights` for this neighbourhood."""
+        if not len(points):  # a chunk of queries may need no anchor of its own
+            return
         x, p = self.x, points[:, 0]
         h = np.minimum(self.half_widths(p), 0.5 * float(x[-1] - x[0]))
         lo = np.searchsorted(x, p - TAPER * h)

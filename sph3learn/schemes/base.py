@@ -57,6 +57,10 @@ class QueryFrame:
         Diagnostics computed on first use (``bandwidth_``'s measured error).
     time_unit : str or None
         The unit of time positions (``None``: seconds).
+    gaps : ndarray of int or None
+        1-D: indices ``i`` of the gaps ``x[i]`` to ``x[i + 1]`` of the sorted
+        positions (:func:`sph3learn.local.gaps.wide_gaps`); queries with no
+        particle within ``h`` inside one are refused.
     """
 
     derivative: IntArray
@@ -66,6 +70,7 @@ class QueryFrame:
     warned: dict[str, bool] = field(default_factory=dict, compare=False)
     cache: dict[str, Any] = field(default_factory=dict, compare=False)
     time_unit: str | None = None
+    gaps: Any = field(default=None, compare=False)
 
 
 class Scheme(Protocol):

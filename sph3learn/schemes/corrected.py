@@ -66,6 +66,11 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 DEFAULT_DEGREE = 6
+FEW_POINTS = 13
+"""With at most this many distinct x, ``h="auto"`` (1-D) fits the polynomial of degree
+``n - 1`` through all points (:func:`_fit_few_points`): too few to choose an h from."""
+MAX_AUTO_DEGREE = max(DEGREES)
+"""The highest degree the few-points fit uses (the top of the automatic choice's degrees)."""
 """Degree of a fixed ``h`` with ``degree="auto"`` in 1-D."""
 
 QUERY_FLOPS = 2e8
@@ -505,6 +510,8 @@ def fit_corrected(
     p = particles
     noise = None
     choice: BandwidthChoice | None = None
+    if h == "auto" and p.n <= FEW_POINTS:
+        return _fit_few_points(p, degree, window, n_jobs)
     if h == "auto":
         p = _restore_rounded_positions(p, window)
         noise = estimate_noise(p, window)
@@ -551,6 +558,49 @@ def fit_corrected(
         p, float(h_used), int(degree_used), window, max_neighbours=cap, choice=choice,
         noise=noise, n_jobs=n_jobs, user_h=h != "auto",
     )  # fmt: skip
+
+
+def _fit_few_points(p: ParticleSet, degree: int | str, window: str, n_jobs: int) -> CorrectedScheme:
+    """``h="auto"`` with at most :data:`FEW_POINTS` distinct x: one window over all of them.
+
+    The window reaches every particle from every query (``h`` is the span), and
+    the degree is the highest the points determine, ``n - 1`` (an ``"auto"``
+    degree; a given one is kept): f''' is then that of the polynomial through
+    all the points, exact for polynomials of that degree.  Noise cannot be told
+    from signal with so few points; the fit warns so.
+    """
+    span = float(p.upper[0] - p.lower[0])
+    h_used = span * (1.0 + 1e-6)  # the farthest particle lies inside the reach
+    degree_used = min(p.n - 1, MAX_AUTO_DEGREE) if degree == "auto" else int(degree)
+    if p.n < min_particles(degree_used):
+        raise ValueError(
+            f"too few particles: a degree-{degree_used} corrected fit needs at least "
+            f"{min_particles(degree_used)} distinct x values, got {p.n}"
+        )
+    auto_degree = degree == "auto"
+    while True:  # clustered points: step down to the highest degree that is solvable
+        choice = BandwidthChoice(h_used, degree_used, float("nan"))
+        scheme = CorrectedScheme(
+            p, h_used, int(degree_used), window, choice=choice, noise=np.zeros(p.f.shape[1]),
+            n_jobs=n_jobs, user_h=False,
+        )  # fmt: skip
+        try:  # the particles are the extreme queries; the fits are tiny
+            scheme.evaluate(p.x, np.array([[3]]), need_norm=False, direct=True)
+        except ValueError:
+            if not auto_degree or degree_used <= 3:
+                raise
+            degree_used -= 1
+            continue
+        warnings.warn(
+            f"only {p.n} distinct x values: h='auto' fits the degree-{degree_used} polynomial "
+            f"{'through' if degree_used == p.n - 1 else 'nearest to (clustered x allow no more)'} "
+            f"all of them (h = the span, {span:.4g}); f''' is exact for polynomials of "
+            "that degree, but noise cannot be told from signal with so few points (on noisy data "
+            "pass a lower degree)",
+            Sph3learnWarning,
+            stacklevel=4,
+        )
+        return scheme
 
 
 def _fit_local_1d(

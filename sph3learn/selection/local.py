@@ -155,7 +155,8 @@ def local_levels(
     span = len(est) if span is None else span
     for k in range(first + 1, len(est)):
         j = max(first, k - span)
-        alive &= np.all(np.abs(est[k][None] - est[j:k]) <= kappa * stoch[j:k], axis=0)
+        with np.errstate(invalid="ignore"):  # a level without an estimate (NaN) ends it
+            alive &= np.all(np.abs(est[k][None] - est[j:k]) <= kappa * stoch[j:k], axis=0)
         levels[alive] = k
     return levels
 

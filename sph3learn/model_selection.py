@@ -1,0 +1,85 @@
+"""Cross-validation for ordered samples: :class:`InterleavedKFold`.
+
+scikit-learn's default ``cv=5`` is ``KFold(5)``: contiguous blocks.  On a
+sorted series each held-out block is the data's end or a hole in the training
+data, so a fold scores extrapolation, never the local fit, and sph3learn (which
+never extrapolates) refuses to score it.  :class:`InterleavedKFold` deals the
+samples to the folds in turn along x instead: every held-out point lies between
+training points, one spacing from each, and the first and last samples are
+always trained on, so that every held-out point is inside the fitted range.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from sklearn.model_selection import BaseCrossValidator
+
+IntArray = NDArray[np.intp]
+
+
+class InterleavedKFold(BaseCrossValidator):
+    """K folds dealt in turn along x: fold ``k`` holds out every ``n_splits``-th sample.
+
+    Samples are ranked by their first coordinate (``X[:, 0]``, or ``X`` when
+    1-D; time values by their order).  The first and last ranked samples are
+    never held out; the others go to fold ``rank % n_splits``.  Each training
+    set then keeps ``(n_splits - 1) / n_splits`` of every stretch of x, and
+    each held-out point has training neighbours on both sides.
+
+    Parameters
+    ----------
+    n_splits : int, default=5
+        Number of folds, at least 2.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.model_selection import GridSearchCV
+    >>> from sph3learn import ThirdDerivativeEstimator, InterleavedKFold
+    >>> x = np.linspace(0.0, 1.0, 12)
+    >>> [test.tolist() for _, test in InterleavedKFold(3).split(x)]
+    [[1, 4, 7, 10], [2, 5, 8], [3, 6, 9]]
+    >>> t = np.linspace(0.0, 1.0, 60)
+    >>> est = ThirdDerivativeEstimator(degree=4)
+    >>> search = GridSearchCV(est, {"h": [0.3, 0.6]}, cv=InterleavedKFold(5)).fit(t, t**3)
+    >>> bool(np.all(np.isfinite(search.cv_results_["mean_test_score"])))
+    True
+    """
+
+    def __init__(self, n_splits: int = 5) -> None:
+        self.n_splits = n_splits
+
+    def _check(self, n: int | None = None) -> int:
+        k = self.n_splits
+        if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 2:
+            raise ValueError(f"n_splits must be an integer of at least 2, got {k!r}")
+        if n is not None and n - 2 < k:
+            raise ValueError(
+                f"InterleavedKFold(n_splits={k}) needs at least {k + 2} samples (the first "
+                f"and last are always trained on), got {n}"
+            )
+        return int(k)
+
+    def _iter_test_indices(
+        self, X: Any = None, y: Any = None, groups: Any = None
+    ) -> Iterator[IntArray]:
+        if X is None:
+            raise ValueError("InterleavedKFold.split needs X: the folds follow the order of x")
+        arr = np.asarray(X)
+        key = arr if arr.ndim == 1 else arr.reshape(len(arr), -1)[:, 0]
+        k = self._check(len(key))
+        order = np.argsort(key, kind="stable")
+        inner = order[1:-1]
+        for fold in range(k):
+            yield np.sort(inner[fold::k])
+
+    def get_n_splits(self, X: Any = None, y: Any = None, groups: Any = None) -> int:
+        """The number of folds, ``n_splits``."""
+        return self._check()
+
+
+__all__ = ["InterleavedKFold"]
