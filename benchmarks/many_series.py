@@ -53,9 +53,9 @@ def timed(func: Callable[[], Any]) -> tuple[float, float, Any]:
     return time.perf_counter() - wall, time.process_time() - cpu, out
 
 
-def worker_cpu() -> float:
-    """CPU seconds used so far by this process's live children (joblib's workers; ``/proc``)."""
-    total, me = 0.0, os.getpid()
+def worker_cpu() -> dict[int, float]:
+    """CPU seconds used so far by each live child of this process (joblib's workers; ``/proc``)."""
+    used, me = {}, os.getpid()
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
             continue
@@ -65,8 +65,14 @@ def worker_cpu() -> float:
         except OSError:
             continue
         if int(fields[1]) == me:  # fields[1] is the parent pid
-            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    return total
+            used[int(entry)] = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return used
+
+
+def spent(before: dict[int, float]) -> list[float]:
+    """Each child's CPU seconds since ``before`` (largest first)."""
+    now = worker_cpu()
+    return sorted((now[pid] - before.get(pid, 0.0) for pid in now), reverse=True)
 
 
 def _spin(seed: int, reps: int = 3000) -> float:
@@ -114,7 +120,7 @@ def auto_case(args: argparse.Namespace) -> None:
         t0 = time.perf_counter()
         third_derivative(small, x="t", n_jobs=args.jobs)  # workers import sph3learn
         first = time.perf_counter() - t0
-        first_cpu = worker_cpu() - before
+        first_cpu = sum(spent(before))
         t0 = time.perf_counter()
         third_derivative(small, x="t")
         first_serial = time.perf_counter() - t0
@@ -128,10 +134,10 @@ def auto_case(args: argparse.Namespace) -> None:
         f"wall, {first_cpu:.2f} s workers' CPU; the same serially {first_serial:.2f} s"
     )
     print(
-        "| run | serial wall s | serial CPU s | n_jobs wall s | workers CPU s | ratio "
-        "| ceiling before/after | load |"
+        "| run | serial wall s | serial CPU s | n_jobs wall s | workers' CPU s | ratio "
+        "| busiest worker's CPU / serial CPU | ceiling before/after | load |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in range(args.repeat):
         pre = ceiling(args.jobs)
         with warnings.catch_warnings():
@@ -139,13 +145,14 @@ def auto_case(args: argparse.Namespace) -> None:
             s_wall, s_cpu, ref = timed(lambda: third_derivative(gb, x="t"))
             before = worker_cpu()
             p_wall, p_cpu, out = timed(lambda: third_derivative(gb, x="t", n_jobs=args.jobs))
-            w_cpu = worker_cpu() - before
+            w_cpu = spent(before)
         diff = float(np.max(np.abs(out.to_numpy() - ref.to_numpy())))
         assert diff <= 1e-9 * float(np.max(np.abs(ref.to_numpy()))), diff
         print(
-            f"| {r + 1} | {s_wall:.1f} | {s_cpu:.1f} | {p_wall:.1f} | {w_cpu:.1f} "
-            f"(+{p_cpu:.1f} caller) | {p_wall / s_wall:.2f} | {pre:.2f}/{ceiling(args.jobs):.2f} "
-            f"| {load()} |",
+            f"| {r + 1} | {s_wall:.1f} | {s_cpu:.1f} | {p_wall:.1f} | "
+            f"{' + '.join(f'{c:.1f}' for c in w_cpu if c > 0.05)} (+{p_cpu:.1f} caller) | "
+            f"{p_wall / s_wall:.2f} | {w_cpu[0] / s_cpu:.2f} | "
+            f"{pre:.2f}/{ceiling(args.jobs):.2f} | {load()} |",
             flush=True,
         )
     per = 1e3 * s_wall / args.series
