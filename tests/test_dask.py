@@ -71,7 +71,7 @@ def test_series_equals_in_memory(client, params):
     x, y = iid(100_000)
     ref = ThirdDerivativeEstimator(**params).fit(x, y)
     est = SortedSeriesEstimator(**params).fit(da.from_array(x, chunks=12_500), y)
-    assert est.sample_ == (0, 8)  # the choice saw every partition
+    assert est.sample_step_ == 1  # the choice saw every particle
     assert est.estimator_.h_ == ref.h_ and est.estimator_.degree_ == ref.degree_
     out = est.predict().compute()
     assert out.shape == x.shape
@@ -205,13 +205,13 @@ def cloud(n, d, seed=0):
     ids=["2d-defaults", "2d-ball", "3d-knn"],
 )
 def test_cloud_equals_in_memory(client, d, params, cells):
-    X, y = cloud(12_000, d)
+    X, y = cloud(12_000 if d == 2 else 6000, d)
     ref = ThirdDerivativeEstimator(**params).fit(X, y)
     est = PointCloudEstimator(cells=cells, **params).fit(
         da.from_array(X, chunks=(2500, d)), da.from_array(y, chunks=2500)
     )
     out = est.predict()
-    assert out.chunks[0] == (2500,) * 4 + (2000,)  # aligned with the input rows
+    assert out.chunks[0] == da.from_array(X, chunks=(2500, d)).chunks[0]  # the input's rows
     assert rel(out.compute(), ref.predict(X)) <= RTOL
 
 

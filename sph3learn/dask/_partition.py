@@ -383,6 +383,19 @@ def rebase(scheme: Any, local: ParticleSet, frame: Frame, coverage: Coverage) ->
     )
 
 
+def light(scheme: Any, frame: Frame) -> Any:
+    """``scheme`` without the sample's particles (a few stand in): what every task receives.
+
+    The partitions replace the particles anyway (:func:`rebase`); shipping the
+    sample (up to ``max_sample`` rows) to every task would only fill the graph.
+    """
+    p = scheme.particles
+    keep = np.unique(np.linspace(0, p.n - 1, min(p.n, 32)).astype(np.intp))
+    tiny = ParticleSet(p.x[keep], p.f[keep])
+    inf = np.full(p.dim, np.inf)
+    return rebase(scheme, tiny, frame, Coverage(-inf, inf))
+
+
 def support_radius(scheme: Any, upper_h: float | None = None) -> float:
     """Largest 1-D reach of ``scheme``'s fits from a query: ``(TAPER + 1) h_max + 0.2 h_min``.
 

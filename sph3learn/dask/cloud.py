@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from ..local.anchored import ANCHOR_SPACING
 from ..particles import ParticleSet
 from ..schemes import ColumnGroups, CorrectedScheme
-from ._partition import Coverage, Frame, rebase
+from ._partition import Coverage, Frame, light, rebase
 from .scattered import MAX_SAMPLE, _settings
 
 FloatArray = NDArray[np.float64]
@@ -282,6 +282,7 @@ class PointCloudEstimator:
         yb = y.to_delayed().reshape(len(xb), -1)[:, 0]
         lower, upper = _boxes(self.edges_)
         C = len(lower)
+        shipped = dask.delayed(light(self.scheme_, self.frame_), pure=True)
         pieces = [
             dask.delayed(_split, nout=C, pure=True)(
                 xb[i], yb[i], int(bounds[i]), self.edges_, self.halo_
@@ -290,7 +291,7 @@ class PointCloudEstimator:
         ]
         cells = [
             dask.delayed(_cell, nout=len(xb), pure=True)(
-                self.scheme_, self.frame_, self.orders_, lower[c], upper[c], self.halo_, bounds,
+                shipped, self.frame_, self.orders_, lower[c], upper[c], self.halo_, bounds,
                 [pieces[i][c] for i in range(len(xb))],
             )
             for c in range(C)

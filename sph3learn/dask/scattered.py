@@ -22,16 +22,20 @@ the engine used is checked against the halo, and one that reaches past it is a
 
 How ``h="auto"`` is chosen.  The automatic choice (noise level, ``h`` or
 ``h(x)``, degree) is made once, by :class:`~sph3learn.ThirdDerivativeEstimator`
-in memory, on a bounded sample of whole partitions: *all* of them when
-``n <= max_sample`` (default ``2e6``, 32 MB of float64 ``x`` and ``y``); the
-setting is then the in-memory estimator's and every estimate equals its
-``predict`` to rounding (the same particles, weights and arithmetic).  Beyond
-``max_sample`` the sample is the contiguous run of whole chunks at the middle
-of the data (at most ``max_sample`` particles): the choice then describes that
-run, the thinning cap of exact data is recomputed for the whole ``n``, and a
-local ``h(x)`` (noisy data) is held constant beyond the run's probes, with a
-warning.  A fixed ``h`` involves no choice and stays exact at any ``n`` (the
-degree default and the thinning cap follow the in-memory rules).
+in memory, on a bounded sample: *all* particles when ``n <= max_sample``
+(default ``2e6``, 32 MB of float64 ``x`` and ``y``); the setting is then the
+in-memory estimator's and every estimate equals its ``predict`` to rounding
+(the same particles, weights and arithmetic).  Beyond ``max_sample`` the
+sample is every ``k``-th particle (``k = ceil(n / max_sample)``, both ends
+kept), so the probes, the ladder and ``h(x)`` span the whole range.  On exact
+data the choice balances truncation (a function of ``h``) against rounding
+over windows thinned to a few dozen particles anyway, so it barely depends on
+the density; the thinning cap is recomputed for the whole ``n``.  On noisy
+data the sample carries ``1/k`` of the information, ``h`` comes out larger
+than in memory, and a warning says so.  (A contiguous run of partitions was
+tried first and rejected: on ``sin 2 pi x`` a run over a fifth of the range
+chose ``h`` 50x too small, error 4.8e-6 instead of 3e-12.)  A fixed ``h``
+involves no choice and is exact at any ``n``.
 """
 
 from __future__ import annotations
@@ -59,7 +63,7 @@ from ..selection.robust import (
     SCALE_WINDOW,
     clip_residuals,
 )
-from ._partition import Coverage, Frame, rebase, support_radius
+from ._partition import Coverage, Frame, light, rebase, support_radius
 
 FloatArray = NDArray[np.float64]
 
@@ -138,8 +142,8 @@ class SortedSeriesEstimator:
         Distinct particles of the whole series.
     halo_ : float
         The halo width ``R``.
-    sample_ : tuple of int
-        The chunks the choice was made on (``[start, stop)``).
+    sample_step_ : int
+        The choice was made on every ``sample_step_``-th particle (1: all of them).
 
     Examples
     --------
@@ -221,6 +225,7 @@ class SortedSeriesEstimator:
         self.frame_ = Frame(np.array([first[0]]), np.array([last[-1]]), n)
         self._choose(ThirdDerivativeEstimator)
         self.halo_ = self.halo_factor * support_radius(self.estimator_.scheme_)
+        self._shipped = None
         if self.clip_ is not None and np.any(self.rows_ < CLIP_RANKS):
             raise ValueError(
                 f"chunks of x must hold at least {CLIP_RANKS} particles for the outlier clip "
@@ -230,32 +235,27 @@ class SortedSeriesEstimator:
 
     def _choose(self, estimator_class: Any) -> None:
         """Fit the in-memory estimator on the sample and keep its scheme for the partitions."""
-        rows = self.rows_
-        total = int(rows.sum())
-        if total <= self.max_sample:
-            start, stop = 0, len(rows)
-        else:  # the middle run of whole chunks, at most max_sample particles
-            mid = int(np.searchsorted(np.cumsum(rows), total // 2))
-            start, stop, size = mid, mid + 1, int(rows[mid])
-            while True:
-                grow = [
-                    (int(rows[start - 1]), start - 1, stop) if start > 0 else None,
-                    (int(rows[stop]), start, stop + 1) if stop < len(rows) else None,
-                ]
-                options = [g for g in grow if g is not None and size + g[0] <= self.max_sample]
-                if not options:
-                    break
-                add, start, stop = min(options)
-                size += add
-        xs = self.x_[int(rows[:start].sum()) : int(rows[:stop].sum())].compute()
-        ys = self.y_[int(rows[:start].sum()) : int(rows[:stop].sum())].compute()
+        import dask
+
+        total = int(self.rows_.sum())
+        step = max(1, -(-total // self.max_sample))  # every step-th particle, ends included
+        if step == 1:
+            xs, ys = dask.compute(self.x_, self.y_)
+        else:
+            import dask.array as da
+
+            tail = slice(total - 1, total) if (total - 1) % step else slice(0, 0)
+            xs, ys = dask.compute(
+                da.concatenate([self.x_[::step], self.x_[tail]]),
+                da.concatenate([self.y_[::step], self.y_[tail]]),
+            )
         est = estimator_class(**self.params).fit(xs, ys)
         scheme = est.scheme_
         _check_unmoved(scheme, xs, ys)
         self.clip_ = _clip_plan(self.params, scheme, self.n_, self.frame_)
-        if (start, stop) != (0, len(rows)):
-            scheme = _for_whole_data(scheme, self.n_, self.frame_)
-        self.estimator_, self.sample_, self.scheme_ = est, (start, stop), scheme
+        if step > 1:
+            scheme = _for_whole_data(scheme, self.n_, self.frame_, step)
+        self.estimator_, self.sample_step_, self.scheme_ = est, step, scheme
 
     # -------------------------------------------------------------- predict
     def predict(self, queries: Any = None) -> Any:
@@ -308,8 +308,10 @@ class SortedSeriesEstimator:
         R = self.halo_
         lower = -np.inf if i == 0 else self.first_[i] - R
         upper = np.inf if i == len(self.first_) - 1 else self.last_[i] + R
+        if getattr(self, "_shipped", None) is None:  # one copy in the graph, shared by the tasks
+            self._shipped = dask.delayed(light(self.scheme_, self.frame_), pure=True)
         return dask.delayed(_predict_partition, pure=True)(
-            self.scheme_, self.frame_, self.clip_, lower, upper,
+            self._shipped, self.frame_, self.clip_, lower, upper,
             [xb[j] for j in left], [yb[j] for j in left], xb[i], yb[i],
             [xb[j] for j in right], [yb[j] for j in right], queries,
         )  # fmt: skip
@@ -446,17 +448,16 @@ def _check_unmoved(scheme: Any, x: FloatArray, y: FloatArray) -> None:
         )
 
 
-def _for_whole_data(scheme: Any, n: int, frame: Frame) -> Any:
-    """A setting chosen on a run of chunks, made the whole data's: thinning cap for ``n``,
-    and a warning when ``h(x)`` varies (it is constant beyond the run's probes)."""
+def _for_whole_data(scheme: Any, n: int, frame: Frame, step: int) -> Any:
+    """A setting chosen on every ``step``-th particle, made the whole data's: the thinning cap
+    for ``n``, and a warning on noisy data (chosen at ``1/step`` of the density)."""
     if isinstance(scheme, CorrectedScheme):
-        if scheme.profile is not None:
-            knots = scheme.profile.knots
+        if np.any(scheme.noise_std() > 0):
             warnings.warn(
-                f"h(x) was chosen on a sample of the data, x in [{knots[0]:.6g}, "
-                f"{knots[-1]:.6g}] of [{frame.lower[0]:.6g}, {frame.upper[0]:.6g}]: beyond it h "
-                "is held at its end values; raise max_sample, or pass adapt='global' or a "
-                "fixed h",
+                f"h was chosen on every {step}-th particle (max_sample): on noisy data that "
+                f"sample holds 1/{step} of the information, so h is larger than the in-memory "
+                f"choice (by about {step}^(1/(2p+3))) and the estimate smoother; raise "
+                "max_sample, or pass a fixed h",
                 Sph3learnWarning,
                 stacklevel=4,
             )
@@ -468,9 +469,10 @@ def _for_whole_data(scheme: Any, n: int, frame: Frame) -> Any:
             cap = None
         return replace(scheme, max_neighbours=cap)
     if isinstance(scheme, DegreeBlend):
-        return replace(scheme, parts=[_for_whole_data(p, n, frame) for p in scheme.parts])
+        parts = [_for_whole_data(p, n, frame, step) for p in scheme.parts]
+        return replace(scheme, parts=parts)
     if isinstance(scheme, ColumnGroups):
-        groups = [(cols, _for_whole_data(s, n, frame)) for cols, s in scheme.groups]
+        groups = [(cols, _for_whole_data(s, n, frame, step)) for cols, s in scheme.groups]
         return replace(scheme, groups=groups)
     return scheme
 
