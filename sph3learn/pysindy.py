@@ -3,8 +3,9 @@
 :class:`SPHDerivative` subclasses PySINDy's ``BaseDifferentiation``.  It serves
 both places PySINDy differentiates:
 
-* the time derivative, ``SINDy(differentiation_method=SPHDerivative(axis=-2))``
-  (PySINDy's PDE data are ``(n_x, n_t, n_features)``; ``axis=-2`` is time);
+* the time derivative, ``SINDy(differentiation_method=SPHDerivative())``
+  (PySINDy's PDE data are ``(n_x, n_t, n_features)``; the default
+  ``axis=-2`` is time, as in PySINDy's own default);
 * the spatial derivatives of ``PDELibrary``, which instantiates
   ``differentiation_method(d=order, axis=axis, **diff_kwargs)`` for every
   derivative term: ``PDELibrary(..., differentiation_method=SPHDerivative,
@@ -88,8 +89,11 @@ class SPHDerivative(BaseDifferentiation):
     ----------
     d : int, default=1
         Derivative order, 0 (the smoothed field) to 3.
-    axis : int, default=0
-        Axis to differentiate along (``-2`` is time in PySINDy's PDE layout).
+    axis : int, default=-2
+        Axis to differentiate along.  ``-2`` is time in PySINDy's layouts,
+        ``(n_t, n_features)`` and ``(n_x, ..., n_t, n_features)``, as for
+        SINDy's default ``FiniteDifference(axis=-2)``; ``PDELibrary`` passes
+        its own axis.
     h, degree : float or "auto", int or "auto"
         Half-width and degree of the local fits (:func:`sph3learn.fields.derivative`).
     flag_ends : float or None, default=None
@@ -116,7 +120,7 @@ class SPHDerivative(BaseDifferentiation):
     def __init__(
         self,
         d: int = 1,
-        axis: int = 0,
+        axis: int = -2,
         h: float | str = "auto",
         degree: int | str = "auto",
         flag_ends: float | None = None,

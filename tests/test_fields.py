@@ -164,3 +164,25 @@ def test_bad_values():
         derivative(np.ones((5, 3)), axis=1)
     with pytest.raises(ValueError, match="scalar"):
         derivative(np.float64(1.0))
+
+
+def test_sampled_lines_on_a_product_lattice_of_two_other_axes():
+    x = np.linspace(-3.0, 3.0, 150)
+    a, b = np.meshgrid(np.linspace(0, 0.6, 4), np.linspace(0, 0.8, 5), indexing="ij")
+    shift = (a + b)[:, None, :]  # (4, 1, 5): lines along axis 1
+    xs = x[None, :, None]
+    rng = np.random.default_rng(6)
+    field = np.exp(-((xs - shift) ** 2)) + 1e-3 * rng.standard_normal((4, 150, 5))
+    sample, nearest = _sample_grid((4, 5), 6)
+    assert len(sample) == 6 and nearest.shape == (20,)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        out = derivative(field, axis=1, x=x, sample_lines=6)
+        lines = np.moveaxis(field, 1, 0).reshape(150, -1)
+        alone = ThirdDerivativeEstimator().fit(x, lines[:, sample]).predict(x)
+    got = np.moveaxis(out, 1, 0).reshape(150, -1)
+    np.testing.assert_allclose(got[:, sample], alone, rtol=1e-10, atol=1e-10)
+    s = xs - shift
+    truth = -4 * s * (2 * s**2 - 3) * np.exp(-(s**2))
+    err = np.abs(out - truth)[:, 20:130].mean() / np.abs(truth).mean()
+    assert err < 0.1, err
