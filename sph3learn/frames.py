@@ -574,7 +574,9 @@ def third_derivative(
         Coordinates, used positionally (an index on ``x`` is ignored).  A
         column label of a DataFrame ``obj`` uses that column, which is then
         left out of the result; for a groupby, a column of the grouped frame
-        (also with ``df.groupby(key)[col]``).  Default: the index.  Numeric
+        (also with ``df.groupby(key)[col]``) or a level of its index (with
+        ``s.groupby(level="traj")`` on a ``(traj, t)`` index).  Default: the
+        index.  Numeric
         values are used as they are; datetimes become time since the earliest
         sample and timedeltas their length, in ``unit``.
     unit : str, optional
@@ -790,8 +792,17 @@ def _grouped(
     frame = data.to_frame() if single else _selected(gb)
     if len(data) == 0:
         raise ValueError("the grouped data have no rows: a third derivative needs samples")
+    levels = [name for name in data.index.names if name is not None]
     if x is None:
+        if isinstance(data.index, pd.MultiIndex):
+            raise ValueError(
+                f"the index has levels {data.index.names}: name the one that holds the "
+                f"coordinates, e.g. x={levels[-1] if levels else 'df[...]'!r}"
+            )
         coord, time_x = coordinates(data.index, unit, "the index"), is_time(data.index)
+    elif np.ndim(x) == 0 and _is_level(data, x) and (single or not _is_column(data, x)):
+        values = data.index.get_level_values(x)
+        coord, time_x = coordinates(values, unit, f"index level {x!r}"), is_time(values)
     elif np.ndim(x) == 0 or (not single and _is_column(data, x)):
         parent = _parent_frame(gb) if single else data
         if parent is None or not _is_column(parent, x):
@@ -814,7 +825,11 @@ def _grouped(
     if frame.shape[1] == 0:
         raise ValueError("the groupby selects no column to differentiate (besides keys and x)")
     labels = list(frame.columns)
-    Y = _samples(frame)
+    try:
+        Y = _samples(frame)
+    except ValueError as exc:
+        hint = "select the columns to differentiate: df.groupby(key)[[...]]"
+        raise ValueError(f"{exc}; {hint}") from None
     groups = [(key, np.asarray(pos, dtype=np.intp)) for key, pos in gb.indices.items()]
     groups = [(key, pos) for key, pos in groups if len(pos)]
     if not groups:
@@ -844,6 +859,14 @@ def _grouped(
     if not bands:
         return wrap(values)
     return (wrap(values), *(wrap(extra[b]) for b in bands))
+
+
+def _is_level(data: pd.Series | pd.DataFrame, x: Any) -> bool:
+    """Whether ``x`` names a level of ``data``'s index."""
+    try:
+        return x is not None and x in [name for name in data.index.names if name is not None]
+    except (TypeError, ValueError):
+        return False
 
 
 def _selected(gb: DataFrameGroupBy) -> pd.DataFrame:

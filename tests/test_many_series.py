@@ -101,6 +101,27 @@ def test_equal_x_groups_share_the_fast_path_weights():
         }  # fmt: skip
 
 
+def test_data_frame_groupby_multi_keys_and_index_levels():
+    df = trajectories(groups=4, n=30, seed=4, shared_x=True)
+    df["side"] = np.where(df["t"] > 3.0, "late", "early")  # a second key, a string column
+    df["pos"] = df["traj"].str[1:].astype(float) * df["t"] ** 3
+    with pytest.raises(ValueError, match=r"column 'side' must be numeric.*df.groupby\(key\)\[\["):
+        third_derivative(df.groupby("traj"), x="t", h=2.0, degree=4)
+    whole = third_derivative(df.drop(columns="side").groupby("traj"), x="t", h=2.0, degree=4)
+    assert list(whole.columns) == ["pos", "vel"]  # the key and x are left out
+    scale = df["traj"].str[1:].astype(float).to_numpy()
+    np.testing.assert_allclose(whole["pos"].to_numpy(), 6.0 * scale, rtol=1e-8)
+    two = third_derivative(df.groupby(["traj", "side"])["pos"], x="t", h=1.0, degree=4)
+    assert len(two.attrs["sph3learn"]) == 8 and ("g2", "late") in two.attrs["sph3learn"]
+    np.testing.assert_allclose(two.to_numpy(), 6.0 * scale, rtol=1e-7)
+    indexed = df.set_index(["traj", "t"])["pos"]
+    with pytest.raises(ValueError, match=r"the index has levels \['traj', 't'\].*x='t'"):
+        third_derivative(indexed.groupby(level="traj"), h=2.0, degree=4)
+    by_level = third_derivative(indexed.groupby(level="traj"), x="t", h=2.0, degree=4)
+    assert by_level.index.equals(indexed.index)
+    np.testing.assert_allclose(by_level.to_numpy(), 6.0 * scale, rtol=1e-8)
+
+
 def test_nan_key_rows_are_nan_and_nan_policy_names_the_group():
     df = trajectories(groups=3, n=30, seed=2)
     key = df["traj"].where(df["t"] > 0.3)  # NaN key: outside every group, as transform
