@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # what static tools see; at run time see _LAZY
     from .estimator import ThirdDerivativeEstimator
     from .exceptions import Sph3learnWarning
+    from .fields import field_derivative
     from .frames import third_derivative
     from .model_selection import InterleavedKFold
     from .selection.exact import BandwidthChoice, select_bandwidth
@@ -25,6 +26,7 @@ if TYPE_CHECKING:  # what static tools see; at run time see _LAZY
 _LAZY: dict[str, str] = {
     "BandwidthChoice": ".selection.exact",
     "InterleavedKFold": ".model_selection",
+    "field_derivative": ".fields",
     "ThirdDerivativeEstimator": ".estimator",
     "ThirdDerivativeTransformer": ".transformer",
     "Sph3learnWarning": ".exceptions",
@@ -39,6 +41,7 @@ __all__ = [
     "Sph3learnWarning",
     "ThirdDerivativeEstimator",
     "ThirdDerivativeTransformer",
+    "field_derivative",
     "select_bandwidth",
     "third_derivative",
 ]

@@ -211,3 +211,13 @@ def test_transformer_reuses_its_automatic_choice_for_the_same_rows():
     assert b.weight_map_ is a.weight_map_ and b.h_ == a.h_
     c = quiet(ThirdDerivativeTransformer(x=x).fit, X[:20])
     assert c.weight_map_ is not a.weight_map_
+
+
+def test_a_gridded_log_with_a_gap_is_not_read_as_rounded():
+    t, y = gap_log()
+    y = y + 1e-3 * np.random.default_rng(4).normal(size=t.size)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        est = ThirdDerivativeEstimator().fit(t, y)
+    assert not [w for w in caught if "rounded" in str(w.message)]
+    assert est.noise_std_ == pytest.approx(1e-3, rel=0.2)

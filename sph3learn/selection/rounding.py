@@ -119,9 +119,10 @@ def position_quantum(x: FloatArray) -> FloatArray | None:
     """Rounding quantum ``q_i`` of each position, or ``None`` when x is not rounded.
 
     ``x`` is *rounded* when it lies on a lattice (:func:`lattice_quantum`)
-    finer than :data:`QUANTUM_SHARE` of the mean spacing (coarser lattices are
-    the design; for float32, the median spacing counts) and is not an exactly
-    uniform grid.
+    finer than :data:`QUANTUM_SHARE` of the typical spacing (the smaller of
+    the mean and the median spacing, so that a gap in a grid does not make
+    its own lattice look fine; coarser lattices are the design) and is not an
+    exactly uniform grid.
 
     Parameters
     ----------
@@ -140,8 +141,9 @@ def position_quantum(x: FloatArray) -> FloatArray | None:
     >>> float(position_quantum(np.round(t, 6))[0])
     1e-06
     >>> days = np.array([0.0, 1, 2, 4, 5, 7, 8, 9])  # a lattice coarser than the spacing
-    >>> position_quantum(t) is None, position_quantum(days) is None
-    (True, True)
+    >>> log = np.r_[np.arange(0.0, 1800, 5), np.arange(5400.0, 7200, 5)]  # a 5 s log, a gap
+    >>> position_quantum(t) is None, position_quantum(days) is None, position_quantum(log) is None
+    (True, True, True)
     """
     n = len(x)
     if n < 4:
@@ -149,6 +151,7 @@ def position_quantum(x: FloatArray) -> FloatArray | None:
     spacing = float(x[-1] - x[0]) / (n - 1)
     if not spacing > 0 or _uniform(x):
         return None
+    spacing = min(spacing, float(np.median(np.diff(x))))  # a gap must not inflate it
     quantum = lattice_quantum(x)
     if quantum is None or not np.median(quantum) <= QUANTUM_SHARE * spacing:
         return None
