@@ -12,7 +12,10 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "sph3learn"
-FACES = {"estimator", "transformer", "frames", "cli"}
+FACES = {
+    "estimator", "transformer", "frames", "cli", "fields", "xarray", "pysindy", "dask",
+    "model_selection",
+}  # fmt: skip
 CORE = ("local", "selection", "schemes", "kernels", "particles", "parallel", "_params")
 LOWER = {"local": {"selection", "schemes"}, "selection": {"schemes"}}
 
@@ -69,3 +72,28 @@ def test_the_checker_sees_relative_imports():
 def test_the_transformer_does_not_import_the_pandas_face():
     names = imports(PACKAGE / "transformer.py")
     assert not {n for n in names if n.startswith("sph3learn.frames")}, names
+
+
+OPTIONAL = {"dask", "distributed", "xarray", "pysindy", "tqdm", "zarr", "pyarrow", "matplotlib"}
+"""Packages of the optional extras: only their own face modules import them at the top."""
+OWNERS = {"dask": ("dask",), "xarray": ("xarray.py",), "pysindy": ("pysindy.py",)}
+
+
+def top_level_imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_optional_packages_are_imported_only_by_their_faces():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).parts
+        allowed = {pkg for pkg, owners in OWNERS.items() if rel[0] in owners}
+        if "dask" in allowed:
+            allowed |= {"distributed", "zarr", "pyarrow"}
+        extra = (top_level_imports(path) & OPTIONAL) - allowed
+        assert not extra, (str(path.relative_to(PACKAGE)), extra)
