@@ -200,6 +200,23 @@ def fast_case(args: argparse.Namespace) -> None:
     print(f"max |stacked - per group|: {diff:.1e} (estimates of order {np.max(np.abs(ref)):.1f})")
 
 
+def fixed_irregular_case(args: argparse.Namespace) -> None:
+    """Fixed h and degree at each group's own x: one weight matrix per group, over n_jobs."""
+    df = trajectories(args.series, args.points, shared=False)
+    gb = df.groupby("traj")["pos"]
+    small = df[df["traj"] < 2 * args.jobs].groupby("traj")["pos"]
+    third_derivative(small, x="t", h=0.6, degree=4, n_jobs=args.jobs)  # warm workers
+    pre = ceiling(args.jobs)
+    s_wall, s_cpu, ref = timed(lambda: third_derivative(gb, x="t", h=0.6, degree=4))
+    p_wall, _, out = timed(lambda: third_derivative(gb, x="t", h=0.6, degree=4, n_jobs=args.jobs))
+    assert np.array_equal(out.to_numpy(), ref.to_numpy())
+    print(
+        f"\nfixed h=0.6, degree=4, each group's own x (a weight matrix per group): serial "
+        f"{s_wall:.2f} s, n_jobs={args.jobs} {p_wall:.2f} s, ratio {p_wall / s_wall:.2f}; "
+        f"ceiling {pre:.2f}/{ceiling(args.jobs):.2f}; load {load()}"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--series", type=int, default=1000)
@@ -213,6 +230,7 @@ def main() -> None:
         auto_case(args)
     if not args.skip_fast:
         fast_case(args)
+        fixed_irregular_case(args)
 
 
 if __name__ == "__main__":
