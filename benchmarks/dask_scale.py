@@ -144,15 +144,21 @@ def run_1d(client, path: Path, out: Path) -> dict:
 def run_3d(client, path: Path, out: Path) -> dict:
     import dask.dataframe as dd
 
-    from sph3learn.dask import fit_predict_frame
+    from sph3learn.dask import PointCloudEstimator
 
     df = dd.read_parquet(str(path))
     t0 = time.perf_counter()
-    res = fit_predict_frame(df, ["x", "y", "z"], "f", degree=3)
+    both = df[["x", "y", "z", "f"]].to_dask_array(lengths=True)
+    est = PointCloudEstimator(degree=3).fit(both[:, :3], both[:, 3])
+    t_fit = time.perf_counter() - t0
+    res = dd.from_dask_array(est.predict(), columns="d3f", index=df.index)
     res.to_frame().to_parquet(str(out), overwrite=True)
     t_all = time.perf_counter() - t0
-    back = dd.read_parquet(str(out))["f"]
-    return {"wall_s": t_all, "rows_out": int(back.count().compute())}
+    back = dd.read_parquet(str(out))["d3f"]
+    return {
+        "fit_s": t_fit, "wall_s": t_all, "rows_out": int(back.count().compute()),
+        "cells": list(est.cells_), "halo": est.halo_, "K": int(est.estimator_.neighbours_),
+    }  # fmt: skip
 
 
 def run_equal(client, n: int) -> dict:
@@ -186,8 +192,17 @@ def main() -> None:
     ap.add_argument("--workers", type=int, nargs="+", default=[2])
     ap.add_argument("--tmp", default="/tmp/sph3learn_dask_bench")
     ap.add_argument("--keep", action="store_true", help="keep the data files")
+    ap.add_argument(
+        "--no-trim", action="store_true",
+        help="workers without distributed's MALLOC_TRIM_THRESHOLD_=65536 (glibc's default)",
+    )  # fmt: skip
     args = ap.parse_args()
+    import dask
     from distributed import Client, LocalCluster
+
+    if args.no_trim:  # distributed sets it for workers; glibc's dynamic threshold is faster here
+        key = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
+        dask.config.set({key: str(2**40)})
 
     n = int(args.n)
     tmp = Path(args.tmp)
@@ -216,6 +231,7 @@ def main() -> None:
                     else:
                         rec = run_equal(client, n)
                 rec.update(case=args.case, n=n, workers=w, load=os.getloadavg()[0])
+                rec["malloc_trim_65536"] = not args.no_trim
                 rec["peak_rss_mb"] = {k: v / 2**20 for k, v in rss.peak.items()}
                 print(json.dumps(rec))
                 records.append(rec)

@@ -237,7 +237,7 @@ def test_cloud_halo_too_small():
 @pytest.mark.slow
 def test_cloud_3d_2e5_equals_in_memory(client):
     X, y = cloud(200_000, 3, seed=2)
-    for params in ({}, {"h": 0.08, "degree": 3}):
+    for params in ({}, {"h": 0.05, "degree": 3}):
         ref = ThirdDerivativeEstimator(**params).fit(X, y).predict(X)
         est = PointCloudEstimator(cells=(2, 2, 2), **params).fit(
             da.from_array(X, chunks=(50_000, 3)), da.from_array(y, chunks=50_000)

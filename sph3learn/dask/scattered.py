@@ -73,6 +73,18 @@ MAX_SAMPLE = 2_000_000
 ESTIMATOR_PARAMETERS = tuple(PARAMETERS)
 
 
+def _chunk_pass(
+    x: FloatArray, y: FloatArray, start: int, step: int, total: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A chunk's :func:`_chunk_stats` and its rows of the sample: global rows ``0, step,
+    2 step, ...`` and the last row."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    rows = np.arange((-start) % step, len(x), step)
+    if start + len(x) == total and (total - 1) % step:
+        rows = np.r_[rows, len(x) - 1]
+    return _chunk_stats(x, y), x[rows], y[rows]
+
+
 def _chunk_stats(x: FloatArray, y: FloatArray) -> FloatArray:
     """``[first, last, distinct, sorted, finite x, finite y, rows]`` of one chunk."""
     x = np.asarray(x, dtype=np.float64)
@@ -199,7 +211,15 @@ class SortedSeriesEstimator:
         if y.ndim == 2 and len(y.chunks[1]) > 1:
             y = y.rechunk({1: -1})
             yb = y.to_delayed().reshape(len(x.chunks[0]), -1)[:, 0]
-        stats = np.array(dask.compute(*[dask.delayed(_chunk_stats)(a, b) for a, b in zip(xb, yb)]))
+        total = x.shape[0]
+        step = max(1, -(-total // self.max_sample))  # the choice's sample: every step-th row
+        starts = np.concatenate([[0], np.cumsum(x.chunks[0])])
+        # one pass over the data: each chunk's checks and its rows of the sample
+        parts = dask.compute(*[
+            dask.delayed(_chunk_pass)(a, b, int(starts[i]), step, total)
+            for i, (a, b) in enumerate(zip(xb, yb))
+        ])  # fmt: skip
+        stats = np.array([p[0] for p in parts])
         keep = stats[:, 6] > 0
         if not keep.all():  # empty chunks carry nothing: drop them
             x = _drop_empty(x, keep)
@@ -223,7 +243,9 @@ class SortedSeriesEstimator:
         self.first_, self.last_ = first, last
         self.rows_ = stats[:, 6].astype(np.intp)
         self.frame_ = Frame(np.array([first[0]]), np.array([last[-1]]), n)
-        self._choose(ThirdDerivativeEstimator)
+        xs = np.concatenate([p[1] for p in parts])
+        ys = np.concatenate([p[2] for p in parts])
+        self._choose(ThirdDerivativeEstimator, xs, ys, step)
         self.halo_ = self.halo_factor * support_radius(self.estimator_.scheme_)
         self._shipped = None
         if self.clip_ is not None and np.any(self.rows_ < CLIP_RANKS):
@@ -233,22 +255,8 @@ class SortedSeriesEstimator:
             )
         return self
 
-    def _choose(self, estimator_class: Any) -> None:
+    def _choose(self, estimator_class: Any, xs: FloatArray, ys: FloatArray, step: int) -> None:
         """Fit the in-memory estimator on the sample and keep its scheme for the partitions."""
-        import dask
-
-        total = int(self.rows_.sum())
-        step = max(1, -(-total // self.max_sample))  # every step-th particle, ends included
-        if step == 1:
-            xs, ys = dask.compute(self.x_, self.y_)
-        else:
-            import dask.array as da
-
-            tail = slice(total - 1, total) if (total - 1) % step else slice(0, 0)
-            xs, ys = dask.compute(
-                da.concatenate([self.x_[::step], self.x_[tail]]),
-                da.concatenate([self.y_[::step], self.y_[tail]]),
-            )
         est = estimator_class(**self.params).fit(xs, ys)
         scheme = est.scheme_
         _check_unmoved(scheme, xs, ys)
