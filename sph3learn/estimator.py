@@ -772,25 +772,52 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         return tags
 
 
-def _warn_bridged_gaps(scheme: Scheme, gaps: NDArray[np.intp]) -> None:
-    """Warn when windows reach across a gap (``x[i]`` to ``x[i + 1]`` for ``i`` in ``gaps``)."""
+MAX_GAP_CHECKS = 32
+"""Gaps whose edges are checked for windows reaching across (the widest first)."""
+
+
+def _reaches_across(scheme: Scheme, gaps: NDArray[np.intp]) -> NDArray[np.bool_]:
+    """Per gap ``i``: whether the fit at ``x[i]`` or ``x[i + 1]`` weights the other side.
+
+    Direct fits at the gap's two edge particles, after any widening; a scheme
+    without one weight map (columns that chose differently) is asked per group.
+    """
     x = scheme.particles.x1
-    width = x[gaps + 1] - x[gaps]
-    h = scheme.h if isinstance(scheme.h, float) else float(np.max(scheme.h))
-    profile = getattr(scheme, "profile", None)
-    if profile is not None:
-        h = float(np.max(profile.h))
-    bridged = gaps[2 * h >= width]
+    queries = np.concatenate([x[gaps], x[gaps + 1]])[:, None]
+    order = np.array([3])
+    parts = [sub for _, sub in scheme.groups] if isinstance(scheme, ColumnGroups) else [scheme]
+    across = np.zeros(len(gaps), dtype=bool)
+    for part in parts:
+        try:
+            W = part.weights(queries, order).matrix().tocsr()
+        except (ValueError, NotImplementedError):
+            continue
+        for row in range(len(queries)):
+            cols = W.indices[W.indptr[row] : W.indptr[row + 1]]
+            cols = cols[W.data[W.indptr[row] : W.indptr[row + 1]] != 0]
+            g = row % len(gaps)
+            side = cols > gaps[g] if row < len(gaps) else cols <= gaps[g]
+            across[g] |= bool(np.any(side))
+    return across
+
+
+def _warn_bridged_gaps(scheme: Scheme, gaps: NDArray[np.intp]) -> None:
+    """Warn when fits next to a gap (``x[i]`` to ``x[i + 1]``, ``i`` in ``gaps``) use the
+    particles on its other side: the reach ``h``, or a window widened to be solvable."""
+    x = scheme.particles.x1
+    widest = gaps[np.argsort(x[gaps] - x[gaps + 1], kind="stable")[:MAX_GAP_CHECKS]]
+    bridged = widest[_reaches_across(scheme, widest)]
     if not bridged.size:
         return
     i = int(bridged[np.argmax(x[bridged + 1] - x[bridged])])
     a, b = float(x[i]), float(x[i + 1])
     median = float(np.median(np.diff(x)))
     warnings.warn(
-        f"x has {bridged.size} gap(s) that the windows reach across: the widest from "
-        f"{a:.6g} to {b:.6g} (width {b - a:.4g}, {(b - a) / median:.0f}x "
-        f"the median spacing) lies within 2h = {2 * h:.4g}; estimates near it rest on a "
-        "polynomial bridging the gap. If the two sides are separate records, fit each on its own",
+        f"x has {bridged.size} gap(s) that the local fits reach across: the widest from "
+        f"{a:.6g} to {b:.6g} (width {b - a:.4g}, {(b - a) / median:.0f}x the median spacing); "
+        "estimates near it rest on a polynomial bridging the gap (h, or a window widened to "
+        "be solvable, reaches the other side). If the two sides are separate records, fit "
+        "each on its own, or pass a smaller h",
         Sph3learnWarning,
         stacklevel=3,
     )
@@ -802,7 +829,6 @@ SCORE_OUTSIDE_COUNT = 2
 """... and more than this many (a shuffled fold may hold out the first and last samples)."""
 SCORE_GAP_RATIO = 4.0
 """``score``: spacings of the training x over this many times their median are holes."""
-"""... and more than this many (a shuffled fold may hold out the first and last samples)."""
 MIN_DISTINCT = 4
 """A third derivative needs at least four distinct x values (the cubic through them)."""
 

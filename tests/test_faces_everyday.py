@@ -143,8 +143,8 @@ def test_a_query_in_a_gap_names_the_gap():
 
 def test_windows_across_a_wide_gap_warn():
     t = np.r_[np.arange(0, 100, 5.0), np.arange(3700, 3800, 5.0)]  # two bursts an hour apart
-    with pytest.warns(Sph3learnWarning, match=r"gap\(s\) that the windows reach across: the widest "
-                      r"from 95 to 3700 \(width 3605"):  # fmt: skip
+    with pytest.warns(Sph3learnWarning, match=r"gap\(s\) that the local fits reach across: the "
+                      r"widest from 95 to 3700 \(width 3605"):  # fmt: skip
         ThirdDerivativeEstimator().fit(t, np.sin(t / 60))
 
 
