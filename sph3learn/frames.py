@@ -755,8 +755,13 @@ def _run(
     noun: str,
     zone_attrs: str,
     min_distinct: int = 0,
+    stacklevel: int = 4,
 ) -> tuple[FloatArray, list[dict[str, Any]], dict[str, FloatArray]]:
-    """:func:`_derivatives` with ``n_jobs`` read as :func:`third_derivative` documents it."""
+    """:func:`_derivatives` with ``n_jobs`` read as :func:`third_derivative` documents it.
+
+    ``stacklevel``: that of a warning issued in :func:`_derivatives` to point at
+    the user's call (4 from :func:`third_derivative`, 5 through :func:`_grouped`).
+    """
     if len(series) > 1:
         workers = resolve_n_jobs(check_n_jobs(n_jobs))
     else:  # one series: the estimator's threads over its queries
@@ -768,7 +773,7 @@ def _run(
         return _derivatives(
             coord, Y, series, nan_policy, params, bands, 0.95 if level is None else level,
             workers, bar, noun=noun, zone_attrs=zone_attrs, min_distinct=min_distinct,
-            stacklevel=5,
+            stacklevel=stacklevel,
         )  # fmt: skip
     finally:
         if bar is not None:
@@ -842,6 +847,7 @@ def _grouped(
     values, info, extra = _run(
         coord, Y, series, nan_policy, bands, level, time_x, unit, n_jobs, progress,
         estimator_params, noun="series", zone_attrs="[group][label]", min_distinct=MIN_DISTINCT,
+        stacklevel=5,
     )  # fmt: skip
     attrs = {
         key: {label: dict(info[g * len(labels) + j]) for j, label in enumerate(labels)}

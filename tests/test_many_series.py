@@ -208,6 +208,13 @@ def test_warnings_from_workers_reach_the_caller_once(jobs):
     alike = [m for m in messages if "and 5 more of 6 series]" in m]
     assert len(alike) == 1  # the duplicated positions of every group, said once
     assert all(w.filename == __file__ for w in caught)  # pointing at the caller's line
+    wide = df[df["traj"] == df["traj"].iloc[0]].set_index("t")[["pos", "vel"]]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        third_derivative(wide + 1e-3 * np.sin(40 * wide.to_numpy()), n_jobs=jobs)
+    zone = [str(w.message) for w in caught if "ends' zone" in str(w.message)]
+    assert len(zone) == 1 and "of 2 column(s)" in zone[0]
+    assert caught and all(w.filename == __file__ for w in caught)
 
 
 def test_too_few_points_in_a_group_is_a_value_error_naming_it():
