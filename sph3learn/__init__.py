@@ -41,7 +41,6 @@ __all__ = [
     "Sph3learnWarning",
     "ThirdDerivativeEstimator",
     "ThirdDerivativeTransformer",
-    "field_derivative",
     "select_bandwidth",
     "third_derivative",
 ]
