@@ -26,7 +26,7 @@ from .exceptions import Sph3learnWarning
 from .local.basis import multi_indices
 from .local.gaps import queries_in_gaps, wide_gaps
 from .local.knn import third_order_indices
-from .parallel import resolve_n_jobs
+from .parallel import resolve_n_jobs, single_blas_thread
 from .particles import ParticleSet
 from .schemes import (
     ColumnGroups,
@@ -201,6 +201,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         self.unit = unit
 
     # ------------------------------------------------------------------ fit
+    @single_blas_thread
     def fit(self, X: Any, y: Any, df: Any = None, d2f: Any = None) -> ThirdDerivativeEstimator:
         """Store the particles and resolve the scheme's setting.
 
@@ -483,6 +484,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
     def _out(self, values: FloatArray) -> FloatArray:
         return values[..., 0] if self._fitted().particles.single_output else values
 
+    @single_blas_thread
     def predict(
         self, X: Any, return_std: bool = False
     ) -> FloatArray | tuple[FloatArray, FloatArray]:
@@ -526,6 +528,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             if warn_end_queries(frame.diagnostics, q):
                 frame.warned["ends"] = True
 
+    @single_blas_thread
     def predict_interval(self, X: Any, level: float = 0.95) -> tuple[FloatArray, FloatArray]:
         """Confidence interval for f''' at the query points, with robust bias correction.
 
@@ -596,6 +599,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             return scheme.local
         return fit_corrected(scheme.particles, scheme.h, 6, self.window)
 
+    @single_blas_thread
     def score(self, X: Any, y: Any) -> float:
         """R^2 of reconstructing ``y`` at ``X`` with the same local fit.
 
@@ -654,6 +658,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         total = float(np.sum((target - target.mean(axis=0)) ** 2))
         return 1.0 - resid / total if total > 0 else -resid
 
+    @single_blas_thread
     def predict_derivatives(self, X: Any, orders: Any = None) -> FloatArray:
         """f and its derivatives from the corrected scheme's local fit.
 
@@ -685,6 +690,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         q = self._queries(X)
         return q, scheme.evaluate(q, orders, need_norm=False).values
 
+    @single_blas_thread
     def predict_partials(self, X: Any) -> FloatArray:
         """All third partials at once, shape ``(n_queries, C(d+2, 3))`` (``(.., k)`` for k outputs).
 
@@ -710,6 +716,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         dim = self._fitted().particles.dim
         return self._out(self._partials(X, third_order_indices(dim))[1])
 
+    @single_blas_thread
     def predict_gradient_laplacian(self, X: Any) -> FloatArray:
         """``grad(laplacian f)``: component ``i`` is ``sum_j d_i d_j^2 f``.
 
@@ -733,6 +740,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         q, vals = self._partials(X, orders)
         return self._out(vals.reshape(len(q), dim, dim, -1).sum(axis=2))
 
+    @single_blas_thread
     def predict_directional(self, X: Any, direction: Any) -> FloatArray:
         """Third directional derivative ``(v . grad)^3 f = sum_|a|=3 (3!/a!) v^a d^a f``.
 

@@ -13,8 +13,10 @@ call runs serially (measured: docs/measurements.md).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+import functools
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from typing import Any, TypeVar
 
 import numpy as np
@@ -119,3 +121,37 @@ def map_queries(
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         parts = list(pool.map(evaluate, chunks))
     return _join(parts, order)
+
+
+_BLAS: Any = None
+
+
+@contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """Run the block with BLAS (OpenBLAS, MKL, ...) limited to one thread.
+
+    The local fits are batches of small matrices, for which a threaded BLAS
+    only adds synchronisation; when the machine is busy (other processes,
+    ``n_jobs`` threads or worker processes) its spinning threads slow the fits
+    down many times (measured: docs/measurements.md).  The parallelism of
+    sph3learn is its own: ``n_jobs`` threads over query chunks.  The limit is
+    process-wide while the block runs and is restored after it.
+    """
+    global _BLAS
+    if _BLAS is None:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS = ThreadpoolController()
+    with _BLAS.limit(limits=1, user_api="blas"):
+        yield
+
+
+def single_blas_thread(method: Callable[..., R]) -> Callable[..., R]:
+    """Decorate ``method`` to run inside :func:`one_blas_thread`."""
+
+    @functools.wraps(method)
+    def wrapper(*args: Any, **kwargs: Any) -> R:
+        with one_blas_thread():
+            return method(*args, **kwargs)
+
+    return wrapper
