@@ -98,6 +98,13 @@ def ceiling(jobs: int) -> float:
     return (time.perf_counter() - t0) / serial
 
 
+def busy() -> float:
+    """CPU seconds all processes of the machine have used (``/proc/stat``, idle excluded)."""
+    with open("/proc/stat") as fh:
+        ticks = [int(v) for v in fh.readline().split()[1:]]
+    return (sum(ticks) - ticks[3] - ticks[4]) / os.sysconf("SC_CLK_TCK")  # less idle, iowait
+
+
 def load() -> str:
     return "/".join(f"{v:.2f}" for v in os.getloadavg())
 
@@ -135,24 +142,29 @@ def auto_case(args: argparse.Namespace) -> None:
     )
     print(
         "| run | serial wall s | serial CPU s | n_jobs wall s | workers' CPU s | ratio "
-        "| busiest worker's CPU / serial CPU | ceiling before/after | load |"
+        "| busiest worker's CPU / serial CPU | ceiling before/after "
+        "| other processes' cores, serial/n_jobs | load |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in range(args.repeat):
         pre = ceiling(args.jobs)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Sph3learnWarning)
+            machine = busy()
             s_wall, s_cpu, ref = timed(lambda: third_derivative(gb, x="t"))
-            before = worker_cpu()
+            s_others = (busy() - machine - s_cpu) / s_wall
+            before, machine = worker_cpu(), busy()
             p_wall, p_cpu, out = timed(lambda: third_derivative(gb, x="t", n_jobs=args.jobs))
             w_cpu = spent(before)
+            p_others = (busy() - machine - p_cpu - sum(w_cpu)) / p_wall
         diff = float(np.max(np.abs(out.to_numpy() - ref.to_numpy())))
         assert diff <= 1e-9 * float(np.max(np.abs(ref.to_numpy()))), diff
         print(
             f"| {r + 1} | {s_wall:.1f} | {s_cpu:.1f} | {p_wall:.1f} | "
             f"{' + '.join(f'{c:.1f}' for c in w_cpu if c > 0.05)} (+{p_cpu:.1f} caller) | "
             f"{p_wall / s_wall:.2f} | {w_cpu[0] / s_cpu:.2f} | "
-            f"{pre:.2f}/{ceiling(args.jobs):.2f} | {load()} |",
+            f"{pre:.2f}/{ceiling(args.jobs):.2f} | {max(s_others, 0):.2f}/{max(p_others, 0):.2f} "
+            f"| {load()} |",
             flush=True,
         )
     per = 1e3 * s_wall / args.series
