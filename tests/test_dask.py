@@ -235,16 +235,20 @@ def test_cloud_halo_too_small():
 
 
 @pytest.mark.slow
-def test_cloud_3d_2e5_equals_in_memory(client):
-    # measured: defaults (K = 118 nearest, degree 5) 2.2e-12, not 1e-12: the cells' fits
-    # agree with the in-memory ones to the estimate's rounding, not bit for bit (docs/dask.md)
+@pytest.mark.parametrize(
+    "params, tol",
+    [({}, RTOL), ({"h": 0.05, "degree": 3}, 1e-11)],
+    ids=["defaults-knn", "ball"],
+)
+def test_cloud_3d_2e5_equals_in_memory(client, params, tol):
+    # measured: K nearest (defaults, K = 118, degree 5) 0.0; a ball 2.2e-12 at 12 of 2e5
+    # points: a cell's KD-tree lists a ball's neighbours in another order (docs/dask.md)
     X, y = cloud(200_000, 3, seed=2)
-    for params in ({}, {"h": 0.05, "degree": 3}):
-        ref = ThirdDerivativeEstimator(**params).fit(X, y).predict(X)
-        est = PointCloudEstimator(cells=(2, 2, 2), **params).fit(
-            da.from_array(X, chunks=(50_000, 3)), da.from_array(y, chunks=50_000)
-        )
-        assert rel(est.predict().compute(), ref) <= 1e-11
+    ref = ThirdDerivativeEstimator(**params).fit(X, y).predict(X)
+    est = PointCloudEstimator(cells=(2, 2, 2), **params).fit(
+        da.from_array(X, chunks=(50_000, 3)), da.from_array(y, chunks=50_000)
+    )
+    assert rel(est.predict().compute(), ref) <= tol
 
 
 # ------------------------------------------------------------------ many series
