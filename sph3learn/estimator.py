@@ -845,13 +845,18 @@ def _warn_duplicates(particles: ParticleSet) -> None:
     """Warn, with the counts, that samples at repeated positions were averaged."""
     counts = particles.counts
     repeated = int(np.sum(counts > 1)) if counts is not None else 0
+    warn_duplicates(particles.n_merged, particles.n_rows, repeated, stacklevel=4)
+
+
+def warn_duplicates(merged: int, rows: int, repeated: int, stacklevel: int = 3) -> None:
+    """The duplicates' warning of every face: ``merged`` of ``rows`` samples repeat a
+    position (``repeated`` positions occur more than once) and were averaged."""
     warnings.warn(
-        f"{particles.n_merged} of {particles.n_rows} samples repeat the position of another "
-        f"({repeated} positions occur more than once); each position's samples were "
-        "averaged and weighted by their count. Aggregate them yourself (e.g. "
-        "df.groupby(x).mean()) to choose otherwise",
+        f"{merged} of {rows} samples repeat the position of another ({repeated} positions "
+        "occur more than once); each position's samples were averaged and weighted by their "
+        "count. Aggregate them yourself (e.g. df.groupby(x).mean()) to choose otherwise",
         Sph3learnWarning,
-        stacklevel=3,
+        stacklevel=stacklevel,
     )
 
 

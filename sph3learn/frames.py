@@ -27,7 +27,7 @@ from scipy import sparse
 
 from . import _validation as V
 from ._params import check_n_jobs, check_params
-from .estimator import ThirdDerivativeEstimator, _default_order
+from .estimator import ThirdDerivativeEstimator, _default_order, warn_duplicates
 from .exceptions import Sph3learnWarning
 from .local.window1d import THIN_MIN_PARTICLES
 from .local.windows import TAPER
@@ -243,6 +243,9 @@ def _fit_unit(
             W = _cached_weights(unit.x, h, degree, params["window"])
         except ValueError as exc:  # of the shared x: named by the first series at it
             raise _MemberError(0, exc) from exc
+        _, counts = np.unique(unit.x, return_counts=True)
+        if len(counts) < len(unit.x):  # as the estimator's fit warns
+            warn_duplicates(len(unit.x) - len(counts), len(unit.x), int(np.sum(counts > 1)))
         entry = {"h": h, "degree": degree, "noise_std": None, "end_zone": None}
         return _Done(values=W.apply(unit.y), info=[dict(entry) for _ in range(unit.y.shape[1])])
     x, n = unit.x, len(unit.x)

@@ -221,3 +221,14 @@ def test_a_gridded_log_with_a_gap_is_not_read_as_rounded():
         est = ThirdDerivativeEstimator().fit(t, y)
     assert not [w for w in caught if "rounded" in str(w.message)]
     assert est.noise_std_ == pytest.approx(1e-3, rel=0.2)
+
+
+@pytest.mark.parametrize("setting", [{}, {"h": 10.0, "degree": 4}])
+def test_duplicated_timestamps_warn_on_the_pandas_face(setting):
+    t = pd.to_datetime(
+        ["2024-01-01"] * 2 + list(pd.date_range("2024-01-01 00:00:01", periods=40, freq="s"))
+    )
+    s = pd.Series(np.arange(42.0) ** 3, index=t)
+    with pytest.warns(Sph3learnWarning, match=r"1 of 42 samples repeat the position of another"):
+        d3 = third_derivative(s, **setting)
+    assert d3.iloc[0] == d3.iloc[1]  # the two rows at one time get one value
