@@ -429,3 +429,20 @@ def test_plot_of_dates_has_a_date_axis_and_robust_limits(tmp_path, capsys):
     code, _, err = run([path, "--x", "when", "--plot", png, "-q"], capsys)
     assert code == 0, err
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_jobs_spread_columns_over_processes_with_equal_output(tmp_path, capsys):
+    x = np.sort(np.random.default_rng(0).uniform(0, 1, 300))
+    cols = {f"c{k}": np.sin((k + 1) * x) + 1e-4 * np.random.default_rng(k).normal(size=300)
+            for k in range(3)}  # fmt: skip
+    src = tmp_path / "many.csv"
+    pd.DataFrame({"t": x, **cols}).to_csv(src, index=False)
+    outs = []
+    for jobs in ("1", "2"):
+        out = tmp_path / f"out{jobs}.csv"
+        code, _, err = run([src, "--x", "t", "--jobs", jobs, "-o", out, "-q"], capsys)
+        assert code == 0, err
+        outs.append(out.read_text())
+    assert outs[0] == outs[1]
+    code, _, err = run([src, "--x", "t", "--jobs", "0"], capsys)
+    assert code == 2 and "--jobs: must be a non-zero integer, got 0" in err

@@ -38,6 +38,17 @@ def _sep(text: str) -> str:
     return value
 
 
+def _jobs(text: str) -> int:
+    """``--jobs``: a non-zero integer (``-1``: all cores)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a non-zero integer, got {text!r}") from None
+    if value == 0:
+        raise argparse.ArgumentTypeError("must be a non-zero integer, got 0")
+    return value
+
+
 CLI_OWN = ("unit",)
 """Estimator parameters the CLI declares itself (``--unit`` belongs with the date options)."""
 
@@ -113,6 +124,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--level", type=float, default=0.95, help="confidence level of --std (default: 0.95)"
+    )
+    p.add_argument(
+        "--jobs",
+        type=_jobs,
+        default=1,
+        metavar="N",
+        help="worker processes the y columns are spread over (-1: all cores; default: 1); "
+        "--n-jobs stays the threads within one column",
     )
     p.add_argument("--plot", metavar="PNG", help="also draw the signals and f''' to this file")
     p.add_argument("-q", "--quiet", action="store_true", help="no summary and no progress bar")

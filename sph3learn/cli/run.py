@@ -148,7 +148,7 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
             warnings.simplefilter("always", Sph3learnWarning)
             d3, info, extra = derivative_columns(
                 x, Y, ys, nan_policy, progress=bar, bands=bands, level=args.level,
-                time_x=coords.dates is not None, **params,
+                time_x=coords.dates is not None, workers=args.jobs, **params,
             )  # fmt: skip
     finally:
         bar.close()
