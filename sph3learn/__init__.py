@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # what static tools see; at run time see _LAZY
     from .estimator import ThirdDerivativeEstimator
     from .exceptions import Sph3learnWarning
-    from .fields import field_derivative
+    from .fields import field_derivative as field_derivative
     from .frames import third_derivative
     from .model_selection import InterleavedKFold
     from .selection.exact import BandwidthChoice, select_bandwidth

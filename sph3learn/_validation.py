@@ -177,11 +177,6 @@ def time_to_units(times: NDArray[Any], origin: Any, unit: str | None = None) -> 
     return np.asarray(delta / time_step(unit), dtype=np.float64)
 
 
-def time_to_seconds(times: NDArray[Any], origin: Any) -> FloatArray:
-    """:func:`time_to_units` in seconds."""
-    return time_to_units(times, origin, "s")
-
-
 def resolve_h(h: Any, unit: str | None, is_time: bool, name: str = "h") -> Any:
     """``h`` in the coordinates' units: a time span (``np.timedelta64``) divided by ``unit``.
 

@@ -454,15 +454,16 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         if gaps is None or not gaps.size:
             return
         x = self._fitted().particles.x1
-        inside = queries_in_gaps(x, q, self._reach(q), gaps)
+        reach = self._reach(q)
+        inside = queries_in_gaps(x, q, reach, gaps)
         if inside.size:
             first = float(q[inside[0]])
             right = int(np.searchsorted(x, first))
             a, b = float(x[right - 1]), float(x[right])
-            reach = self._reach(q[inside[:1]])
+            h_first = float(reach if np.ndim(reach) == 0 else reach[inside[0]])
             raise ValueError(
                 f"{inside.size} of {len(q)} queries lie in a gap of the data: x={first:.6g} "
-                f"(query {int(inside[0])}) has no particle within h={float(np.min(reach)):.4g}, "
+                f"(query {int(inside[0])}) has no particle within h={h_first:.4g}, "
                 f"inside the gap from {a:.6g} to {b:.6g} (width {b - a:.4g}); sph3learn never "
                 "extrapolates across a gap: drop those queries, or pass a larger h"
             )

@@ -27,7 +27,12 @@ from scipy import sparse
 
 from . import _validation as V
 from ._params import check_n_jobs, check_params
-from .estimator import ThirdDerivativeEstimator, _default_order, warn_duplicates
+from .estimator import (
+    MIN_DISTINCT,
+    ThirdDerivativeEstimator,
+    _default_order,
+    warn_duplicates,
+)
 from .exceptions import Sph3learnWarning
 from .local.window1d import THIN_MIN_PARTICLES
 from .local.windows import TAPER
@@ -184,8 +189,6 @@ CHUNKS_PER_WORKER = 8
 few enough that dispatch and pickling stay small beside the fits, enough to even
 out series of unequal cost and a core shared with other work, and to report
 progress."""
-MIN_DISTINCT = 4
-"""Fewest distinct x in one group: a third derivative needs at least a cubic's four."""
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")
 
 

@@ -21,7 +21,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
 from ._params import check_params
-from .estimator import ThirdDerivativeEstimator
+from .estimator import MIN_DISTINCT, ThirdDerivativeEstimator
 from .schemes import rows_weight_matrix
 
 FloatArray = NDArray[np.float64]
@@ -46,8 +46,8 @@ ESTIMATOR_PARAMETERS = (
 )  # fmt: skip
 """The estimator parameters the transformer passes on (declared in :mod:`sph3learn._params`)."""
 
-MIN_FEATURES = 4
-"""A third derivative needs at least four distinct coordinates (degree 3)."""
+MIN_FEATURES = MIN_DISTINCT
+"""A third derivative needs at least four distinct coordinates (the estimator's rule)."""
 
 
 def _as_coordinates(values: Any, name: str) -> FloatArray:

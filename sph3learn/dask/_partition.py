@@ -35,7 +35,6 @@ from ..local.anchored import ANCHOR_SPACING
 from ..local.estimate import LocalEstimate
 from ..local.knn import Store
 from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
-from ..local.window1d import corrected_weights_1d
 from ..local.windows import TAPER
 from ..particles import ParticleSet
 from ..schemes import ColumnGroups, CorrectedScheme, DegreeBlend
@@ -115,15 +114,10 @@ class PartitionWindows(SortedWindows):
     coverage: Coverage | None = None
 
     @property
-    def _span(self) -> float:
+    def span(self) -> float:
+        """The *whole data's* span: ``h`` and the windows are capped as in memory."""
         assert self.frame is not None
         return float(self.frame.upper[0] - self.frame.lower[0])
-
-    @property
-    def scale(self) -> float:
-        """``h`` (the smallest, with a profile) capped at half the *whole data's* span."""
-        h = self.h if self.profile is None else self.profile.smallest
-        return min(float(h), 0.5 * self._span)
 
     @property
     def lower(self) -> FloatArray:
@@ -154,16 +148,16 @@ class PartitionWindows(SortedWindows):
         """
         assert self.frame is not None and self.coverage is not None
         lo, hi = float(self.frame.lower[0]), float(self.frame.upper[0])
-        want = np.minimum(self.half_widths(points), 0.5 * self._span)
+        want = np.minimum(self.half_widths(points), 0.5 * self.span)
         local_cap = 0.5 * float(self.x[-1] - self.x[0])
         # a half-width cut by the partition's own span, not by the data's, differs
         cut = (used < want * (1 - ROUND)) | (
-            (used >= local_cap * (1 - ROUND)) & (local_cap < 0.5 * self._span * (1 - ROUND))
+            (used >= local_cap * (1 - ROUND)) & (local_cap < 0.5 * self.span * (1 - ROUND))
         )
         centre = np.clip(points, lo + used, hi - used)
         local_centre = np.clip(points, self.x[0] + used, self.x[-1] - used)
         support = TAPER * used
-        slack = ROUND * max(abs(lo), abs(hi), self._span)
+        slack = ROUND * max(abs(lo), abs(hi), self.span)
         left = centre - support >= self.coverage.lower[0] + slack
         right = centre + support <= self.coverage.upper[0] - slack
         bad = np.flatnonzero(cut | ~left | ~right | (np.abs(centre - local_centre) > slack))
@@ -181,25 +175,9 @@ class PartitionWindows(SortedWindows):
         self.check(queries[:, 0], np.asarray(est.reach, dtype=np.float64))
         return est
 
-    def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
-        """The anchors' fits (as the base class, with the whole data's cap), checked."""
-        x, p = self.x, points[:, 0]
-        if len(p) == 0:  # a partition's queries all on the grid filter: no anchor needed
-            return
-        h = np.minimum(self.half_widths(p), 0.5 * self._span)
-        lo = np.searchsorted(x, p - TAPER * h)
-        hi = np.searchsorted(x, p + TAPER * h, "right")
-        width = int((hi - lo).max()) + 1
-        if self.fit.max_neighbours is not None:
-            width = min(width, self.fit.max_neighbours + 1)
-        per = max(1, self.fit.block // (width * (len(orders) + columns)))
-        orders_1d = tuple(int(o) for o in orders[:, 0])
-        for start in range(0, len(p), per):
-            rows = np.arange(start, min(start + per, len(p)))
-            hr = h if np.ndim(h) == 0 else h[rows]
-            ww = corrected_weights_1d(x, p[rows], hr, self.fit, orders_1d)
-            self.check(p[rows], np.asarray(ww.h, dtype=np.float64))
-            store(rows, ww.index, ww.weights)
+    def check_reach(self, points: FloatArray, reach: FloatArray) -> None:
+        """The anchors' fits (the base class's, with the whole data's cap): checked."""
+        self.check(points, reach)
 
 
 def _check_nd(

@@ -127,10 +127,15 @@ class SortedWindows:
     profile: HProfile | None = None
 
     @property
+    def span(self) -> float:
+        """The extent the half-widths are capped by (half of it): the data's span."""
+        return float(self.x[-1] - self.x[0])
+
+    @property
     def scale(self) -> float:
         """``h`` (the smallest, with a profile) capped at half the span, as the fits cap it."""
         h = self.h if self.profile is None else self.profile.smallest
-        return min(float(h), 0.5 * float(self.x[-1] - self.x[0]))
+        return min(float(h), 0.5 * self.span)
 
     def half_widths(self, points: FloatArray) -> float | FloatArray:
         """The half-width at ``points (Q,)``: ``h``, or the profile's ``h(x)``."""
@@ -159,7 +164,7 @@ class SortedWindows:
         if not len(points):  # a chunk of queries may need no anchor of its own
             return
         x, p = self.x, points[:, 0]
-        h = np.minimum(self.half_widths(p), 0.5 * float(x[-1] - x[0]))
+        h = np.minimum(self.half_widths(p), 0.5 * self.span)
         lo = np.searchsorted(x, p - TAPER * h)
         hi = np.searchsorted(x, p + TAPER * h, "right")
         width = int((hi - lo).max()) + 1
@@ -171,7 +176,12 @@ class SortedWindows:
             rows = np.arange(start, min(start + per, len(p)))
             hr = h if np.ndim(h) == 0 else h[rows]
             ww = corrected_weights_1d(x, p[rows], hr, self.fit, orders_1d)
+            self.check_reach(p[rows], np.asarray(ww.h, dtype=np.float64))
             store(rows, ww.index, ww.weights)
+
+    def check_reach(self, points: FloatArray, reach: FloatArray) -> None:
+        """Called with every fit's points and the half-widths it used (after widening);
+        a subclass holding part of the data refuses reaches beyond it (``sph3learn.dask``)."""
 
     def anchors_pay(self, nodes: int) -> bool:
         """:meth:`Neighbourhood.anchors_pay` for this neighbourhood."""
