@@ -5,6 +5,10 @@ The scheme is linear in the samples, so ``fit`` builds the weights once as the
 fitted scheme's sparse factors of the ``(n_out, n_features)`` map ``W``
 (``weight_map_``), and ``transform`` applies them: ``X @ W.T`` without ever
 forming ``W``, which a wide ``h`` on many features makes dense in effect.
+
+Time coordinates (datetimes, timedeltas, periods) are elapsed time in ``unit``
+(seconds by default), as :func:`~sph3learn.third_derivative` and
+:class:`~sph3learn.ThirdDerivativeEstimator` read them.
 """
 
 from __future__ import annotations
@@ -60,6 +64,67 @@ def _as_coordinates(values: Any, name: str) -> FloatArray:
     return np.array(arr, copy=True)  # the fitted state owns its coordinates
 
 
+TIME_KINDS = {"M": "datetimes", "m": "timedeltas", None: "numbers"}
+"""How a kind of coordinates is named in a message (as the estimator names them)."""
+
+
+def _time_coordinates(
+    x: Any, x_out: Any, unit: str | None
+) -> tuple[FloatArray, FloatArray | None, str | None, Any]:
+    """``x`` and ``x_out`` in ``unit`` when ``x`` is time, as the estimator reads time ``X``.
+
+    Datetimes (tz-aware ones in UTC) and periods (at their start) become time
+    since the earliest ``x``, timedeltas their length
+    (:func:`sph3learn._validation.time_to_units`); ``x_out`` is converted with
+    the same origin, or taken as numbers already in ``unit``.
+
+    Returns
+    -------
+    x, x_out : ndarray
+        Float coordinates (``x_out`` is ``None`` when not given).
+    unit : str or None
+        The unit of ``x`` (``"s"`` when time ``x`` was given no ``unit``);
+        ``None`` for numeric ``x``.
+    origin : numpy.datetime64 or None
+        The earliest datetime of ``x`` (``None`` for timedeltas and numbers).
+    """
+    times = None if x is None else V.time_array(x)
+    times_out = None if x_out is None else V.time_array(x_out)
+    if times is None:
+        if unit is not None:
+            raise ValueError(
+                f"unit={unit!r} applies to time x (datetimes, timedeltas or periods); x is "
+                "numeric: leave unit=None"
+            )
+        if times_out is not None:
+            raise ValueError(
+                f"x_out holds {TIME_KINDS[times_out.dtype.kind]} but x is numeric; pass x_out "
+                "of the same kind as x"
+            )
+        return (
+            _as_coordinates(x, "x"),
+            None if x_out is None else _as_coordinates(x_out, "x_out"),
+            None,
+            None,
+        )
+    if times.ndim != 1:
+        raise ValueError(
+            f"datetime or timedelta x must be one-dimensional, got shape {times.shape}"
+        )
+    origin = V.time_origin(times)
+    coords = _as_coordinates(V.time_to_units(times, origin, unit), "x")
+    if times_out is None:
+        out = None if x_out is None else _as_coordinates(x_out, "x_out")  # numbers in unit
+    elif times_out.dtype.kind != times.dtype.kind:
+        raise ValueError(
+            f"x_out holds {TIME_KINDS[times_out.dtype.kind]} but x holds "
+            f"{TIME_KINDS[times.dtype.kind]}; pass x_out of the same kind as x"
+        )
+    else:
+        out = _as_coordinates(V.time_to_units(times_out, origin, unit), "x_out")
+    return coords, out, unit or V.DEFAULT_TIME_UNIT, origin
+
+
 class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
     """Third derivative of each row of ``X``, the rows sampled at shared ``x``.
 
@@ -67,22 +132,43 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
     ----------
     x : array-like of shape (n_features,), optional
         Coordinates of the columns (any order, non-uniform, duplicates are
-        averaged).  Default ``arange(n_features)``.
+        averaged).  Default ``arange(n_features)``.  Time coordinates
+        (``datetime64``, ``DatetimeIndex`` with or without a time zone,
+        ``TimedeltaIndex``, ``PeriodIndex``) are elapsed time in ``unit``:
+        datetimes (tz-aware ones in UTC) and periods (at their start) since the
+        earliest one, timedeltas their length, as
+        :func:`~sph3learn.third_derivative` reads them.
     x_out : array-like of shape (n_out,), optional
         Where to evaluate f''' (inside the range of ``x``).  Default ``x``.
+        With time ``x``: times of the same kind (converted with ``x``'s
+        origin), or numbers already in ``unit``.
     scheme, h, degree, window, boundary, derivative_kernel, rtol, adapt, outliers, n_jobs
-        As for :class:`~sph3learn.ThirdDerivativeEstimator`.  ``h="auto"``
-        and ``degree="auto"`` are chosen once at ``fit`` from the mean of the
-        rows without NaN.  ``W`` is the fitted scheme's own weight matrix
-        (``scheme_.weights``), so ``transform`` equals the estimator's
-        ``predict`` on each row fitted with the same setting; for CSPM it is the
-        scheme applied to unit vectors (``O(n_features**2)`` at fit).
+        As for :class:`~sph3learn.ThirdDerivativeEstimator`.  With time ``x``,
+        ``h`` is in ``unit`` or a time span (``"300ms"``, a ``pandas.Timedelta``);
+        a time span with numeric ``x`` is a ``ValueError``.  ``W`` is the fitted
+        scheme's own weight matrix (``scheme_.weights``), so ``transform``
+        equals the estimator's ``predict`` on each row fitted with the same
+        setting; for CSPM it is the scheme applied to unit vectors
+        (``O(n_features**2)`` at fit).
+
+        ``h="auto"`` and ``degree="auto"`` are chosen **once for all rows**, at
+        ``fit``, from the mean of the rows without NaN: by design, so that every
+        row goes through the same linear map (one feature space for the model
+        downstream).  This differs from :func:`~sph3learn.third_derivative`,
+        which chooses per series: on one row the two agree, on many rows
+        ``third_derivative`` may pick another ``h`` for each row.
     nan_policy : {"raise", "omit"}, default="raise"
         ``"raise"``: NaN in ``X`` is a ``ValueError``.  ``"omit"``: NaN
         entries are left out by marking as NaN every output whose weights touch
         one; the other outputs of the row are unchanged (their weights do not
         involve the missing samples).  ``h="auto"`` then uses the rows without
         NaN.  inf is always an error.
+    unit : str or None, default=None
+        Time unit of time ``x``, a pandas timedelta unit (``"ms"``, ``"s"``,
+        ``"min"``, ``"h"``, ``"D"``; ``None``: seconds), as for
+        :class:`~sph3learn.ThirdDerivativeEstimator`: ``x_``, ``x_out_`` and
+        ``h_`` are then in ``unit`` and f''' is per ``unit**3``.  A ``unit``
+        with numeric ``x`` (or no ``x``) is a ``ValueError``.
 
     Attributes
     ----------
@@ -96,11 +182,18 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         Possibly large: with a wide ``h`` it holds up to ``n_out * n_features``
         non-zeros, which ``fit`` and ``transform`` never form.
     x_, x_out_ : ndarray
-        Coordinates used.
+        Coordinates used (in ``unit_`` for time ``x``).
     h_ : float
-        Smoothing length used.
+        Smoothing length used (in ``unit_`` for time ``x``).
     degree_ : int or None
         Degree used (corrected scheme).
+    unit_ : str or None
+        The time unit of ``x_``, ``x_out_`` and ``h_`` (f''' is per
+        ``unit_**3``): ``unit``, or ``"s"`` when time ``x`` was given no
+        ``unit``; ``None`` for numeric ``x``.
+    time_origin_ : numpy.datetime64 or None
+        The earliest datetime of ``x`` (in UTC for tz-aware ones), from which
+        ``x_`` is elapsed time; ``None`` unless ``x`` holds datetimes or periods.
     n_features_in_ : int
     feature_names_in_ : ndarray of str
         When ``X`` at ``fit`` has string column names.
@@ -136,6 +229,7 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         adapt: str = "local",
         outliers: str = "clip",
         n_jobs: int | None = None,
+        unit: str | None = None,
     ) -> None:
         self.x = x
         self.x_out = x_out
@@ -150,6 +244,7 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         self.adapt = adapt
         self.outliers = outliers
         self.n_jobs = n_jobs
+        self.unit = unit
 
     def _check_X(self, X: Any, reset: bool) -> FloatArray:
         V.check_choice(self.nan_policy, "nan_policy", V.NAN_POLICIES)
@@ -188,16 +283,21 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
                 f"too few features: a third derivative needs at least {MIN_FEATURES} sample "
                 f"coordinates (columns of X), got n_features = {n}"
             )
-        x = np.arange(n, dtype=np.float64) if self.x is None else _as_coordinates(self.x, "x")
+        params = {name: getattr(self, name) for name in ESTIMATOR_PARAMETERS}
+        checked = check_params({**params, "unit": self.unit}, where="ThirdDerivativeTransformer")
+        x, x_out, unit, origin = _time_coordinates(
+            np.arange(n, dtype=np.float64) if self.x is None else self.x,
+            self.x_out,
+            checked["unit"],
+        )
         if len(x) != n:
             raise ValueError(f"x has {len(x)} coordinates but X has n_features = {n} columns")
-        x_out = x if self.x_out is None else _as_coordinates(self.x_out, "x_out")
+        params["h"] = V.resolve_h(checked["h"], unit, unit is not None)  # a time span in unit
+        x_out = x if x_out is None else x_out
         V.check_in_range(x_out[:, None], x.min(keepdims=True), x.max(keepdims=True), "x_out")
         complete = ~np.isnan(X).any(axis=1)
         if not complete.any():
             raise ValueError("every row of X contains NaN: no complete row to fit h from")
-        params = {name: getattr(self, name) for name in ESTIMATOR_PARAMETERS}
-        check_params(params, where="ThirdDerivativeTransformer")
         mean = X[complete].mean(axis=0)
         key = _fit_key(x, x_out, params, mean)
         cached = _FITS.get(key)
@@ -212,6 +312,7 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
             _FITS.move_to_end(key)
         self.h_, self.degree_, self.weight_map_ = cached
         self.x_, self.x_out_ = x, x_out
+        self.unit_, self.time_origin_ = unit, origin
         return self
 
     def transform(self, X: Any) -> FloatArray:
