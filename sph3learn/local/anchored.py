@@ -378,6 +378,29 @@ def _weights_matrix(
     return out
 
 
+def direct_weights(
+    nb: Neighbourhood, queries: FloatArray, order: IntArray, n: int
+) -> sparse.csr_array:
+    """The linear map of one fit at each query (``nb.estimate``), one order: ``W (Q, n)``.
+
+    Parameters
+    ----------
+    nb : Neighbourhood
+        The neighbourhood (and fit settings) of every fit.
+    queries : ndarray (Q, d)
+        Positions inside the data's bounding box.
+    order : ndarray (d,) of int
+        The one multi-index ``alpha``.
+    n : int
+        Number of particles (columns).
+
+    Returns
+    -------
+    scipy.sparse.csr_array
+    """
+    return _weights_matrix(nb, queries, order.reshape(1, -1), n)
+
+
 def anchored_weights(
     nb: Neighbourhood, queries: FloatArray, order: IntArray, n: int
 ) -> tuple[sparse.csr_array, ...]:

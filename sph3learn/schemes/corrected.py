@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from scipy.stats import norm
 
 from ..exceptions import Sph3learnWarning
-from ..local.anchored import Lattice, anchored_estimate, anchored_weights
+from ..local.anchored import Lattice, anchored_estimate, anchored_weights, direct_weights
 from ..local.convolve1d import MIN_NODES, SPARSE_NODES, grid_filter_estimate, interior_nodes
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, default_neighbours
@@ -272,32 +272,62 @@ class CorrectedScheme:
         if direct:
             est = nb.estimate(f, queries, orders, need_norm)
             return Estimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
-        fast = self._grid_filter(queries, orders, need_norm)
-        rest = queries
-        if fast is not None:
-            keep = np.ones(len(queries), dtype=bool)
-            keep[fast[0]] = False
-            rest = queries[keep]
-        est = map_queries(
-            lambda chunk: anchored_estimate(nb, f, chunk, orders, need_norm), rest, self.n_jobs
-        )
-        if fast is not None:
-            est = _merge(len(queries), fast[0], fast[1], est)
+        if self.fits_at_queries:
+            est = map_queries(
+                lambda chunk: self._direct_estimate(nb, chunk, orders, need_norm),
+                queries,
+                self.n_jobs,
+            )
+        else:
+            est = map_queries(
+                lambda chunk: anchored_estimate(nb, f, chunk, orders, need_norm),
+                queries,
+                self.n_jobs,
+            )
         if self.user_h and est.reach is not None and not self.neighbours:
             _warn_widened(est.reach, self.h, self.particles.dim)
         return est
 
+    @property
+    def fits_at_queries(self) -> bool:
+        """Whether every query is fitted where it is (no anchors): a 1-D uniform grid at one h.
+
+        On a grid the direct local fit is the more accurate estimator (no Taylor
+        steps) and, at interior nodes, the cheapest (one correlation,
+        :meth:`_grid_filter`).  Which path a query takes depends on the fitted
+        model only, never on the other queries asked with it.
+        """
+        p = self.particles
+        return (
+            p.dim == 1
+            and self.profile is None
+            and p.counts is None
+            and self.max_neighbours is None
+            and p.grid is not None
+        )
+
+    def _direct_estimate(
+        self, nb: Neighbourhood, queries: FloatArray, orders: IntArray, need_norm: bool
+    ) -> Estimate:
+        """One fit per query; interior grid nodes through the grid filter (equal to rounding)."""
+        f = self.particles.f
+        fast = self._grid_filter(queries, orders, need_norm)
+        rest_queries = queries
+        if fast is not None:
+            keep = np.ones(len(queries), dtype=bool)
+            keep[fast[0]] = False
+            rest_queries = queries[keep]
+        est = nb.estimate(f, rest_queries, orders, need_norm)
+        rest = Estimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
+        return rest if fast is None else _merge(len(queries), fast[0], fast[1], rest)
+
     def _grid_filter(
         self, queries: FloatArray, orders: IntArray, need_norm: bool
     ) -> tuple[IntArray, Estimate] | None:
-        """Interior nodes of a uniform grid at a fixed ``h``: one correlation
-        (:mod:`sph3learn.local.convolve1d`); ``None`` where it does not apply."""
+        """Interior grid nodes by one correlation (:mod:`sph3learn.local.convolve1d`): the
+        numbers of a fit at each node, cheaper; ``None`` where it does not pay."""
         p = self.particles
-        if len(queries) < MIN_NODES or p.dim != 1 or self.profile is not None:
-            return None
-        if p.counts is not None:
-            return None
-        if self.max_neighbours is not None or p.grid is None:
+        if len(queries) < MIN_NODES or not self.fits_at_queries:
             return None
         rows, nodes, _ = interior_nodes(p.x1, queries[:, 0], self.h)
         if len(rows) < MIN_NODES or np.ptp(nodes) > SPARSE_NODES * len(rows):
@@ -323,8 +353,10 @@ class CorrectedScheme:
         -------
         SparseWeights
         """
-        factors = anchored_weights(self.neighbourhood(), queries, order, self.particles.n)
-        return SparseWeights(factors)
+        nb = self.neighbourhood()
+        if self.fits_at_queries:
+            return SparseWeights((direct_weights(nb, queries, order, self.particles.n),))
+        return SparseWeights(anchored_weights(nb, queries, order, self.particles.n))
 
 
 def _merge(total: int, rows: IntArray, fast: Estimate, rest: Estimate) -> Estimate:
