@@ -190,7 +190,7 @@ def check_unit(unit: Any, name: str = "unit") -> str | None:
     """``None`` (seconds) or a pandas timedelta unit such as ``"ms"``, ``"min"``, ``"D"``."""
     if unit is None:
         return None
-    from ._validation import time_step
+    from ._units import time_step
 
     time_step(unit, name)  # a clear ValueError for an unknown unit
     return str(unit)

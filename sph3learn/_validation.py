@@ -13,11 +13,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+# Parameter checks live in _params, time units in _units; these three are re-exported
+# until batch.py, frames.py and transformer.py import them from there (issue 25).
+from ._params import NAN_POLICIES as NAN_POLICIES
+from ._params import check_choice as check_choice
+from ._units import DEFAULT_TIME_UNIT as DEFAULT_TIME_UNIT
+from ._units import time_step
+
 FloatArray = NDArray[np.float64]
-
-SCHEMES = ("corrected", "trapezoid", "simpson", "cspm")
-NAN_POLICIES = ("raise", "omit")
-
 
 MASKED_AS_NAN = ("y", "df", "d2f")
 """Arguments whose masked entries are missing samples (NaN, so ``nan_policy`` applies)."""
@@ -138,32 +141,6 @@ def time_origin(times: NDArray[Any]) -> Any:
     return valid.min() if valid.size else None
 
 
-DEFAULT_TIME_UNIT = "s"
-"""Time coordinates are elapsed time in seconds unless a ``unit`` is given."""
-
-
-def time_step(unit: str | None, name: str = "unit") -> np.timedelta64:
-    """One ``unit`` (a pandas timedelta unit: ``"ns"`` ... ``"s"``, ``"min"``, ``"h"``, ``"D"``).
-
-    Examples
-    --------
-    >>> time_step("min")
-    np.timedelta64(60000000000,'ns')
-    """
-    if unit is not None and not isinstance(unit, str):
-        raise ValueError(f"{name} must be a time unit such as 's' or 'min', got {unit!r}")
-    import pandas as pd  # only for time coordinates
-
-    try:
-        step = pd.Timedelta(1, unit=unit or DEFAULT_TIME_UNIT).to_timedelta64()
-    except (ValueError, TypeError):
-        raise ValueError(
-            f"unknown {name} {unit!r}; use a pandas timedelta unit such as 'ms', 's', 'min', "
-            "'h' or 'D' (months and years have no fixed length)"
-        ) from None
-    return step.astype("timedelta64[ns]")
-
-
 def time_to_units(times: NDArray[Any], origin: Any, unit: str | None = None) -> FloatArray:
     """Datetimes as time since ``origin``, timedeltas as their length, in ``unit``; NaT is NaN.
 
@@ -271,35 +248,6 @@ def check_values(y: Any, n: int, name: str = "y") -> FloatArray:
     return arr
 
 
-def check_smoothing_length(h: Any, allow_auto: bool = True) -> float | str:
-    """Validate ``h``: a positive finite number, or ``"auto"``."""
-    if isinstance(h, str):
-        if allow_auto and h == "auto":
-            return "auto"
-        raise ValueError(f"h must be a positive number or 'auto', got {h!r}")
-    if isinstance(h, bool) or not isinstance(h, numbers.Real):
-        raise ValueError(f"h must be a positive number or 'auto', got {h!r}")
-    hf = float(h)
-    if not np.isfinite(hf) or hf <= 0:
-        raise ValueError(f"h must be a positive finite number, got {h!r}")
-    return hf
-
-
-def check_degree(degree: Any, minimum: int = 3, maximum: int = 15) -> int | str:
-    """Validate the local polynomial degree: an int in ``[minimum, maximum]`` or ``"auto"``."""
-    if isinstance(degree, str):
-        if degree == "auto":
-            return "auto"
-        raise ValueError(f"degree must be an integer or 'auto', got {degree!r}")
-    if isinstance(degree, bool) or not isinstance(degree, numbers.Integral):
-        raise ValueError(f"degree must be an integer or 'auto', got {degree!r}")
-    if not minimum <= int(degree) <= maximum:
-        raise ValueError(
-            f"degree must be between {minimum} and {maximum} for a third derivative, got {degree}"
-        )
-    return int(degree)
-
-
 def check_level(level: Any) -> float:
     """Validate a confidence level: a real number strictly between 0 and 1.
 
@@ -311,13 +259,6 @@ def check_level(level: Any) -> float:
     if not 0.0 < float(level) < 1.0:
         raise ValueError(f"level must lie strictly between 0 and 1, got {level}")
     return float(level)
-
-
-def check_choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
-    """Validate that ``value`` is one of ``choices``."""
-    if not isinstance(value, str) or value not in choices:
-        raise ValueError(f"unknown {name} {value!r}; choose one of {', '.join(choices)}")
-    return value
 
 
 def check_in_range(
