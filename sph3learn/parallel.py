@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -118,12 +120,156 @@ def map_queries(
         order = np.argsort(key, kind="stable")
         queries = queries[order]
     chunks = np.array_split(queries, jobs)
+
+    def run(chunk: NDArray[np.float64]) -> R:
+        with one_blas_thread():  # a per-thread BLAS count is the worker's own
+            return evaluate(chunk)
+
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        parts = list(pool.map(evaluate, chunks))
+        parts = list(pool.map(run, chunks))
     return _join(parts, order)
 
 
-_BLAS: Any = None
+def _per_thread(library: Any) -> bool:
+    """Whether ``library``'s thread count is per calling thread: OpenBLAS built on OpenMP
+    (``openblas_set_num_threads`` sets the caller's OpenMP ``nthreads-var``)."""
+    layer = getattr(library, "threading_layer", None)
+    return getattr(library, "internal_api", None) == "openblas" and layer == "openmp"
+
+
+def _limit(libraries: list[Any]) -> list[tuple[Any, int]]:
+    """Set every library to one thread; return ``(library, previous count)`` pairs."""
+    saved = [(lib, lib.get_num_threads()) for lib in libraries]
+    _set(saved, 1)
+    return saved
+
+
+def _set(saved: list[tuple[Any, int]], count: int | None = None) -> None:
+    """Set each library to ``count`` (``None``: its saved count), then let go of the
+    controlling-thread claim threadpoolctl >= 3.8 takes for OpenBLAS (pthreads): the
+    thread that restores a count may not be the one that set it."""
+    for lib, previous in saved:
+        n = previous if count is None else count
+        if n is not None:
+            lib.set_num_threads(n)
+        release = getattr(type(lib), "clear_controlling_thread", None)
+        if release is not None:
+            release()  # only clears a claim of the calling thread
+
+
+class BlasLimit:
+    """One BLAS thread while any thread runs inside; the previous counts after the last.
+
+    A process-wide thread count (OpenBLAS on pthreads, MKL, BLIS) is one value
+    for every thread, so it is reference-counted under a lock: the first thread
+    in sets it to 1 and the last one out restores what it found, so no thread
+    runs with the count another has restored (threadpoolctl's ``limit``,
+    entered per call, restores it when its own caller leaves).  A per-thread
+    count (OpenBLAS on OpenMP) is counted per thread.  Nested entries cost a
+    lock and a counter.  While any thread is inside, BLAS calls made outside
+    sph3learn by other threads of the process are limited too.
+
+    Parameters
+    ----------
+    libraries : list
+        threadpoolctl library controllers (``ThreadpoolController().select(
+        user_api="blas").lib_controllers``): objects with ``get_num_threads()``
+        and ``set_num_threads(n)``.
+
+    Examples
+    --------
+    >>> class Lib:
+    ...     internal_api, count = "mkl", 4
+    ...     def get_num_threads(self): return self.count
+    ...     def set_num_threads(self, n): self.count = n
+    >>> lib = Lib()
+    >>> limit = BlasLimit([lib])
+    >>> limit.enter(); limit.enter(); limit.exit(); lib.count
+    1
+    >>> limit.exit(); lib.count
+    4
+    """
+
+    def __init__(self, libraries: list[Any]) -> None:
+        self._shared = [lib for lib in libraries if not _per_thread(lib)]
+        self._own = [lib for lib in libraries if _per_thread(lib)]
+        self._lock = threading.Lock()
+        self._depth = 0
+        self._saved: list[tuple[Any, int]] = []
+        self._local = threading.local()
+
+    @property
+    def depth(self) -> int:
+        """Threads (with nesting) inside the process-wide limit now."""
+        return self._depth
+
+    def enter(self) -> None:
+        """Count the calling thread in; the first one in sets the limit."""
+        if self._shared:
+            with self._lock:
+                if self._depth == 0:
+                    self._saved = _limit(self._shared)
+                self._depth += 1
+        if self._own:
+            try:
+                local = self._local
+                depth = getattr(local, "depth", 0)
+                if depth == 0:
+                    local.saved = _limit(self._own)
+                local.depth = depth + 1
+            except BaseException:
+                self._leave_shared()
+                raise
+
+    def exit(self) -> None:
+        """Count the calling thread out; the last one out restores the saved counts."""
+        try:
+            if self._own:
+                local = self._local
+                local.depth -= 1
+                if local.depth == 0:
+                    saved, local.saved = local.saved, []
+                    _set(saved)
+        finally:
+            self._leave_shared()
+
+    def _leave_shared(self) -> None:
+        if self._shared:
+            with self._lock:
+                self._depth -= 1
+                if self._depth == 0:
+                    saved, self._saved = self._saved, []
+                    _set(saved)
+
+    def _after_fork(self) -> None:
+        """In a forked child: a fresh lock (a thread of the parent may have held it)."""
+        self._lock = threading.Lock()
+
+
+_LIMIT: BlasLimit | None = None
+_LIMIT_LOCK = threading.Lock()
+
+
+def blas_limit() -> BlasLimit:
+    """The process's :class:`BlasLimit`, over the BLAS libraries loaded at its first use."""
+    global _LIMIT
+    if _LIMIT is None:
+        with _LIMIT_LOCK:
+            if _LIMIT is None:
+                from threadpoolctl import ThreadpoolController
+
+                libraries = ThreadpoolController().select(user_api="blas").lib_controllers
+                _LIMIT = BlasLimit(list(libraries))
+    return _LIMIT
+
+
+def _reset_after_fork() -> None:
+    if _LIMIT is not None:
+        _LIMIT._after_fork()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_reset_after_fork)
 
 
 @contextmanager
@@ -135,15 +281,16 @@ def one_blas_thread() -> Iterator[None]:
     ``n_jobs`` threads or worker processes) its spinning threads slow the fits
     down many times (measured: docs/measurements.md).  The parallelism of
     sph3learn is its own: ``n_jobs`` threads over query chunks.  The limit is
-    process-wide while the block runs and is restored after it.
+    process-wide while any thread is inside such a block (nested or from
+    several threads at once) and is restored when the last one leaves
+    (:class:`BlasLimit`).
     """
-    global _BLAS
-    if _BLAS is None:
-        from threadpoolctl import ThreadpoolController
-
-        _BLAS = ThreadpoolController()
-    with _BLAS.limit(limits=1, user_api="blas"):
+    limit = blas_limit()
+    limit.enter()
+    try:
         yield
+    finally:
+        limit.exit()
 
 
 def single_blas_thread(method: Callable[..., R]) -> Callable[..., R]:
@@ -151,7 +298,11 @@ def single_blas_thread(method: Callable[..., R]) -> Callable[..., R]:
 
     @functools.wraps(method)
     def wrapper(*args: Any, **kwargs: Any) -> R:
-        with one_blas_thread():
+        limit = _LIMIT if _LIMIT is not None else blas_limit()
+        limit.enter()
+        try:
             return method(*args, **kwargs)
+        finally:
+            limit.exit()
 
     return wrapper
