@@ -111,6 +111,12 @@ def _time_coordinates(
         raise ValueError(
             f"datetime or timedelta x must be one-dimensional, got shape {times.shape}"
         )
+    for arr, name in ((times, "x"), (times_out, "x_out")):
+        if arr is not None and np.isnat(arr).any():
+            raise ValueError(
+                f"{name} contains NaT (first at row {int(np.flatnonzero(np.isnat(arr))[0])}); "
+                "coordinates cannot be missing"
+            )
     origin = V.time_origin(times)
     coords = _as_coordinates(V.time_to_units(times, origin, unit), "x")
     if times_out is None:

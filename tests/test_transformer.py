@@ -1,6 +1,7 @@
 """ThirdDerivativeTransformer: rows are signals at shared coordinates."""
 
 import pickle
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -12,7 +13,12 @@ from sklearn.model_selection import GridSearchCV
 from sklearn.pipeline import make_pipeline
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from sph3learn import ThirdDerivativeEstimator, ThirdDerivativeTransformer
+from sph3learn import (
+    Sph3learnWarning,
+    ThirdDerivativeEstimator,
+    ThirdDerivativeTransformer,
+    third_derivative,
+)
 
 TOO_FEW = "sklearn's check data has 2-3 features; a third derivative needs >= 4 coordinates"
 EXPECTED_FAILED = {
@@ -169,3 +175,97 @@ def test_clone_pickle_pipeline_gridsearch(signals):
     search = GridSearchCV(pipe, {"thirdderivativetransformer__h": [0.3, 0.6]}, cv=3)
     search.fit(Xs, a)
     assert search.score(Xs, a) > 0.999999
+
+
+# ---------------------------------------------------------------- time x (issue 25)
+def _rel(a, b):
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+@pytest.fixture
+def timed():
+    """600 samples every 200 ms of sin(0.1 t) with noise 1e-3; t crosses a DST switch in Paris."""
+    s = 0.2 * np.arange(600)
+    y = np.sin(0.1 * s) + 1e-3 * np.random.default_rng(3).normal(size=600)
+    return s, y
+
+
+@pytest.mark.parametrize("tz", [None, "Europe/Paris"])
+@pytest.mark.parametrize("setting", [{"h": 3.0, "degree": 5}, {"h": "3s", "degree": 5}, {}])
+def test_datetime_x_agrees_with_third_derivative(timed, tz, setting):
+    s, y = timed
+    t = pd.date_range("2024-03-31 01:59", periods=600, freq="200ms", tz=tz)
+    tr = ThirdDerivativeTransformer(x=t, **setting).fit(y[None])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)  # the end zone, on the pandas face
+        ref = third_derivative(pd.Series(y, index=t, name="y"), **setting)
+    assert _rel(tr.transform(y[None])[0], ref.to_numpy()) < 1e-8
+    assert tr.unit_ == "s" and tr.h_ == pytest.approx(ref.attrs["sph3learn"]["y"]["h"])
+    np.testing.assert_allclose(tr.x_, s, atol=1e-9)  # elapsed seconds in UTC: no DST jump
+    assert tr.time_origin_ == (t[0] if tz is None else t.tz_convert(None)[0])
+    assert tr.get_params()["unit"] is None and tr.get_params()["h"] == setting.get("h", "auto")
+
+
+@pytest.mark.parametrize("kind", ["period", "timestamp"])
+@pytest.mark.parametrize("setting", [{"h": 120.0, "degree": 5}, {}])
+def test_monthly_dates_in_days(kind, setting):
+    p = pd.period_range("2000-01", periods=120, freq="M")
+    idx = p if kind == "period" else p.to_timestamp()
+    days = np.asarray((p.to_timestamp() - p.to_timestamp()[0]) / pd.Timedelta(1, "D"), float)
+    y = np.cos(days / 200.0)
+    tr = ThirdDerivativeTransformer(x=idx, unit="D", **setting).fit(y[None])
+    ref = third_derivative(pd.Series(y, index=idx), unit="D", **setting)
+    assert _rel(tr.transform(y[None])[0], ref.to_numpy()) < 1e-8
+    assert tr.unit_ == "D"
+    np.testing.assert_array_equal(tr.x_, days)  # the months' true lengths
+    error = np.abs(tr.transform(y[None])[0] - np.sin(days / 200) / 200**3) * 200**3
+    assert error[6:-6].max() < 1e-3  # per day**3: 1e-3 of the scale 200**-3 inside
+
+
+def test_unit_scales_f3_and_time_span_h(timed):
+    s, y = timed
+    t = pd.date_range("2024-01-01", periods=600, freq="200ms")
+    X = np.stack([y, np.sin(0.1 * s)])
+    sec = ThirdDerivativeTransformer(x=t, h=3.0, degree=5).fit(X)
+    for h in ("3s", pd.Timedelta(3, "s"), np.timedelta64(3000, "ms"), 3 / 60):
+        mins = ThirdDerivativeTransformer(x=t, h=h, degree=5, unit="min").fit(X)
+        assert mins.unit_ == "min" and mins.h_ == pytest.approx(0.05)
+        assert _rel(mins.transform(X), sec.transform(X) * 60.0**3) < 1e-10
+    np.testing.assert_allclose(
+        sec.transform(X)[1, 50:-50], -1e-3 * np.cos(0.1 * s[50:-50]), rtol=1e-4
+    )
+    # timedeltas are their length; numbers for x_out are already in the unit
+    td = ThirdDerivativeTransformer(x=t - t[0], h="3s", degree=5).fit(X)
+    np.testing.assert_array_equal(td.transform(X), sec.transform(X))
+    assert td.time_origin_ is None and td.unit_ == "s"
+    at_t = ThirdDerivativeTransformer(x=t, x_out=t[100:103], h=3.0, degree=5).fit(X)
+    at_s = ThirdDerivativeTransformer(x=t, x_out=s[100:103], h=3.0, degree=5).fit(X)
+    np.testing.assert_allclose(at_t.x_out_, s[100:103], rtol=1e-15)
+    np.testing.assert_allclose(at_t.transform(X), at_s.transform(X), rtol=1e-12)
+    np.testing.assert_allclose(at_t.transform(X), sec.transform(X)[:, 100:103], rtol=1e-12)
+    assert at_t.get_feature_names_out().tolist() == ["d3_at_20", "d3_at_20.2", "d3_at_20.4"]
+    numeric = ThirdDerivativeTransformer(x=s, h=3.0, degree=5).fit(X)
+    assert numeric.unit_ is None and numeric.time_origin_ is None
+    assert _rel(numeric.transform(X), sec.transform(X)) < 1e-10  # x_ differ by rounding
+
+
+def test_time_refusals(timed):
+    s, y = timed
+    t = pd.date_range("2024-01-01", periods=600, freq="200ms")
+    X = y[None]
+    for x in (s, None):
+        with pytest.raises(ValueError, match=r"unit='min' applies to time x .* x is numeric"):
+            ThirdDerivativeTransformer(x=x, unit="min").fit(X)
+    for h in ("300ms", pd.Timedelta(300, "ms")):
+        with pytest.raises(ValueError, match=r"h is a time span \(0.3 s\), but x is not time"):
+            ThirdDerivativeTransformer(x=s, h=h).fit(X)
+    with pytest.raises(ValueError, match="unknown unit 'M'.*months and years have no fixed"):
+        ThirdDerivativeTransformer(x=t, unit="M").fit(X)
+    with pytest.raises(ValueError, match="x_out holds timedeltas but x holds datetimes"):
+        ThirdDerivativeTransformer(x=t, x_out=t[:3] - t[0]).fit(X)
+    with pytest.raises(ValueError, match="x_out holds datetimes but x is numeric"):
+        ThirdDerivativeTransformer(x=s, x_out=t[:3]).fit(X)
+    gap = t.to_numpy().copy()
+    gap[7] = np.datetime64("NaT")
+    with pytest.raises(ValueError, match=r"x contains NaT \(first at row 7\)"):
+        ThirdDerivativeTransformer(x=gap).fit(X)
