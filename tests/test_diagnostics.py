@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from sph3learn import Sph3learnWarning, ThirdDerivativeEstimator
-from sph3learn.schemes.diagnostics import END_VARIANCE, end_zone, probe_indices
+from sph3learn.schemes.diagnostics import END_VARIANCE, PROBES, end_zone
+from sph3learn.schemes.intervals import probes_dense_at_ends
 
 
 def test_tiny_user_h_is_reported_as_used():
@@ -70,8 +71,8 @@ def test_exact_smooth_data_stay_silent():
         assert est.end_zone_ is None
 
 
-def test_probe_indices_reach_both_ends_densely():
-    idx = probe_indices(100_000)
+def test_probes_reach_both_ends_densely():
+    idx = probes_dense_at_ends(100_000, PROBES)
     assert idx[0] == 0 and idx[-1] == 99_999
     assert np.all(np.diff(idx) > 0)
     assert {1, 99_998} <= set(idx.tolist())

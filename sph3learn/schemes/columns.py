@@ -5,12 +5,16 @@ get alone (:func:`sph3learn.selection.local.select_local_lepskii`).  Columns
 whose choices agree share one :class:`~sph3learn.schemes.corrected.CorrectedScheme`
 (and so one set of weights); :class:`ColumnGroups` evaluates each group on its
 columns and puts the results back in column order.
+
+The parts are typed by what this module asks of them (:class:`LocalPart`), not
+by :class:`~sph3learn.schemes.corrected.CorrectedScheme`: ``corrected`` builds
+these containers, so this module sits below it and never imports it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,13 +24,50 @@ from ..local.profile import HProfile
 from ..particles import ParticleSet
 from .base import Estimate, QueryFrame, SparseWeights
 
-if TYPE_CHECKING:  # corrected.py builds ColumnGroups
+if TYPE_CHECKING:
     from ..selection.local import ColumnChoice
     from ..selection.noise import NoiseProfile
-    from .corrected import CorrectedScheme
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+
+
+class LocalPart(Protocol):
+    """What a group or a part asks of its fitted corrected scheme.
+
+    :class:`~sph3learn.schemes.corrected.CorrectedScheme` is one, and so is a
+    :class:`DegreeBlend` (a group of :class:`ColumnGroups` may be either).
+    """
+
+    @property
+    def h(self) -> float:
+        """Typical smoothing length."""
+        ...
+
+    @property
+    def degree(self) -> int:
+        """Local degree."""
+        ...
+
+    @property
+    def window(self) -> str:
+        """Window weight of the fits."""
+        ...
+
+    @property
+    def choice(self) -> object:
+        """Diagnostics of the automatic choice (``None`` for a fixed setting)."""
+        ...
+
+    def evaluate(
+        self, queries: FloatArray, orders: IntArray, need_norm: bool, direct: bool = False
+    ) -> Estimate:
+        """Estimates at ``queries (Q, d)`` of the multi-indices ``orders (T, d)``."""
+        ...
+
+    def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
+        """``W (Q, n)`` over the particles, with ``W.apply(f)`` equal to :meth:`evaluate`."""
+        ...
 
 
 @dataclass
@@ -37,8 +78,9 @@ class ColumnGroups:
     ----------
     particles : ParticleSet
         The fitted particles (all columns).
-    groups : list of (ndarray of int, CorrectedScheme or DegreeBlend)
-        Column indices and the scheme fitted to them.
+    groups : list of (ndarray of int, LocalPart)
+        Column indices and the scheme fitted to them (a ``CorrectedScheme`` or
+        a :class:`DegreeBlend`).
     noise : ndarray (k,)
         Noise standard deviation per column.
     frame : QueryFrame or None
@@ -48,7 +90,7 @@ class ColumnGroups:
     """
 
     particles: ParticleSet
-    groups: list[tuple[IntArray, CorrectedScheme | DegreeBlend]]
+    groups: list[tuple[IntArray, LocalPart]]
     noise: FloatArray = field(repr=False)
     frame: QueryFrame | None = field(default=None, repr=False)
     neighbours: None = None
@@ -150,8 +192,8 @@ class DegreeBlend:
     ----------
     particles : ParticleSet
         The fitted particles.
-    parts : list of CorrectedScheme
-        One per degree in use.
+    parts : list of LocalPart
+        One ``CorrectedScheme`` per degree in use.
     choice : ColumnChoice
         The automatic choice (knots, parts, which part each knot uses).
     noise : ndarray (k,)
@@ -163,7 +205,7 @@ class DegreeBlend:
     """
 
     particles: ParticleSet
-    parts: list[CorrectedScheme]
+    parts: list[LocalPart]
     choice: ColumnChoice
     noise: FloatArray = field(repr=False)
     frame: QueryFrame | None = field(default=None, repr=False)

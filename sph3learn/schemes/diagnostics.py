@@ -38,13 +38,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..exceptions import Sph3learnWarning
+from ..local.knn import basis_size
+from ..local.window1d import min_particles
+from ..local.windows import TAPER, interval_bounds
+from ..selection.ladder import probe_indices
+from .intervals import (
+    ROUNDING_STD,
+    bias_corrected,
+    map_parts,
+    noise_at,
+    probes_dense_at_ends,
+    standard_error,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 PROBES = 96
 """Most probe positions: half spread evenly, a quarter packed geometrically
-towards each end."""
+towards each end (:func:`~sph3learn.schemes.intervals.probes_dense_at_ends`)."""
 
 END_VARIANCE = 10.0
 """Variance, per the interior's median, beyond which an estimate belongs to the end zone."""
@@ -92,36 +104,6 @@ class FitDiagnostics:
     end_zone: tuple[float, float] | None = None
     end_variance: float | None = None
     noise_dominated: NDArray[np.bool_] | None = None
-
-
-def probe_indices(n: int, count: int = PROBES) -> IntArray:
-    """Particle indices to probe: evenly spread, plus geometric runs towards both ends.
-
-    Parameters
-    ----------
-    n : int
-        Number of sorted particles.
-    count : int
-        Most probes.
-
-    Returns
-    -------
-    ndarray of int
-        Sorted, distinct, with ``0`` and ``n - 1``.
-
-    Examples
-    --------
-    >>> probe_indices(10).tolist()
-    [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
-    >>> idx = probe_indices(10**6); int(idx[0]), int(idx[1]), int(idx[-1]), len(idx) <= PROBES
-    (0, 1, 999999, True)
-    """
-    if n <= count:
-        return np.arange(n, dtype=np.intp)
-    even = np.linspace(0, n - 1, count // 2)
-    run = np.geomspace(1, max(n // 4, 2), count // 4) - 1
-    idx = np.concatenate([even, run, n - 1 - run])
-    return np.unique(np.rint(idx).astype(np.intp))
 
 
 def end_zone(x: FloatArray, variance: FloatArray) -> tuple[tuple[float, float], float]:
@@ -172,10 +154,8 @@ def exact_error(scheme: Any) -> float:
     -------
     float
     """
-    from .intervals import ROUNDING_STD, bias_corrected
-
     p = scheme.particles
-    idx = np.unique(np.linspace(0, p.n - 1, min(p.n, ERROR_PROBES)).round().astype(np.intp))
+    idx = probe_indices(p.n, ERROR_PROBES)
     order = np.zeros((1, p.dim), dtype=np.intp)
     order[0, 0] = 3
     q = p.x[idx]
@@ -201,10 +181,6 @@ def short_windows(scheme: Any, queries: FloatArray) -> bool:
     particles that is singular all the same (clustered particles) is widened
     at ``predict``, which warns there.
     """
-    from ..local.knn import basis_size
-    from ..local.window1d import min_particles
-    from ..local.windows import TAPER, interval_bounds
-
     p = scheme.particles
     h = float(scheme.h)
     if p.dim == 1:
@@ -232,7 +208,7 @@ def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
     p = scheme.particles
     user_h = bool(getattr(scheme, "user_h", False))
     noisy = noisy and p.dim == 1
-    q = p.x[probe_indices(p.n)]
+    q = p.x[probes_dense_at_ends(p.n, PROBES)]
     if user_h and not short_windows(scheme, q):
         user_h = False  # h holds enough particles at every probe: nothing to fit here
     if not (user_h or noisy):
@@ -241,8 +217,6 @@ def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
     if p.dim == 1:
         order[0, 0] = 3
     if noisy:  # the noise lies far above the digits the monomial moments lose
-        from .intervals import map_parts
-
         scheme = map_parts(scheme, lambda part: replace(part, moment_degree=PROBE_MOMENT_DEGREE))
     try:
         with warnings.catch_warnings():
@@ -259,8 +233,6 @@ def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
                        float(est.reach[wider].max()))  # fmt: skip
     if not noisy:
         return FitDiagnostics(used_h, widened)
-    from .intervals import noise_at, standard_error
-
     se = standard_error(est, noise_at(scheme, q))
     zone, ratio = end_zone(q[:, 0], np.max(se * se, axis=1))
     dominated = np.all(np.abs(est.values[:, 0, :]) < NOISE_DOMINATED * se, axis=0)

@@ -17,7 +17,7 @@ bias estimate is counted.  With the bias fit at the same half-width
     \\approx \\sigma^2(x) \\lVert w^{(q)} \\rVert_2^2,
 
 and the interval at level ``1 - a`` is ``theta_q +- z_{1 - a/2} se_q``
-(:func:`interval_bounds`).  The fit of degree ``q`` is exact for polynomials
+(:func:`confidence_interval`).  The fit of degree ``q`` is exact for polynomials
 of degree ``q``: the moment conditions of the paper's eqs. (5)-(6) up to
 ``|alpha| <= q`` (:mod:`sph3learn.local.basis`), so its bias is of a higher
 order in ``h`` than the point estimate's.  ``sigma(x)`` is the noise profile
@@ -91,6 +91,43 @@ ROUNDING_STD = np.finfo(np.float64).eps / np.sqrt(12.0)
 """Standard deviation of a float64 sample's rounding, per unit of its size."""
 
 LocalFit = CorrectedScheme | DegreeBlend | ColumnGroups
+
+
+def probes_dense_at_ends(n: int, count: int) -> IntArray:
+    """At most ``count`` of ``n`` sorted ranks: evenly spread, plus geometric runs towards
+    both ends.
+
+    Half of ``count`` is spread evenly and a quarter packed geometrically towards
+    each end, where the variance, ``h(x)`` and the degree change fastest.  (The
+    selection's probes, :func:`sph3learn.selection.ladder.probe_indices`, are
+    evenly spaced only.)
+
+    Parameters
+    ----------
+    n : int
+        Number of sorted particles (or queries).
+    count : int
+        Most ranks.
+
+    Returns
+    -------
+    ndarray of int
+        Sorted, distinct, with ``0`` and ``n - 1``; every rank when ``n <= count``.
+
+    Examples
+    --------
+    >>> probes_dense_at_ends(10, 96).tolist()
+    [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+    >>> idx = probes_dense_at_ends(10**6, 96)
+    >>> int(idx[0]), int(idx[1]), int(idx[-1]), len(idx) <= 96
+    (0, 1, 999999, True)
+    """
+    if n <= count:
+        return np.arange(n, dtype=np.intp)
+    even = np.linspace(0, n - 1, count // 2)
+    run = np.geomspace(1, max(n // 4, 2), count // 4) - 1
+    idx = np.concatenate([even, run, n - 1 - run])
+    return np.unique(np.rint(idx).astype(np.intp))
 
 
 def map_parts(scheme: LocalFit, change: Callable[[CorrectedScheme], CorrectedScheme]) -> LocalFit:
@@ -229,8 +266,8 @@ def heteroscedastic_scaled(
     """:func:`heteroscedastic_error` at every query, or by its ratio to ``base``.
 
     With more than :data:`RATIO_QUERIES` queries the explicit weights are
-    formed at that many of them (:func:`~sph3learn.schemes.diagnostics.probe_indices`
-    over the queries in x order), and the ratio of the per-particle error to
+    formed at that many of them (:func:`probes_dense_at_ends` over the queries in
+    x order), and the ratio of the per-particle error to
     the query's own level with the same weights (the heteroscedastic
     correction alone, smooth in x as ``sigma(x)`` and ``h(x)`` are) is
     interpolated linearly in x and applied to ``base``.
@@ -252,11 +289,9 @@ def heteroscedastic_scaled(
     """
     if len(queries) <= RATIO_QUERIES:
         return heteroscedastic_error(scheme, queries, order)
-    from .diagnostics import probe_indices
-
     xq = queries[:, 0]
     order_q = np.argsort(xq, kind="stable")
-    pick = order_q[probe_indices(len(xq), RATIO_QUERIES)]
+    pick = order_q[probes_dense_at_ends(len(xq), RATIO_QUERIES)]
     pick = pick[np.unique(xq[pick], return_index=True)[1]]  # distinct, in x order
     exact, own = _weight_errors(scheme, queries[pick], order)
     ratio = np.where(own > 0, exact / np.where(own > 0, own, 1.0), 1.0)
@@ -269,7 +304,7 @@ def exact_columns(sigma: FloatArray) -> NDArray[np.bool_]:
     return np.all(sigma == 0, axis=0)
 
 
-def interval_bounds(
+def confidence_interval(
     point: Estimate | None,
     corrected: Estimate,
     sigma: FloatArray,
@@ -317,3 +352,8 @@ def interval_bounds(
         half[:, exact] = np.maximum(EXACT_SAFETY * gap, z * rounding)[:, exact]
         centre[:, exact] = point.values[:, 0, exact]
     return centre, half, se
+
+
+interval_bounds = confidence_interval
+"""Old name of :func:`confidence_interval`, kept until ``estimator.py`` imports the new
+one (issue 25): :func:`sph3learn.local.windows.interval_bounds` is an index range."""
