@@ -2,8 +2,12 @@
 
 * No layer imports upward: ``local`` (the engine) imports neither ``selection``
   nor ``schemes``; ``selection`` does not import ``schemes``; no numerical
-  module imports a face (estimator, transformer, frames, cli).
+  module imports a face (estimator, transformer, frames, cli) or the
+  many-series engine (``batch``).
 * The numerical core imports neither scikit-learn nor pandas.
+* The many-series engine (``batch``) is face-neutral: it imports no pandas and,
+  of the faces, only the estimator it fits with; the faces that fit many series
+  (frames, cli) call it.
 """
 
 import ast
@@ -16,6 +20,8 @@ FACES = {
     "estimator", "transformer", "frames", "cli", "fields", "xarray", "pysindy", "dask",
     "model_selection",
 }  # fmt: skip
+ENGINE = "batch"
+"""The many-series engine: above the numerical core, beside the faces, none of them."""
 CORE = ("local", "selection", "schemes", "kernels", "particles", "parallel", "_params")
 LOWER = {"local": {"selection", "schemes"}, "selection": {"schemes"}}
 
@@ -48,8 +54,19 @@ def core_modules():
 def test_core_imports_no_face_and_no_sklearn_or_pandas(path):
     names = imports(path)
     assert not {n for n in names if n.split(".")[0] in ("sklearn", "pandas")}, names
-    faces = {n for n in names if n.startswith("sph3learn.") and n.split(".")[1] in FACES}
+    faces = {
+        n for n in names if n.startswith("sph3learn.") and n.split(".")[1] in FACES | {ENGINE}
+    }  # fmt: skip
     assert not faces, faces
+
+
+def test_the_many_series_engine_imports_no_pandas_and_no_face_but_the_estimator():
+    names = imports(PACKAGE / f"{ENGINE}.py")
+    assert not {n for n in names if n.split(".")[0] == "pandas"}, names
+    faces = {n.split(".")[1] for n in names if n.startswith("sph3learn.")} & FACES
+    assert faces == {"estimator"}, faces
+    for face in ("frames.py", "cli/run.py"):  # the pandas face and the CLI fit through it
+        assert f"sph3learn.{ENGINE}" in imports(PACKAGE / face), face
 
 
 @pytest.mark.parametrize("layer", sorted(LOWER))

@@ -1,4 +1,5 @@
-"""Many series (issue 15, item 5): groupby, n_jobs across series, progress, warnings once."""
+"""Many series (issue 15, item 5): groupby, n_jobs across series, progress, warnings once;
+the worker processes bounded by the series and the cores (issue 25)."""
 
 import io
 import sys
@@ -8,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sph3learn import Sph3learnWarning, third_derivative
+from sph3learn import Sph3learnWarning, batch, third_derivative
 from sph3learn import progress as progress_module
-from sph3learn.frames import derivative_columns, weight_matrix
+from sph3learn.batch import derivative_columns, weight_matrix
 
 
 def trajectories(groups=8, n=60, seed=0, shuffle=True, shared_x=False, duplicates=False):
@@ -228,3 +229,46 @@ def test_too_few_points_in_a_group_is_a_value_error_naming_it():
     for jobs in (1, 2):  # the estimator's own message, prefixed (last: joblib then restarts)
         with pytest.raises(ValueError, match=r"group 'five': .*7 distinct x values, got 5"):
             third_derivative(bad.groupby("traj")["pos"], x="t", h=2.0, degree=6, n_jobs=jobs)
+
+
+def loky_workers():
+    """The joblib (loky) worker processes this process has now, its resource trackers left out."""
+    psutil = pytest.importorskip("psutil")
+    found = []
+    for child in psutil.Process().children():
+        try:
+            command = " ".join(child.cmdline())
+        except psutil.Error:  # exited meanwhile
+            continue
+        if "loky" in command and "resource_tracker" not in command:
+            found.append(child.pid)
+    return found
+
+
+@pytest.mark.parametrize("face", ["third_derivative", "derivative_columns"])
+def test_n_jobs_8_on_4_series_starts_at_most_one_worker_per_series_and_core(face):
+    # issue 25: loky starts every worker asked for, so n_jobs=8 started 8 (and 2 trackers)
+    x = np.linspace(0.0, 6.0, 300)
+    Y = np.column_stack([np.sin(x) * k for k in range(1, 5)])
+    ref, _, _ = quiet(batch.derivative_columns, x, Y, list("abcd"))
+    if face == "third_derivative":
+        out = quiet(third_derivative, pd.DataFrame(Y, index=x), n_jobs=8).to_numpy()
+    else:  # the CLI's --jobs 8
+        out, _, _ = quiet(batch.derivative_columns, x, Y, list("abcd"), workers=8)
+    np.testing.assert_array_equal(out, ref)
+    assert len(loky_workers()) <= min(4, batch.available_cores())
+
+
+def test_one_available_core_runs_the_series_in_this_process(monkeypatch):
+    import joblib
+
+    def no_pool(*args, **kwargs):
+        raise AssertionError("a process pool was started")
+
+    monkeypatch.setattr(batch, "available_cores", lambda: 1)
+    monkeypatch.setattr(joblib, "Parallel", no_pool)
+    x = np.linspace(0.0, 6.0, 80)
+    Y = np.column_stack([x**3, 2 * x**3, 3 * x**3])
+    out, _, _ = batch.derivative_columns(x, Y, list("abc"), workers=8, h=2.0, degree=4)
+    np.testing.assert_allclose(out, np.array([6.0, 12.0, 18.0]) + 0 * out, rtol=1e-8)
+    assert batch.worker_count(8, 3) == 1 and batch.worker_count(8, 3, local=False) == 3

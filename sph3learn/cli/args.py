@@ -130,8 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
         type=_jobs,
         default=1,
         metavar="N",
-        help="worker processes the y columns are spread over (-1: all cores; default: 1); "
-        "--n-jobs stays the threads within one column",
+        help="worker processes the y columns are spread over, at most one per column and "
+        "per available core (-1: all cores; default: 1); --n-jobs stays the threads "
+        "within one column",
     )
     p.add_argument("--plot", metavar="PNG", help="also draw the signals and f''' to this file")
     p.add_argument("-q", "--quiet", action="store_true", help="no summary and no progress bar")

@@ -118,7 +118,7 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
 
     import numpy as np
 
-    from ..frames import derivative_columns
+    from ..batch import derivative_columns
 
     table = _load(args.input, head)
     columns = table.header
