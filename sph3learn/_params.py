@@ -246,51 +246,44 @@ class Param:
         return self.validate(value)
 
 
-def _choice(choices: tuple[str, ...]) -> Callable[[Any, str], str]:
-    return lambda value, name: check_choice(value, name, choices)
+def choice_param(name: str, default: str, choices: tuple[str, ...], help: str) -> Param:
+    """A parameter that takes one of ``choices``, checked by :func:`check_choice`."""
+    return Param(
+        name, default, lambda value, label: check_choice(value, label, choices), help,
+        choices=choices,
+    )  # fmt: skip
 
 
 PARAMETERS: dict[str, Param] = {
     p.name: p
     for p in (
-        Param(
-            "scheme", "corrected", _choice(SCHEMES),
+        choice_param(
+            "scheme", "corrected", SCHEMES,
             "corrected (default), trapezoid (eq. 12), simpson (eq. 13) or cspm (eq. 15)",
-            choices=SCHEMES,
         ),
         Param(
             "h", "auto", check_h,
             "smoothing length, 'auto', or a time span such as 300ms (time x)", _parse_h,
         ),
         Param("degree", "auto", check_degree, "local degree 3-15, or 'auto'", _parse_auto_int),
-        Param(
-            "window", "triweight", _choice(WINDOWS), "window of the corrected fit",
-            choices=WINDOWS,
-        ),
-        Param(
-            "boundary", "raise", _choice(BOUNDARIES),
+        choice_param("window", "triweight", WINDOWS, "window of the corrected fit"),
+        choice_param(
+            "boundary", "raise", BOUNDARIES,
             "gridded schemes: raise where a stencil leaves the data, or use the corrected fit",
-            choices=BOUNDARIES,
         ),
-        Param(
-            "derivative_kernel", "corrected", _choice(DERIVATIVE_KERNELS),
+        choice_param(
+            "derivative_kernel", "corrected", DERIVATIVE_KERNELS,
             "cspm: how f' and f'' are estimated when not supplied",
-            choices=DERIVATIVE_KERNELS,
         ),
-        Param(
-            "nan_policy", "raise", _choice(NAN_POLICIES),
-            "raise on NaN samples, or omit them", choices=NAN_POLICIES,
-        ),
+        choice_param("nan_policy", "raise", NAN_POLICIES, "raise on NaN samples, or omit them"),
         Param("rtol", 1e-8, check_rtol, "accuracy goal of h='auto' on exact data", float),
-        Param(
-            "adapt", "local", _choice(ADAPT),
+        choice_param(
+            "adapt", "local", ADAPT,
             "h='auto' on noisy 1-D data: h(x) and degree per column (local) or one (global)",
-            choices=ADAPT,
         ),
-        Param(
-            "outliers", "clip", _choice(OUTLIERS),
+        choice_param(
+            "outliers", "clip", OUTLIERS,
             "h='auto' on noisy 1-D data: clip gross outliers before the choice, or keep them",
-            choices=OUTLIERS,
         ),
         Param(
             "derivative", None, check_derivative,
