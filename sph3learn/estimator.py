@@ -1,17 +1,17 @@
-"""``ThirdDerivativeEstimator``: validate, pick a scheme, delegate.
+"""``ThirdDerivativeEstimator``: the scikit-learn face of the one fitted model.
 
-The estimator holds one piece of fitted state, ``scheme_`` (a scheme object of
-:mod:`sph3learn.schemes`), built aside in ``fit`` and swapped in with one
-assignment: a failed refit leaves the previous model intact, and threads that
-predict during a refit see the old model or the new one, never a mixture.
-Every reported attribute (``h_``, ``degree_``, ``bandwidth_``, ...) is read from
-``scheme_``.  There is no numerics here and no fitting in ``predict``.
+The estimator holds one piece of fitted state, ``model_`` (a
+:class:`~sph3learn.schemes.model.Model` from
+:func:`~sph3learn.schemes.model.fit_model`, the only way any face obtains one),
+built aside in ``fit`` and swapped in with one assignment: a failed refit leaves
+the previous model intact, and threads that predict during a refit see the old
+model or the new one, never a mixture.  Every reported attribute (``scheme_``,
+``h_``, ``degree_``, ``bandwidth_``, ...) is read from ``model_``.  There is no
+numerics here and no fitting in ``predict``.
 """
 
 from __future__ import annotations
 
-import warnings
-from dataclasses import replace
 from math import factorial
 from typing import Any
 
@@ -22,31 +22,18 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
 from ._params import check_params
-from .exceptions import Sph3learnWarning
 from .local.basis import multi_indices
 from .local.gaps import queries_in_gaps, wide_gaps
 from .local.knn import third_order_indices
 from .parallel import resolve_n_jobs, single_blas_thread
 from .particles import ParticleSet
-from .schemes import (
-    ColumnGroups,
-    CorrectedScheme,
-    CSPMScheme,
-    DegreeBlend,
-    GriddedScheme,
-    Scheme,
-    fit_corrected,
-    fit_scheme,
-)
-from .schemes.base import QueryFrame
-from .schemes.diagnostics import diagnose, exact_error, warn_end_queries, warn_fit
+from .schemes import Model, Scheme, fit_model
+from .schemes.checks import MIN_DISTINCT as MIN_DISTINCT  # re-exported for the faces
+from .schemes.checks import warn_duplicates as warn_duplicates
+from .schemes.model import default_order as _default_order  # noqa: F401  (faces import it)
 from .selection.exact import BandwidthChoice
 
 FloatArray = NDArray[np.float64]
-
-LOCAL_FITS = (CorrectedScheme, DegreeBlend, ColumnGroups)
-"""The fitted forms of ``scheme="corrected"``: one setting, degrees blended along x,
-or a choice per column."""
 IntArray = NDArray[np.intp]
 
 
@@ -133,8 +120,12 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
 
     Attributes
     ----------
+    model_ : Model
+        The fitted model (:mod:`sph3learn.schemes.model`): the only fitted state.
     scheme_ : Scheme
-        The fitted scheme object (:mod:`sph3learn.schemes`): the only fitted state.
+        The fitted scheme object (:mod:`sph3learn.schemes`), ``model_.scheme``.
+    report_ : dict
+        Setting, noise, end zone, unit and warnings of the fit (``model_.report()``).
     particles_ : ParticleSet
         Sorted, duplicate-merged particles (a copy of the input).
     h_ : float
@@ -229,78 +220,27 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             Fitted; on an error the previous fitted state is left as it was.
         """
         params = check_params(self.get_params())
-        n_jobs = resolve_n_jobs(params["n_jobs"])
-        times = V.time_array(X)
-        origin = None if times is None else V.time_origin(times)
-        if times is not None and times.ndim != 1:
-            raise ValueError(
-                f"datetime or timedelta X must be one-dimensional, got shape {times.shape}"
-            )
-        unit = params["unit"]
-        if times is None and unit is not None:
-            raise ValueError(
-                f"unit={unit!r} applies to time X (datetimes, timedeltas or periods); X is "
-                "numeric: leave unit=None"
-            )
-        params["h"] = V.resolve_h(params["h"], unit, times is not None)
-        x = V.check_points(X if times is None else V.time_to_units(times, origin, unit), "X")
-        if len(x) == 1:
-            raise ValueError("too few particles: n_samples=1; a third derivative needs several")
-        x, y, df, d2f = V.apply_nan_policy(x, y, df, d2f, params["nan_policy"])
-        values = V.check_values(y, len(x), "y")
-        extras = [
-            None if v is None else V.check_values(v, len(x), name)
-            for v, name in ((df, "df"), (d2f, "d2f"))
-        ]
-        for v, name in zip(extras, ("df", "d2f")):
-            if v is not None and v.shape != values.shape:
-                raise ValueError(f"{name} must have the shape of y, {values.shape}, got {v.shape}")
-        dim = x.shape[1]
-        if dim > 1 and (df is not None or d2f is not None):
-            raise ValueError("df and d2f (for scheme='cspm') are 1-D only")
-        alpha = _default_order(params["derivative"], dim)
-        particles = ParticleSet(x, values, *extras)
-        if dim == 1 and particles.n < MIN_DISTINCT:
-            raise ValueError(
-                f"too few particles: a third derivative needs at least {MIN_DISTINCT} distinct "
-                "x values; got "
-                f"{particles.n}" + (f" ({len(x)} samples)" if len(x) != particles.n else "")
-            )
-        if particles.n_merged:
-            _warn_duplicates(particles)
-        bounds = np.stack([particles.lower, particles.upper])  # the span without a pass over x
-        V.check_scales(bounds, particles.f, params["h"], params["degree"])
-        scheme = fit_scheme(particles, params, n_jobs)
-        diag = None
-        if isinstance(scheme, LOCAL_FITS):
-            noisy = params["h"] == "auto" and bool(np.any(scheme.noise_std() > 0))
-            diag = diagnose(scheme, noisy)
-            warn_fit(diag, float(params["h"]) if params["h"] != "auto" else float("nan"))
-        gaps = wide_gaps(scheme.particles.x1) if dim == 1 else None
-        if gaps is not None and gaps.size:
-            _warn_bridged_gaps(scheme, gaps)
-        kind = None if times is None else times.dtype.kind
-        frame = QueryFrame(alpha, kind, origin, diag, time_unit=unit, gaps=gaps)
-        scheme = replace(scheme, frame=frame)
+        model = fit_model(X, y, params, df, d2f, n_jobs=resolve_n_jobs(params["n_jobs"]))
+        model.issue_warnings(stacklevel=3)  # the caller of fit (through single_blas_thread)
         validate_data(self, X, reset=True, skip_check_array=True)  # feature names
-        self.n_features_in_ = dim  # sklearn skips it for 1-D X: never leave a stale one
-        self.scheme_ = scheme  # the one swap of fitted state
+        self.n_features_in_ = model.particles.dim  # sklearn skips it for 1-D X
+        self.model_ = model  # the one swap of fitted state
         return self
 
     # ------------------------------------------------------- fitted state
-    def _fitted(self) -> Scheme:
-        check_is_fitted(self, "scheme_")
-        return self.scheme_
+    def _model(self) -> Model:
+        check_is_fitted(self, "model_")
+        return self.model_
 
-    def _frame(self) -> QueryFrame:
-        frame = self._fitted().frame
-        assert frame is not None  # set in fit
-        return frame
+    @property
+    def scheme_(self) -> Scheme:
+        """The fitted scheme object (:mod:`sph3learn.schemes`), read from ``model_``."""
+        return self._model().scheme
 
     @property
     def particles_(self) -> ParticleSet:
         """The fitted particles (sorted, duplicates merged)."""
-        return self._fitted().particles
+        return self._model().particles
 
     @property
     def h_(self) -> float | FloatArray:
@@ -312,11 +252,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         solvable fit is widened where needed (with a warning); ``h_`` then
         reports the median reach the probe fits used, not the ``h`` given.
         """
-        diag = self._frame().diagnostics
-        if diag is not None and diag.used_h is not None:
-            return float(diag.used_h)
-        h = self._fitted().h
-        return float(h) if np.ndim(h) == 0 else np.asarray(h, dtype=np.float64)
+        return self._model().h_used()
 
     @property
     def end_zone_(self) -> tuple[float, float] | None:
@@ -324,14 +260,13 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         carry over 10x the interior's variance (``predict`` warns once when queried
         there); ``None`` otherwise.  Drop the ends with
         ``keep = (x >= left) & (x <= right)``."""
-        diag = self._frame().diagnostics
-        return None if diag is None else diag.end_zone
+        return self._model().end_zone()
 
     @property
     def degree_(self) -> int | NDArray[np.int64] | None:
         """Local polynomial degree of the corrected scheme (per column when the columns
         chose differently); ``None`` for the others."""
-        return self._fitted().degree
+        return self._model().scheme.degree
 
     @property
     def h_profile_(self) -> tuple[FloatArray, FloatArray] | None:
@@ -340,21 +275,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         ``h`` is log-linear between the knots and constant beyond them
         (:class:`sph3learn.local.profile.HProfile`); ``None`` for one constant ``h``.
         """
-        scheme = self._fitted()
-        if isinstance(scheme, ColumnGroups):
-            profiles = [(cols, s.profile) for cols, s in scheme.groups]
-            if all(prof is None for _, prof in profiles):
-                return None
-            knots = next(prof.knots for _, prof in profiles if prof is not None)
-            h = np.empty((len(knots), scheme.particles.f.shape[1]))
-            for (cols, prof), (_, sub) in zip(profiles, scheme.groups):
-                # a group of one constant h, or one whose knots differ: h at these knots
-                h[:, cols] = (
-                    np.full(len(knots), float(sub.h)) if prof is None else prof.at(knots)
-                )[:, None]
-            return knots.copy(), h
-        prof = getattr(scheme, "profile", None)
-        return None if prof is None else (prof.knots.copy(), prof.h.copy())
+        return self._model().h_profile()
 
     @property
     def bandwidth_(self) -> Any:
@@ -369,43 +290,13 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         ``h(x)``, for the local choice on noisy 1-D data), or one per column
         when the columns chose differently.
         """
-        scheme = self._fitted()
-        measured = self._measured_error()
-        if measured is not None:
-            assert isinstance(scheme, CorrectedScheme) and scheme.choice is not None
-            return replace(scheme.choice, expected_error=measured)
-        if isinstance(scheme, DegreeBlend):
-            return scheme.choice.as_bandwidth()
-        if isinstance(scheme, ColumnGroups):
-            return [c.as_bandwidth() if hasattr(c, "as_bandwidth") else c for c in scheme.choice]
-        return scheme.choice if isinstance(scheme, CorrectedScheme) else None
-
-    def _measured_error(self) -> float | None:
-        """Exact 1-D data with ``h="auto"``: the measured error of ``bandwidth_``, once."""
-        scheme = self._fitted()
-        if not (isinstance(scheme, CorrectedScheme) and scheme.choice is not None):
-            return None
-        if scheme.particles.dim != 1 or scheme.noise is None or np.any(scheme.noise > 0):
-            return None
-        cache = self._frame().cache
-        if "expected_error" not in cache:
-            try:
-                cache["expected_error"] = exact_error(scheme)
-            except ValueError:  # a probe the fit cannot solve: the selection's score stands
-                cache["expected_error"] = None
-        return cache["expected_error"]
+        return self._model().bandwidth()
 
     @property
     def neighbours_(self) -> int | NDArray[np.int64] | None:
         """N-D with ``h="auto"``: ``K``, the nearest particles per fit (per column when
         the columns of noisy data chose differently); else ``None``."""
-        scheme = self._fitted()
-        if isinstance(scheme, ColumnGroups) and scheme.particles.dim > 1:
-            out = np.zeros(scheme.particles.f.shape[1], dtype=np.int64)
-            for cols, sub in scheme.groups:
-                out[cols] = sub.neighbours or 0
-            return out
-        return scheme.neighbours if isinstance(scheme, CorrectedScheme) else None
+        return self._model().neighbours()
 
     @property
     def noise_std_(self) -> float | FloatArray:
@@ -416,74 +307,19 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         rounding.  Computed in ``fit`` when ``h="auto"`` needs it, else on first
         use (a diagnostic: it changes no estimate).
         """
-        scheme = self._fitted()
-        sigma = scheme.noise_std()
-        return float(sigma[0]) if scheme.particles.single_output else sigma.copy()
+        model = self._model()
+        sigma = model.noise_std()
+        return float(sigma[0]) if model.particles.single_output else sigma.copy()
+
+    @property
+    def report_(self) -> dict[str, Any]:
+        """The fit's setting, noise, end zone, unit and warnings in one dict
+        (:meth:`sph3learn.schemes.model.Model.report`)."""
+        return self._model().report()
 
     # -------------------------------------------------------------- predict
-    def _queries(self, X: Any) -> FloatArray:
-        """Validated query points: inside the bounding box and, in N-D, near a particle."""
-        scheme = self._fitted()
-        p = scheme.particles
-        q = V.check_points(self._time_queries(X), "X", n_features=p.dim)
-        V.check_in_range(q, p.lower, p.upper)
-        if p.dim > 1:
-            distances, _ = p.tree.query(q, k=1)
-            reach = float(np.min(scheme.h))  # per column: the smallest neighbourhood counts
-            V.check_near_particles(np.asarray(distances, dtype=np.float64), reach)
-        else:
-            self._check_gaps(q[:, 0])
-        return q
-
-    def _reach(self, q: FloatArray) -> FloatArray | float:
-        """Each 1-D query's window half-width: ``h(q)`` (the smallest column's), or ``h``."""
-        prof = self.h_profile_
-        if prof is None:
-            return float(np.min(self._fitted().h))
-        knots, h = prof
-        h = h.min(axis=1) if h.ndim == 2 else h
-        return np.exp(np.interp(q, knots, np.log(h)))
-
-    def _check_gaps(self, q: FloatArray) -> None:
-        """Refuse 1-D queries with no particle within their window inside a gap of x.
-
-        Gaps are the spacings over :data:`~sph3learn.local.gaps.GAP_RATIO` times the
-        median (found at fit); elsewhere a window too short for its fit is widened.
-        """
-        gaps = self._frame().gaps
-        if gaps is None or not gaps.size:
-            return
-        x = self._fitted().particles.x1
-        reach = self._reach(q)
-        inside = queries_in_gaps(x, q, reach, gaps)
-        if inside.size:
-            first = float(q[inside[0]])
-            right = int(np.searchsorted(x, first))
-            a, b = float(x[right - 1]), float(x[right])
-            h_first = float(reach if np.ndim(reach) == 0 else reach[inside[0]])
-            raise ValueError(
-                f"{inside.size} of {len(q)} queries lie in a gap of the data: x={first:.6g} "
-                f"(query {int(inside[0])}) has no particle within h={h_first:.4g}, "
-                f"inside the gap from {a:.6g} to {b:.6g} (width {b - a:.4g}); sph3learn never "
-                "extrapolates across a gap: drop those queries, or pass a larger h"
-            )
-
-    def _time_queries(self, X: Any) -> Any:
-        """Datetime or timedelta queries in the fit's seconds; other queries unchanged."""
-        times = V.time_array(X)
-        if times is None:
-            return X
-        fitted = self._frame().time_kind
-        if times.dtype.kind != fitted:
-            kinds = {"M": "datetimes", "m": "timedeltas", None: "numbers"}
-            raise ValueError(
-                f"X holds {kinds[times.dtype.kind]} but the estimator was fitted on "
-                f"{kinds[fitted]}; pass queries of the same kind"
-            )
-        return V.time_to_units(times, self._frame().time_origin, self._frame().time_unit)
-
     def _out(self, values: FloatArray) -> FloatArray:
-        return values[..., 0] if self._fitted().particles.single_output else values
+        return values[..., 0] if self._model().particles.single_output else values
 
     @single_blas_thread
     def predict(
@@ -508,10 +344,11 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         f3 : ndarray of shape (n_queries,) or (n_queries, k)
         std : ndarray like ``f3``, only with ``return_std=True``
         """
-        scheme = self._fitted()
-        q = self._queries(X)
-        est = scheme.evaluate(q, self._frame().derivative[None, :], need_norm=return_std)
-        self._warn_ends(q)
+        model = self._model()
+        scheme = model.scheme
+        q = model.queries(X)
+        est = model.evaluate(q, need_norm=return_std)
+        model.warn_ends(q)
         values = self._out(est.values[:, 0, :])
         if not return_std:
             return values
@@ -521,13 +358,6 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         sigma = scheme.noise_std()[None, :] if profile is None else profile.at(q[:, 0])
         std = (norm if norm.ndim == 2 else norm[:, None]) * sigma
         return values, self._out(std)
-
-    def _warn_ends(self, q: FloatArray) -> None:
-        """Warn (once per fit) when queries fall in the ends' zone of high variance."""
-        frame = self._frame()
-        if frame.diagnostics is not None and not frame.warned.get("ends"):
-            if warn_end_queries(frame.diagnostics, q):
-                frame.warned["ends"] = True
 
     @single_blas_thread
     def predict_interval(self, X: Any, level: float = 0.95) -> tuple[FloatArray, FloatArray]:
@@ -570,15 +400,16 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         )
 
         level = V.check_level(level)
-        q = self._queries(X)
-        orders = self._frame().derivative[None, :]
-        scheme = self._fitted()
-        local = self._local_scheme()
+        model = self._model()
+        q = model.queries(X)
+        orders = model.frame.derivative[None, :]
+        scheme = model.scheme
+        local = model.local_scheme()
         sigma = noise_at(local, q)
         exact = bool(np.any(exact_columns(sigma)))
         point = f_scale = None
         if exact:  # the bound is centred on predict's estimate, and needs its norms
-            point = scheme.evaluate(q, orders, need_norm=not isinstance(scheme, CSPMScheme))
+            point = scheme.evaluate(q, orders, need_norm=model.has_weight_norms)
             f_scale = scheme.particles.f_scale
         raised = bias_corrected(local)
         corrected = raised.evaluate(q, orders, need_norm=True)
@@ -588,17 +419,6 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             se = heteroscedastic_scaled(raised, q, orders[0], base)
         centre, half, _ = interval_bounds(point, corrected, sigma, level, f_scale, se)
         return self._out(centre - half), self._out(centre + half)
-
-    def _local_scheme(self) -> CorrectedScheme | DegreeBlend | ColumnGroups:
-        """The corrected fit behind ``score`` and the lower derivatives."""
-        scheme = self._fitted()
-        if isinstance(scheme, LOCAL_FITS):
-            return scheme
-        if isinstance(scheme, GriddedScheme) and scheme.fallback is not None:
-            return scheme.fallback
-        if isinstance(scheme, CSPMScheme) and scheme.local is not None:
-            return scheme.local
-        return fit_corrected(scheme.particles, scheme.h, 6, self.window)
 
     @single_blas_thread
     def score(self, X: Any, y: Any) -> float:
@@ -630,16 +450,17 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         float
             ``1 - SS_res / SS_tot`` (``-SS_res`` when ``y`` is constant).
         """
-        scheme = self._fitted()
+        model = self._model()
+        scheme = model.scheme
         p = scheme.particles
-        q = V.check_points(self._time_queries(X), "X", n_features=p.dim)
+        q = V.check_points(model.time_queries(X), "X", n_features=p.dim)
         target = V.check_values(y, len(q), "y").reshape(len(q), -1)
         inside = np.all((q >= p.lower) & (q <= p.upper), axis=1)
         if p.dim > 1:
             inside &= p.tree.query(q, k=1)[0] <= float(np.min(scheme.h)) * (1 + 1e-9)
         elif inside.any():
             holes = wide_gaps(p.x1, SCORE_GAP_RATIO)  # a held-out block leaves such a hole
-            gap = queries_in_gaps(p.x1, q[inside, 0], self._reach(q[inside, 0]), holes)
+            gap = queries_in_gaps(p.x1, q[inside, 0], model.reach(q[inside, 0]), holes)
             inside[np.flatnonzero(inside)[gap]] = False
         outside = int(np.sum(~inside))
         if outside > max(SCORE_OUTSIDE_COUNT, SCORE_OUTSIDE_SHARE * len(q)):
@@ -654,7 +475,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             raise ValueError("score: no point of X lies inside the fitted data range")
         q, target = q[inside], target[inside]
         zero = np.zeros((1, p.dim), dtype=np.intp)
-        fitted = self._local_scheme().evaluate(q, zero, need_norm=False).values[:, 0, :]
+        fitted = model.local_scheme().evaluate(q, zero, need_norm=False).values[:, 0, :]
         resid = float(np.sum((target - fitted) ** 2))
         total = float(np.sum((target - target.mean(axis=0)) ** 2))
         return 1.0 - resid / total if total > 0 else -resid
@@ -677,19 +498,19 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         ndarray of shape (n_queries, len(orders)) or (n_queries, len(orders), k)
             From one solve per query (or per anchor).
         """
-        scheme = self._fitted()
-        if not isinstance(scheme, LOCAL_FITS):
+        model = self._model()
+        if not model.is_local_fit:
             raise ValueError("predict_derivatives needs scheme='corrected'")
-        q = self._queries(X)
+        q = model.queries(X)
         alphas = _check_orders(orders, q.shape[1])
-        return self._out(scheme.evaluate(q, alphas, need_norm=False).values)
+        return self._out(model.evaluate(q, alphas).values)
 
     def _partials(self, X: Any, orders: IntArray) -> tuple[FloatArray, FloatArray]:
-        scheme = self._fitted()
-        if not isinstance(scheme, LOCAL_FITS):
+        model = self._model()
+        if not model.is_local_fit:
             raise ValueError("partial derivatives need scheme='corrected'")
-        q = self._queries(X)
-        return q, scheme.evaluate(q, orders, need_norm=False).values
+        q = model.queries(X)
+        return q, model.evaluate(q, orders).values
 
     @single_blas_thread
     def predict_partials(self, X: Any) -> FloatArray:
@@ -714,7 +535,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         ValueError
             Unless ``scheme="corrected"``, or for queries outside the data.
         """
-        dim = self._fitted().particles.dim
+        dim = self._model().particles.dim
         return self._out(self._partials(X, third_order_indices(dim))[1])
 
     @single_blas_thread
@@ -735,7 +556,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         ValueError
             Unless ``scheme="corrected"``, or for queries outside the data.
         """
-        dim = self._fitted().particles.dim
+        dim = self._model().particles.dim
         eye = np.eye(dim, dtype=np.intp)
         orders = np.array([eye[i] + 2 * eye[j] for i in range(dim) for j in range(dim)])
         q, vals = self._partials(X, orders)
@@ -762,7 +583,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             For a zero or non-finite direction, a scheme other than
             ``"corrected"``, or queries outside the data.
         """
-        dim = self._fitted().particles.dim
+        dim = self._model().particles.dim
         v = np.asarray(direction, dtype=np.float64).reshape(-1)
         if v.shape != (dim,) or not np.all(np.isfinite(v)) or not np.any(v):
             raise ValueError(f"direction must be a non-zero finite vector of length {dim}")
@@ -781,103 +602,12 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         return tags
 
 
-MAX_GAP_CHECKS = 32
-"""Gaps whose edges are checked for windows reaching across (the widest first)."""
-
-
-def _reaches_across(scheme: Scheme, gaps: NDArray[np.intp]) -> NDArray[np.bool_]:
-    """Per gap ``i``: whether the fit at ``x[i]`` or ``x[i + 1]`` weights the other side.
-
-    Direct fits at the gap's two edge particles, after any widening; a scheme
-    without one weight map (columns that chose differently) is asked per group.
-    """
-    x = scheme.particles.x1
-    queries = np.concatenate([x[gaps], x[gaps + 1]])[:, None]
-    order = np.array([3])
-    parts = [sub for _, sub in scheme.groups] if isinstance(scheme, ColumnGroups) else [scheme]
-    across = np.zeros(len(gaps), dtype=bool)
-    for part in parts:
-        try:
-            W = part.weights(queries, order).matrix().tocsr()
-        except (ValueError, NotImplementedError):
-            continue
-        for row in range(len(queries)):
-            cols = W.indices[W.indptr[row] : W.indptr[row + 1]]
-            cols = cols[W.data[W.indptr[row] : W.indptr[row + 1]] != 0]
-            g = row % len(gaps)
-            side = cols > gaps[g] if row < len(gaps) else cols <= gaps[g]
-            across[g] |= bool(np.any(side))
-    return across
-
-
-def _warn_bridged_gaps(scheme: Scheme, gaps: NDArray[np.intp]) -> None:
-    """Warn when fits next to a gap (``x[i]`` to ``x[i + 1]``, ``i`` in ``gaps``) use the
-    particles on its other side: the reach ``h``, or a window widened to be solvable."""
-    x = scheme.particles.x1
-    widest = gaps[np.argsort(x[gaps] - x[gaps + 1], kind="stable")[:MAX_GAP_CHECKS]]
-    bridged = widest[_reaches_across(scheme, widest)]
-    if not bridged.size:
-        return
-    i = int(bridged[np.argmax(x[bridged + 1] - x[bridged])])
-    a, b = float(x[i]), float(x[i + 1])
-    median = float(np.median(np.diff(x)))
-    warnings.warn(
-        f"x has {bridged.size} gap(s) that the local fits reach across: the widest from "
-        f"{a:.6g} to {b:.6g} (width {b - a:.4g}, {(b - a) / median:.0f}x the median spacing); "
-        "estimates near it rest on a polynomial bridging the gap (h, or a window widened to "
-        "be solvable, reaches the other side). If the two sides are separate records, fit "
-        "each on its own, or pass a smaller h",
-        Sph3learnWarning,
-        stacklevel=3,
-    )
-
-
 SCORE_OUTSIDE_SHARE = 0.05
 """``score`` refuses held-out sets with more than this share of points it cannot score."""
 SCORE_OUTSIDE_COUNT = 2
 """... and more than this many (a shuffled fold may hold out the first and last samples)."""
 SCORE_GAP_RATIO = 4.0
 """``score``: spacings of the training x over this many times their median are holes."""
-MIN_DISTINCT = 4
-"""A third derivative needs at least four distinct x values (the cubic through them)."""
-
-
-def _warn_duplicates(particles: ParticleSet) -> None:
-    """Warn, with the counts, that samples at repeated positions were averaged."""
-    counts = particles.counts
-    repeated = int(np.sum(counts > 1)) if counts is not None else 0
-    warn_duplicates(particles.n_merged, particles.n_rows, repeated, stacklevel=4)
-
-
-def warn_duplicates(merged: int, rows: int, repeated: int, stacklevel: int = 3) -> None:
-    """The duplicates' warning of every face: ``merged`` of ``rows`` samples repeat a
-    position (``repeated`` positions occur more than once) and were averaged."""
-    warnings.warn(
-        f"{merged} of {rows} samples repeat the position of another ({repeated} positions "
-        "occur more than once); each position's samples were averaged and weighted by their "
-        "count. Aggregate them yourself (e.g. df.groupby(x).mean()) to choose otherwise",
-        Sph3learnWarning,
-        stacklevel=stacklevel,
-    )
-
-
-def _default_order(derivative: tuple[int, ...] | None, dim: int) -> IntArray:
-    """The partial ``predict`` returns: ``derivative`` checked against ``dim``; ``None`` is
-    ``(3, 0, ...)``."""
-    alpha = np.zeros(dim, dtype=np.intp)
-    if derivative is None:
-        alpha[0] = 3
-        return alpha
-    if len(derivative) != dim or sum(derivative) != 3:
-        if dim == 1:
-            raise ValueError(f"derivative={derivative!r}: 1-D data have only d3/dx3, (3,)")
-        raise ValueError(
-            f"derivative must be {dim} non-negative integers summing to 3 (a third partial), "
-            f"got {derivative!r}"
-        )
-    return np.array(derivative, dtype=np.intp)
-
-
 def _check_orders(orders: Any, dim: int) -> IntArray:
     """Validated derivative orders ``(T, d)`` for :meth:`predict_derivatives`."""
     if orders is None:

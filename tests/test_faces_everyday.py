@@ -65,7 +65,9 @@ def test_timedeltas_and_time_span_h():
     numeric = ThirdDerivativeEstimator(h=3.0, degree=4).fit(s, y).predict(s)
     for h in ("3s", "3000ms", pd.Timedelta(seconds=3), np.timedelta64(3, "s")):
         got = ThirdDerivativeEstimator(h=h, degree=4).fit(td, y).predict(td)
-        np.testing.assert_allclose(got, numeric, rtol=1e-12)
+        # the timedelta x differ from s by 3.6e-15 (rounding); the direct fits at the
+        # right end (x^3 ~ 8e3) carry 3-4e-11 of rounding either way: 1.8e-12 apart
+        np.testing.assert_allclose(got, numeric, rtol=1e-11)
     frame = third_derivative(pd.Series(y, index=td), h="3s", degree=4)
     np.testing.assert_allclose(frame.to_numpy(), numeric, rtol=1e-9)
 
