@@ -19,9 +19,19 @@ makes on first use cost nothing in the measured one; the package's
 does not depend on what ran before it.  With ``--predict`` the
 cases are counted again for ``fit(x, y)`` followed by ``predict(x)``.
 
-The issue that introduced this script (issue 25, "one model for every face")
-quotes a count of 20 modules / 120 functions exact and 25 / 168 noisy; the
-figures this script prints on commit ``d90be92`` are in its report.
+Figures at the start of issue 25 ("one model for every face"), commit
+``d90be92``, ``N = 1000``:
+
+=========  ================  ================  ================
+case       scattered         sorted            grid
+=========  ================  ================  ================
+exact      20 / 119          20 / 118          20 / 121
+noisy      25 / 166          25 / 163          25 / 173
+=========  ================  ================  ================
+
+(modules / functions; with ``predict(x)`` too, scattered: 22 / 159 exact,
+26 / 203 noisy).  The issue's own count, 20 / 120 exact and 25 / 168 noisy,
+was made by hand on a set-up not recorded; the modules agree.
 
 Usage::
 
