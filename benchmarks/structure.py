@@ -31,7 +31,7 @@ noisy      25 / 166          25 / 163          25 / 173
 
 (modules / functions; with ``predict(x)`` too, scattered: 22 / 159 exact,
 26 / 203 noisy).  The issue's own count, 20 / 120 exact and 25 / 168 noisy,
-was made by hand on a set-up not recorded; the modules agree.
+was made on a set-up the issue does not record; the modules agree.
 
 Usage::
 
