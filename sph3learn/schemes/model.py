@@ -548,3 +548,56 @@ def default_order(derivative: tuple[int, ...] | None, dim: int) -> IntArray:
             f"got {derivative!r}"
         )
     return np.array(derivative, dtype=np.intp)
+
+
+MODEL_MEMO_SIZE = 16
+"""Fixed-setting models on shared positions kept by :func:`shared_model` (each holds its
+own weight maps, bounded by :data:`OPERATOR_CACHE_BYTES`)."""
+_MEMO: OrderedDict[Any, Model] = OrderedDict()
+_MEMO_LOCK = threading.Lock()
+
+
+def shared_model(x: Any, params: dict[str, Any]) -> Model:
+    """The fitted model of positions ``x`` alone at a fixed setting, memoised (thread-safe).
+
+    Faces that apply one linear map to many signals sampled at the same ``x``
+    (the many-series fast path, the transformer, fields, PySINDy) fit it once
+    here, on zero samples, and ask it for :meth:`Model.operator`.  Only fits
+    whose weights do not read the samples qualify (:meth:`Model.linear_reason`);
+    the checks on the samples themselves (scales) stay with the face.  Its
+    warnings (duplicates, gaps, span, widened ``h``) are x-only and are issued
+    by the face with :meth:`Model.issue_warnings`.
+
+    Parameters
+    ----------
+    x : array-like (n,) or (n, d)
+        Positions (numbers, in the face's units).
+    params : dict
+        Estimator parameters with a fixed ``h`` (and ``degree``).
+
+    Returns
+    -------
+    Model
+
+    Raises
+    ------
+    ValueError
+        From :func:`fit_model`, or where the fit would not be linear in ``y``.
+    """
+    checked = check_params(params)
+    points = V.check_points(x, "x")
+    key = (points.shape, points.tobytes(), tuple(sorted((k, repr(v)) for k, v in checked.items())))
+    with _MEMO_LOCK:
+        model = _MEMO.get(key)
+        if model is not None:
+            _MEMO.move_to_end(key)
+            return model
+    model = fit_model(points, np.zeros(len(points)), checked)
+    why = model.linear_reason()
+    if why is not None:
+        raise ValueError(f"no shared weight map at these settings: {why}")
+    with _MEMO_LOCK:
+        _MEMO[key] = model
+        while len(_MEMO) > MODEL_MEMO_SIZE:
+            _MEMO.popitem(last=False)
+    return model
