@@ -13,8 +13,6 @@ Time coordinates (datetimes, timedeltas, periods) are elapsed time in ``unit``
 
 from __future__ import annotations
 
-import hashlib
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -25,23 +23,20 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
 from ._params import check_params
-from .estimator import MIN_DISTINCT, ThirdDerivativeEstimator
-from .schemes import rows_weight_matrix
+from .local.window1d import THIN_MIN_PARTICLES
+from .schemes.checks import MIN_DISTINCT
+from .schemes.model import Model, memoised_model, shared_model
 
 FloatArray = NDArray[np.float64]
 
-_FITS: OrderedDict[tuple[Any, ...], tuple[float, Any, Any]] = OrderedDict()
-FIT_CACHE_SIZE = 8
-"""Automatic choices kept for reuse: a GridSearchCV over a pipeline's later steps refits
-the transformer on the same training rows once per candidate; the choice depends on
-``x``, the parameters and the mean training row only, so it is made once per fold."""
-
-
-def _fit_key(x: FloatArray, x_out: FloatArray, params: dict[str, Any], mean: FloatArray) -> Any:
-    digest = hashlib.sha1()
-    for arr in (x, x_out, mean):
-        digest.update(np.ascontiguousarray(arr).tobytes())
-    return (digest.hexdigest(), tuple(sorted((k, repr(v)) for k, v in params.items())))
+def _transformer_model(x: FloatArray, mean: FloatArray, params: dict[str, Any]) -> Model:
+    """The fitted model behind the weights: positions alone at a fixed setting, else the
+    automatic choice made on the mean training row (memoised: a GridSearchCV over a
+    pipeline's later steps refits the transformer on the same rows once per candidate)."""
+    fixed = params["scheme"] == "corrected" and "auto" not in (params["h"], params["degree"])
+    if fixed and len(x) <= THIN_MIN_PARTICLES:  # beyond, exact rows would be thinned
+        return shared_model(x, {**params, "nan_policy": "raise"})
+    return memoised_model(x, mean, {**params, "nan_policy": "raise"})
 
 
 ESTIMATOR_PARAMETERS = (
@@ -305,18 +300,12 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         if not complete.any():
             raise ValueError("every row of X contains NaN: no complete row to fit h from")
         mean = X[complete].mean(axis=0)
-        key = _fit_key(x, x_out, params, mean)
-        cached = _FITS.get(key)
-        if cached is None:
-            est = ThirdDerivativeEstimator(**{**params, "nan_policy": "raise"})
-            est.fit(x, mean)
-            cached = (float(est.h_), est.degree_, rows_weight_matrix(est.scheme_, x_out))
-            _FITS[key] = cached
-            while len(_FITS) > FIT_CACHE_SIZE:
-                _FITS.popitem(last=False)
-        else:
-            _FITS.move_to_end(key)
-        self.h_, self.degree_, self.weight_map_ = cached
+        model = _transformer_model(x, mean, params)
+        model.issue_warnings(stacklevel=2)
+        self.model_ = model
+        self.h_, self.degree_ = model.h_used(), model.scheme.degree
+        linear = model.linear_reason() is None
+        self.weight_map_ = model.operator(x_out) if linear else model.weights(x_out[:, None])
         self.x_, self.x_out_ = x, x_out
         self.unit_, self.time_origin_ = unit, origin
         return self

@@ -27,6 +27,7 @@ scheme takes the same path for a query whatever else is asked with it
 
 from __future__ import annotations
 
+import hashlib
 import threading
 import warnings
 from collections import OrderedDict
@@ -551,10 +552,58 @@ def default_order(derivative: tuple[int, ...] | None, dim: int) -> IntArray:
 
 
 MODEL_MEMO_SIZE = 16
-"""Fixed-setting models on shared positions kept by :func:`shared_model` (each holds its
-own weight maps, bounded by :data:`OPERATOR_CACHE_BYTES`)."""
+"""Models kept by :func:`shared_model` and :func:`memoised_model` (each holds its own
+weight maps, bounded by :data:`OPERATOR_CACHE_BYTES`)."""
 _MEMO: OrderedDict[Any, Model] = OrderedDict()
 _MEMO_LOCK = threading.Lock()
+
+
+def _memo_key(arrays: tuple[FloatArray, ...], params: dict[str, Any]) -> Any:
+    digest = hashlib.sha1()
+    for arr in arrays:
+        digest.update(repr(arr.shape).encode())
+        digest.update(np.ascontiguousarray(arr).tobytes())
+    return digest.hexdigest(), tuple(sorted((k, repr(v)) for k, v in params.items()))
+
+
+def _memoised(key: Any, build: Any) -> Model:
+    with _MEMO_LOCK:
+        model = _MEMO.get(key)
+        if model is not None:
+            _MEMO.move_to_end(key)
+            return model
+    model = build()
+    with _MEMO_LOCK:
+        _MEMO[key] = model
+        while len(_MEMO) > MODEL_MEMO_SIZE:
+            _MEMO.popitem(last=False)
+    return model
+
+
+def memoised_model(x: Any, y: Any, params: dict[str, Any]) -> Model:
+    """:func:`fit_model` of numeric ``x`` and ``y``, memoised on their bytes (thread-safe).
+
+    For faces that refit on the same data many times (a pipeline's transformer
+    under a grid search refits once per candidate on the same training rows).
+
+    Parameters
+    ----------
+    x : array-like (n,) or (n, d)
+        Numeric positions.
+    y : array-like (n,) or (n, k)
+        Samples.
+    params : dict
+        Estimator parameters.
+
+    Returns
+    -------
+    Model
+    """
+    checked = check_params(params)
+    points = V.check_points(x, "x")
+    values = np.asarray(y, dtype=np.float64)
+    key = _memo_key((points, values), checked)
+    return _memoised(key, lambda: fit_model(points, values, checked))
 
 
 def shared_model(x: Any, params: dict[str, Any]) -> Model:
@@ -586,18 +635,12 @@ def shared_model(x: Any, params: dict[str, Any]) -> Model:
     """
     checked = check_params(params)
     points = V.check_points(x, "x")
-    key = (points.shape, points.tobytes(), tuple(sorted((k, repr(v)) for k, v in checked.items())))
-    with _MEMO_LOCK:
-        model = _MEMO.get(key)
-        if model is not None:
-            _MEMO.move_to_end(key)
-            return model
-    model = fit_model(points, np.zeros(len(points)), checked)
-    why = model.linear_reason()
-    if why is not None:
-        raise ValueError(f"no shared weight map at these settings: {why}")
-    with _MEMO_LOCK:
-        _MEMO[key] = model
-        while len(_MEMO) > MODEL_MEMO_SIZE:
-            _MEMO.popitem(last=False)
-    return model
+
+    def build() -> Model:
+        model = fit_model(points, np.zeros(len(points)), checked)
+        why = model.linear_reason()
+        if why is not None:
+            raise ValueError(f"no shared weight map at these settings: {why}")
+        return model
+
+    return _memoised(_memo_key((points,), checked), build)
