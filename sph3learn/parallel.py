@@ -2,12 +2,18 @@
 
 Every estimate of the corrected scheme depends on its own query only (the
 anchored evaluation on its lattice and the N-D neighbourhood fits are
-batch-independent), so splitting the queries changes nothing beyond rounding:
-in N-D no digit, in 1-D the last digits (each chunk pads its anchors' windows
-to its own width).  NumPy, LAPACK and ``cKDTree`` release the GIL in the
-batched work, so threads share the particles without copying them.  Below
-:data:`MIN_QUERIES_PER_JOB` queries per thread the split does not pay and the
-call runs serially (measured: docs/measurements.md).
+batch-independent) up to rounding: in 1-D the last digits depend on the
+other queries of the call (each batch of anchors is padded to its widest
+window).  So the queries are cut into chunks fixed by the queries alone
+(:func:`query_chunks`), and one thread or many evaluate the same chunks: the
+same bits for any ``n_jobs``.  NumPy, LAPACK and ``cKDTree`` release the GIL
+in the batched work, so threads share the particles without copying them.
+Below :data:`MIN_QUERIES_PER_JOB` queries per thread the split does not pay
+(measured: docs/measurements.md).
+
+The fits run with one BLAS thread (:func:`one_blas_thread`); the limit is
+reference-counted, so that threads calling the estimator at once keep it
+until the last of them leaves (:class:`BlasLimit`).
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from contextlib import contextmanager
 from typing import Any, TypeVar
 
 import numpy as np
-from joblib import effective_n_jobs
+from joblib import cpu_count, effective_n_jobs
 from numpy.typing import NDArray
 
 R = TypeVar("R")
@@ -84,23 +90,58 @@ def _join(parts: list[Any], order: NDArray[np.intp] | None) -> Any:
     return join_arrays(parts)
 
 
+def query_chunks(count: int) -> int:
+    """Chunks a call on ``count`` queries is evaluated in, whatever the thread count.
+
+    ``count // MIN_QUERIES_PER_JOB`` (one below ``2 MIN_QUERIES_PER_JOB``, which
+    no thread count splits): the layout is fixed by the queries alone, so one
+    thread and ``n_jobs`` threads compute the same chunks and give the same bits.
+
+    Parameters
+    ----------
+    count : int
+        Number of queries.
+
+    Returns
+    -------
+    int
+        At least 1.
+
+    Examples
+    --------
+    >>> query_chunks(39_999), query_chunks(40_000), query_chunks(200_000)
+    (1, 2, 10)
+    """
+    return max(1, count // MIN_QUERIES_PER_JOB)
+
+
+def available_cores() -> int:
+    """Cores this process may run on (affinity and cgroup quotas, as joblib counts them)."""
+    return max(1, int(cpu_count()))
+
+
 def map_queries(
     evaluate: Callable[[NDArray[np.float64]], R],
     queries: NDArray[np.float64],
     n_jobs: int,
 ) -> R:
-    """``evaluate(queries)``, computed on contiguous chunks in ``n_jobs`` threads.
+    """``evaluate(queries)``, computed on contiguous chunks in up to ``n_jobs`` threads.
 
     The queries are split in the order of their first coordinate, so that each
     chunk covers one stretch (or slab) of the data and anchored fits are not
-    repeated across chunks.
+    repeated across chunks.  The chunks are :func:`query_chunks`'s whatever
+    ``n_jobs`` is (a 1-D chunk's anchors are fitted in batches padded to the
+    batch's widest window, so its last digits depend on the chunk): ``n_jobs=1``
+    evaluates them in turn and gives the same bits as any thread count.  The
+    threads are ``min(n_jobs, chunks, available_cores())``.
 
     Parameters
     ----------
     evaluate : callable
         Maps an array of queries (first axis) to an array or a dataclass of
         arrays (or ``None`` fields) whose first axis follows the queries, such
-        as :class:`~sph3learn.local.estimate.LocalEstimate`.
+        as :class:`~sph3learn.local.estimate.LocalEstimate`.  Called from
+        worker threads: it must not change shared state.
     queries : ndarray (Q,) or (Q, d)
         Query positions.
     n_jobs : int
@@ -111,21 +152,24 @@ def map_queries(
     object
         What ``evaluate`` returns, its rows in the order of ``queries``.
     """
-    jobs = min(n_jobs, len(queries) // MIN_QUERIES_PER_JOB)
-    if jobs <= 1:
+    count = query_chunks(len(queries))
+    if count <= 1:
         return evaluate(queries)
     order = None
     key = queries if queries.ndim == 1 else queries[:, 0]
     if np.any(key[1:] < key[:-1]):
         order = np.argsort(key, kind="stable")
         queries = queries[order]
-    chunks = np.array_split(queries, jobs)
+    chunks = np.array_split(queries, count)
+    workers = min(n_jobs, count, available_cores())
+    if workers <= 1:
+        return _join([evaluate(chunk) for chunk in chunks], order)
 
     def run(chunk: NDArray[np.float64]) -> R:
         with one_blas_thread():  # a per-thread BLAS count is the worker's own
             return evaluate(chunk)
 
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
+    with ThreadPoolExecutor(max_workers=workers) as pool:
         parts = list(pool.map(run, chunks))
     return _join(parts, order)
 

@@ -244,7 +244,7 @@ GRIDDED = {"fields", "fields-2-lines", "xarray", "pysindy", "dask-grid"}
 FIXED_ONLY = {"fields-2-lines"}
 """With the defaults the lines of exact data share one choice: not one series."""
 
-# Measured on the committed code when this test was written (75546d7), as
+# Measured on the committed code when this test was written (75546d7; again at c9df6f0), as
 # max |face - predict(x)| / max |predict(x)|.  Remove an entry when its case passes.
 # (At the fixed setting every face agrees to 1.1e-11 or better since 9a71fb8; before it the
 # grid filter made predict(x) differ from the other query sets by 2.8e-6 exact, 3.9e-3 noisy.)
@@ -400,7 +400,7 @@ GAP_FACES: dict[str, Callable[[Any], Any]] = {
     "dask-sorted": _gap_dask_sorted,
     "dask-grid": _gap_dask_grid,
 }
-GAP_KNOWN = {  # measured on the committed code when this test was written (75546d7)
+GAP_KNOWN = {  # measured on the committed code when this test was written (75546d7, c9df6f0)
     "series": "the fast path (fixed h, shared weights) runs no gap check: silent",
     "groupby": "the fast path (fixed h, shared weights) runs no gap check: silent",
     "fields": "fields' fixed-h path fits the scheme without the estimator's checks: silent",
