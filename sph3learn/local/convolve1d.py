@@ -8,9 +8,11 @@ local polynomial fit),
 
 .. math:: \\hat f^{(3)}(x_i) = \\sum_{m=-r}^{r} w_m f_{i+m}.
 
-:func:`interior_nodes` finds the queries that are such nodes and
-:func:`grid_filter_estimate` evaluates them with ``numpy.correlate``; every other
-query (near the ends, between nodes) keeps the general path.
+:func:`grid_filter` takes that filter once per fitted setting (a
+:class:`GridFilter`, a property of the particles and ``h``), which finds the
+queries that are interior nodes, evaluates them with ``numpy.correlate`` and
+gives the same taps as a sparse weight map; every other query (near the ends,
+between nodes) keeps the general path.
 :func:`grid_weights_1d` returns the weights themselves at particle rows with
 per-row half-widths equal to rounding (the noise pilots), the interior rows
 from one filter; :func:`pilot_weights_1d` does so for several degrees at once.  The filter is
@@ -21,8 +23,11 @@ and last interior nodes, and the grid must be uniform to rounding
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 
 from ..kernels import window_weight
 from .estimate import FitSettings, LocalEstimate
@@ -46,6 +51,159 @@ MIN_NODES = 64
 SPARSE_NODES = 8
 """The filter reads every sample between the first and last node: it is used only
 while that span is at most this many times the number of nodes."""
+
+
+@dataclass(frozen=True)
+class GridFilter:
+    """One filter per order serving every interior node ``first <= i <= last`` of a grid.
+
+    Taken from the general engine at the grid's middle interior node and checked
+    against its first and last (:data:`FILTER_RTOL`), so it is a property of the
+    particles and the setting only: a node's estimate does not depend on which
+    other queries are asked with it.
+
+    Attributes
+    ----------
+    first, last : int
+        The interior nodes served (their windows lie inside the data).
+    low : int
+        Offset of the filter's first tap: node ``i`` reads ``f[i + low + m]``.
+    taps : ndarray (W, T)
+        The filter of each order.
+    h : float
+        Half-width.
+    """
+
+    first: int
+    last: int
+    low: int
+    taps: FloatArray
+    h: float
+
+    def nodes(self, x: FloatArray, queries: FloatArray) -> tuple[IntArray, IntArray]:
+        """The queries that are served nodes (to a few ulps): their rows and grid indices.
+
+        Examples
+        --------
+        >>> x = np.linspace(0.0, 1.0, 11)
+        >>> filt = grid_filter(x, 0.2, FitSettings(3), (3,))
+        >>> rows, nodes = filt.nodes(x, np.array([0.0, 0.35, 0.5, 0.9]))
+        >>> rows.tolist(), nodes.tolist()
+        ([2], [5])
+        """
+        n = len(x)
+        dx = (x[-1] - x[0]) / (n - 1)
+        node = np.rint((queries - x[0]) / dx).astype(np.intp)
+        on = (node >= self.first) & (node <= self.last)
+        on &= np.abs(queries - x[np.clip(node, 0, n - 1)]) <= 4 * EPS * np.abs(queries)
+        rows = np.flatnonzero(on)
+        return rows, node[rows]
+
+    def estimate(self, f: FloatArray, nodes: IntArray, need_norm: bool) -> LocalEstimate:
+        """``sum_m w_m f_{i + low + m}`` at each node ``i``: ``(Q, T, k)`` values.
+
+        Dense nodes by one ``numpy.correlate`` over the span they read; sparse
+        ones (a span over :data:`SPARSE_NODES` times their number) gathered in
+        blocks, so a few queries read their own windows only.
+        """
+        Q, (W, T), k = len(nodes), self.taps.shape, f.shape[1]
+        values = np.empty((Q, T, k))
+        if Q and int(np.ptp(nodes)) <= SPARSE_NODES * Q:
+            first, last = int(nodes.min()), int(nodes.max())
+            start, stop = first + self.low, last + self.low + W
+            for t in range(T):
+                for c in range(k):
+                    full = np.correlate(f[start:stop, c], self.taps[:, t], mode="valid")
+                    values[:, t, c] = full[nodes - first]
+        else:
+            block = max(1, GATHER_BLOCK // max(W, 1))
+            for lo in range(0, Q, block):
+                idx = nodes[lo : lo + block, None] + self.low + np.arange(W)
+                values[lo : lo + block] = np.einsum("qmc,mt->qtc", f[idx], self.taps)
+        norm = None
+        if need_norm:
+            norm = np.array(np.broadcast_to(np.sqrt(np.sum(self.taps**2, axis=0)), (Q, T)))
+        return LocalEstimate(values, norm, reach=np.full(Q, float(self.h)))
+
+    def matrix(self, nodes: IntArray, t: int, n: int) -> sparse.csr_array:
+        """The rows of order ``t`` at ``nodes`` as a sparse ``(Q, n)`` map (the same taps)."""
+        W = self.taps.shape[0]
+        cols = nodes[:, None] + self.low + np.arange(W)
+        data = np.broadcast_to(self.taps[:, t], cols.shape)
+        indptr = np.arange(0, len(nodes) * W + 1, W)
+        return sparse.csr_array((data.ravel(), cols.ravel(), indptr), shape=(len(nodes), n))
+
+
+GATHER_BLOCK = 1 << 20
+"""Samples gathered at once when sparse nodes are filtered one by one."""
+
+
+def grid_filter(
+    x: FloatArray, h: float, fit: FitSettings, orders: tuple[int, ...]
+) -> GridFilter | None:
+    """The :class:`GridFilter` of a uniform grid at one ``h``, or ``None`` where none serves.
+
+    ``None`` when the grid is not uniform to :data:`UNIFORM_RTOL`, the fit
+    weighs counts or thins, no node has its window inside the data, a probe had
+    to be widened, an edge particle sits on the support edge where the window
+    weight does not vanish, or the three probes' filters differ by more than
+    :data:`FILTER_RTOL`.  Costs three local fits and one O(n) uniformity check.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted positions.
+    h : float
+        Half-width (support ``TAPER h``).
+    fit : FitSettings
+        Settings of the fit.
+    orders : tuple of int
+        Derivative orders.
+
+    Returns
+    -------
+    GridFilter or None
+
+    Examples
+    --------
+    >>> x = np.linspace(0.0, 1.0, 101)
+    >>> filt = grid_filter(x, 0.1, FitSettings(4), (3,))
+    >>> (filt.first, filt.last, filt.taps.shape)
+    (16, 84, (31, 1))
+    >>> bool(np.allclose(filt.taps[:, 0] @ (x[50 + filt.low : 66] ** 3), 6.0, rtol=1e-9))
+    True
+    """
+    n = len(x)
+    if n < 3 or fit.counts is not None or fit.max_neighbours is not None:
+        return None
+    dx = (x[-1] - x[0]) / (n - 1)
+    support = TAPER * min(h, 0.5 * float(x[-1] - x[0])) / dx
+    reach = int(np.floor(support * (1 + 1e-12)))
+    edge = abs(support - round(support)) <= 1e-9 * max(support, 1.0)
+    first, last = reach + 1, n - 2 - reach
+    if last < first or (edge and window_weight(1.0, fit.window) != 0.0) or not _uniform(x):
+        return None
+    probe = np.array([first, (first + last) // 2, last])
+    ww = corrected_weights_1d(x, x[probe], h, fit, orders)
+    if np.any(ww.h > h * (1 + 1e-12)):
+        return None  # widened: the fit there is not the plain window
+    live = [np.any(ww.weights[q] != 0.0, axis=1) for q in range(3)]
+    rel = [ww.index[q][live[q]] - int(probe[q]) for q in range(3)]
+    low = min(int(r.min()) for r in rel)  # the union of the three windows, relative
+    top = max(int(r.max()) for r in rel)
+    filters = []
+    for q in range(3):  # windows may differ by an edge node whose weight is ~0
+        dense = np.zeros((top - low + 1, len(orders)))
+        dense[rel[q] - low] = ww.weights[q][live[q]]
+        filters.append(dense)
+    if first + low < 0 or last + top > n - 1:
+        return None
+    middle = filters[1]
+    scale = np.abs(middle).max(axis=0)
+    for other in (filters[0], filters[2]):
+        if np.any(np.abs(other - middle).max(axis=0) > FILTER_RTOL * scale):
+            return None
+    return GridFilter(first, last, low, middle, float(h))
 
 
 def interior_nodes(x: FloatArray, queries: FloatArray, h: float) -> tuple[IntArray, IntArray, int]:
@@ -97,74 +255,6 @@ def interior_nodes(x: FloatArray, queries: FloatArray, h: float) -> tuple[IntArr
     if not np.max(np.abs(span - ideal)) <= UNIFORM_RTOL * dx + 8 * EPS * np.abs(span).max():
         return empty, empty, 0
     return rows, node[rows], reach
-
-
-def grid_filter_estimate(
-    x: FloatArray,
-    f: FloatArray,
-    nodes: IntArray,
-    h: float,
-    fit: FitSettings,
-    orders: tuple[int, ...],
-    need_norm: bool,
-) -> LocalEstimate | None:
-    """Estimates at interior grid ``nodes`` by correlating ``f`` with one filter per order.
-
-    Parameters
-    ----------
-    x : ndarray (n,)
-        Uniform sorted positions.
-    f : ndarray (n, k)
-        Samples.
-    nodes : ndarray (Q,) of int
-        Interior node indices (:func:`interior_nodes`).
-    h : float
-        Half-width.
-    fit : FitSettings
-        Settings of the fit (no thinning, no counts).
-    orders : tuple of int
-        Derivative orders.
-    need_norm : bool
-        Also return the weight norms.
-
-    Returns
-    -------
-    LocalEstimate or None
-        ``None`` when the filters at the first, middle and last interior nodes
-        differ (the general path is then used).
-    """
-    first, last = int(nodes.min()), int(nodes.max())
-    probe = np.array([first, (first + last) // 2, last])
-    ww = corrected_weights_1d(x, x[probe], h, fit, orders)
-    live = [np.any(ww.weights[q] != 0.0, axis=1) for q in range(3)]
-    rel = [ww.index[q][live[q]] - int(probe[q]) for q in range(3)]
-    offset = min(int(r.min()) for r in rel)  # the union of the three windows, relative
-    top = max(int(r.max()) for r in rel)
-    filters = []
-    for q in range(3):
-        dense = np.zeros((top - offset + 1, len(orders)))
-        dense[rel[q] - offset] = ww.weights[q][live[q]]
-        filters.append(dense)
-    # windows may differ by an edge node whose weight is ~0 (rounding at the support's
-    # edge); the filters then still agree, a different window shape does not
-    if not (nodes.min() + offset >= 0 and nodes.max() + top <= len(x) - 1):
-        return None
-    middle = filters[1]
-    scale = np.abs(middle).max(axis=0)
-    for other in (filters[0], filters[2]):
-        if np.any(np.abs(other - middle).max(axis=0) > FILTER_RTOL * scale):
-            return None
-    start, stop = first + offset, last + top + 1  # the samples the nodes' windows read
-    values = np.empty((len(nodes), len(orders), f.shape[1]))
-    for t in range(len(orders)):
-        for c in range(f.shape[1]):
-            full = np.correlate(f[start:stop, c], middle[:, t], mode="valid")  # node i at i - first
-            values[:, t, c] = full[nodes - first]
-    norm = None
-    if need_norm:
-        norm = np.broadcast_to(np.sqrt(np.sum(middle**2, axis=0)), (len(nodes), len(orders)))
-        norm = np.array(norm)
-    return LocalEstimate(values, norm, reach=np.full(len(nodes), float(h)))
 
 
 H_RTOL = 1e-12

@@ -25,11 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 from scipy.stats import norm
 
 from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights, direct_weights
-from ..local.convolve1d import MIN_NODES, SPARSE_NODES, grid_filter_estimate, interior_nodes
+from ..local.convolve1d import GridFilter, grid_filter
 from ..local.estimate import FitSettings
 from ..local.knn import basis_size, default_neighbours
 from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
@@ -206,6 +207,9 @@ class CorrectedScheme:
     profile: HProfile | None = field(default=None, repr=False)
     noise_profile: NoiseProfile | None = field(default=None, repr=False)
     moment_degree: int | None = None
+    _filters: dict[tuple[int, ...], GridFilter | None] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     def noise_std(self) -> FloatArray:
         """Noise standard deviation per column, from pilot residuals (cached).
@@ -294,7 +298,7 @@ class CorrectedScheme:
 
         On a grid the direct local fit is the more accurate estimator (no Taylor
         steps) and, at interior nodes, the cheapest (one correlation,
-        :meth:`_grid_filter`).  Which path a query takes depends on the fitted
+        :meth:`grid_filter`).  Which path a query takes depends on the fitted
         model only, never on the other queries asked with it.
         """
         p = self.particles
@@ -309,33 +313,39 @@ class CorrectedScheme:
     def _direct_estimate(
         self, nb: Neighbourhood, queries: FloatArray, orders: IntArray, need_norm: bool
     ) -> Estimate:
-        """One fit per query; interior grid nodes through the grid filter (equal to rounding)."""
+        """One fit per query; interior grid nodes through the model's grid filter."""
         f = self.particles.f
-        fast = self._grid_filter(queries, orders, need_norm)
-        rest_queries = queries
-        if fast is not None:
-            keep = np.ones(len(queries), dtype=bool)
-            keep[fast[0]] = False
-            rest_queries = queries[keep]
-        est = nb.estimate(f, rest_queries, orders, need_norm)
+        filt = self.grid_filter(tuple(int(o) for o in orders[:, 0]))
+        rows = np.zeros(0, dtype=np.intp)
+        if filt is not None:
+            rows, nodes = filt.nodes(self.particles.x1, queries[:, 0])
+        if len(rows) == 0:
+            est = nb.estimate(f, queries, orders, need_norm)
+            return Estimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
+        assert filt is not None
+        fast = filt.estimate(f, nodes, need_norm)
+        keep = np.ones(len(queries), dtype=bool)
+        keep[rows] = False
+        est = nb.estimate(f, queries[keep], orders, need_norm)
         rest = Estimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
-        return rest if fast is None else _merge(len(queries), fast[0], fast[1], rest)
+        return _merge(len(queries), rows, fast, rest)
 
-    def _grid_filter(
-        self, queries: FloatArray, orders: IntArray, need_norm: bool
-    ) -> tuple[IntArray, Estimate] | None:
-        """Interior grid nodes by one correlation (:mod:`sph3learn.local.convolve1d`): the
-        numbers of a fit at each node, cheaper; ``None`` where it does not pay."""
-        p = self.particles
-        if len(queries) < MIN_NODES or not self.fits_at_queries:
+    def grid_filter(self, orders: tuple[int, ...]) -> GridFilter | None:
+        """The filter of every interior node of the grid at this setting (cached per orders).
+
+        A fit at an interior node of a uniform grid is one correlation: the same
+        weights at every node (:mod:`sph3learn.local.convolve1d`), taken once per
+        model, so that :meth:`evaluate` and :meth:`weights` apply the same taps
+        and a node's estimate does not depend on the other queries.  ``None``
+        off a grid or where the filter cannot serve (the nodes are then fitted
+        one by one).
+        """
+        if not self.fits_at_queries:
             return None
-        rows, nodes, _ = interior_nodes(p.x1, queries[:, 0], self.h)
-        if len(rows) < MIN_NODES or np.ptp(nodes) > SPARSE_NODES * len(rows):
-            return None  # few or scattered nodes: per-node fits read fewer samples
-        fit = FitSettings(self.degree, self.window)
-        orders_1d = tuple(int(o) for o in orders[:, 0])
-        est = grid_filter_estimate(p.x1, p.f, nodes, self.h, fit, orders_1d, need_norm)
-        return None if est is None else (rows, est)
+        if orders not in self._filters:
+            fit = FitSettings(self.degree, self.window)
+            self._filters[orders] = grid_filter(self.particles.x1, self.h, fit, orders)
+        return self._filters[orders]
 
     def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
         """``W (Q, n)`` with ``W.apply(particles.f)`` equal to :meth:`evaluate`.
@@ -353,10 +363,26 @@ class CorrectedScheme:
         -------
         SparseWeights
         """
-        nb = self.neighbourhood()
-        if self.fits_at_queries:
-            return SparseWeights((direct_weights(nb, queries, order, self.particles.n),))
-        return SparseWeights(anchored_weights(nb, queries, order, self.particles.n))
+        nb, n = self.neighbourhood(), self.particles.n
+        if not self.fits_at_queries:
+            return SparseWeights(anchored_weights(nb, queries, order, n))
+        filt = self.grid_filter((int(order[0]),))
+        rows = np.zeros(0, dtype=np.intp)
+        if filt is not None:
+            rows, nodes = filt.nodes(self.particles.x1, queries[:, 0])
+        if len(rows) == 0:
+            return SparseWeights((direct_weights(nb, queries, order, n),))
+        assert filt is not None
+        other = np.ones(len(queries), dtype=bool)
+        other[rows] = False
+        parts = sparse.vstack(
+            [filt.matrix(nodes, 0, n), direct_weights(nb, queries[other], order, n)], format="csr"
+        )
+        # rows in the queries' order: the filter's rows, then the others
+        position = np.concatenate([rows, np.flatnonzero(other)])
+        back = np.empty(len(queries), dtype=np.intp)
+        back[position] = np.arange(len(queries))
+        return SparseWeights((sparse.csr_array(parts[back]),))
 
 
 def _merge(total: int, rows: IntArray, fast: Estimate, rest: Estimate) -> Estimate:
