@@ -244,30 +244,13 @@ GRIDDED = {"fields", "fields-2-lines", "xarray", "pysindy", "dask-grid"}
 FIXED_ONLY = {"fields-2-lines"}
 """With the defaults the lines of exact data share one choice: not one series."""
 
-# Measured on the committed code when this test was written (75546d7; again at c9df6f0), as
-# max |face - predict(x)| / max |predict(x)|.  Remove an entry when its case passes.
-# (At the fixed setting every face agrees to 1.1e-11 or better since 9a71fb8; before it the
-# grid filter made predict(x) differ from the other query sets by 2.8e-6 exact, 3.9e-3 noisy.)
-_EXACT_DEFAULTS = "defaults on exact data (the estimate {truth} from the truth): "
-KNOWN: dict[tuple[str, str, str], str] = {
-    ("defaults", "grid", "transformer"): _EXACT_DEFAULTS.format(truth="2.4e-10")
-    + "the transformer's weight map differs from predict(x) by 2.8e-10 of scale",
-    ("defaults", "scattered", "transformer"): _EXACT_DEFAULTS.format(truth="7.2e-9")
-    + "the transformer's weight map differs from predict(x) by 3.2e-9 of scale",
-    ("defaults", "grid", "fields"): _EXACT_DEFAULTS.format(truth="2.4e-10")
-    + "fields.derivative differs from predict(x) by 2.8e-10 of scale",
-    ("defaults", "grid", "xarray"): _EXACT_DEFAULTS.format(truth="2.4e-10")
-    + "the xarray face (fields) differs from predict(x) by 2.8e-10 of scale",
-    ("defaults", "grid", "pysindy"): _EXACT_DEFAULTS.format(truth="2.4e-10")
-    + "SPHDerivative (fields, orders 0-3) differs from predict(x) by 2.8e-10 of scale",
-    ("defaults", "scattered", "pysindy"): _EXACT_DEFAULTS.format(truth="7.2e-9")
-    + "SPHDerivative (fields at orders 0-3; fields at order 3 agrees exactly) differs from "
-    "predict(x) by 4.9e-9 of scale",
-    ("defaults", "grid", "dask-grid"): _EXACT_DEFAULTS.format(truth="2.4e-10")
-    + "third_derivative_grid (the transformer's weight map) differs by 2.8e-10 of scale",
-    ("defaults", "scattered", "dask-grid"): _EXACT_DEFAULTS.format(truth="7.2e-9")
-    + "third_derivative_grid (the transformer's weight map) differs by 3.2e-9 of scale",
-}
+# Cases that miss today, as max |face - predict(x)| / max |predict(x)|: none since 810b7c5.
+# (Before 9a71fb8 the grid filter made predict(x) differ from other query sets by 2.8e-6
+# exact, 3.9e-3 noisy; before 810b7c5 the transformer, fields, xarray, PySINDy and the Dask
+# grid differed at the defaults on exact data by 2.8e-10 (grid) to 4.9e-9 (scattered) of
+# scale, the grid's interior 30x over its rounding bound: its filter came from the queried
+# nodes.)  Add an entry with its measured difference to mark a known miss.
+KNOWN: dict[tuple[str, str, str], str] = {}
 
 
 def _valid(setting: str, data: str, face: str) -> bool:
@@ -307,13 +290,18 @@ def outputs(tmp_path_factory):
     def get(setting: str, data: str, face: str) -> tuple[np.ndarray, np.ndarray, Any]:
         x, y = DATA[data]
         params = SETTINGS[setting]
-        ref = compute(
-            (setting, data), lambda: ThirdDerivativeEstimator(**params).fit(x, y).predict(x)
-        )
+        ref, bound = compute((setting, data), lambda: _reference(x, y, params))
         values, rows = compute((setting, data, face), lambda: FACES[face](x, y, params, tmp))
-        return ref, values, rows
+        return ref, values, rows, bound
 
     return get
+
+
+def _reference(x: np.ndarray, y: np.ndarray, params: dict[str, Any]) -> tuple[np.ndarray, Any]:
+    """``predict(x)`` and its rounding bound ``eps sum_j |w_j| |f_j|`` per query."""
+    est = ThirdDerivativeEstimator(**params).fit(x, y)
+    weights = est.model_.weights(x[:, None]).matrix()  # over the rows of (x, y)
+    return est.predict(x), np.finfo(float).eps * (abs(weights) @ np.abs(y))
 
 
 def _relative(ref: np.ndarray, values: np.ndarray, rows: Any) -> float:
@@ -323,16 +311,30 @@ def _relative(ref: np.ndarray, values: np.ndarray, rows: Any) -> float:
 
 @pytest.mark.parametrize("setting, data, face", _cases(FACES, KNOWN.get))
 def test_face_agrees_with_the_estimator(outputs, setting, data, face):
-    ref, values, rows = outputs(setting, data, face)
+    """To ``TARGET`` of scale, or within the estimate's own rounding where that is larger.
+
+    The defaults on exact data choose (h, degree) where rounding is as large as
+    truncation (:mod:`sph3learn.selection.exact`), so two routes to the same
+    numbers (moments or explicit weights, another summation order) differ by up
+    to that rounding, ``eps sum_j |w_j||f_j|``: 2.6e-9 of scale at the grid's
+    ends, 8.8e-8 on scattered x (measured at 810b7c5; the faces' differences
+    were at most 0.49 of it).  Everywhere else the bound lies far below ``TARGET``.
+    """
+    ref, values, rows, bound = outputs(setting, data, face)
     assert values.shape == ref[rows].shape
-    assert _relative(ref, values, rows) <= TARGET
+    _assert_within(ref, values, rows, bound)
+
+
+def _assert_within(ref: np.ndarray, values: np.ndarray, rows: Any, bound: np.ndarray) -> None:
+    allowed = np.maximum(TARGET * np.max(np.abs(ref)), bound[rows])
+    assert np.all(np.abs(values - ref[rows]) <= allowed), _relative(ref, values, rows)
 
 
 @pytest.mark.parametrize("setting", SETTINGS)
 @pytest.mark.parametrize("data", ["grid", "scattered", "duplicated"])
 def test_the_reference_is_near_the_truth(outputs, setting, data):
     """The faces are compared with an estimate that is itself right (exact data)."""
-    ref, _, _ = outputs(setting, data, "estimator[100:150]")
+    ref, _, _, _ = outputs(setting, data, "estimator[100:150]")
     x, _ = DATA[data]
     truth = -27 * np.cos(3 * x)
     error = np.max(np.abs(ref - truth)) / 27
@@ -485,7 +487,7 @@ def client():
     _cases(CLUSTER_FACES, lambda key: KNOWN.get((key[0], key[1], CLUSTER_FACES[key[2]]))),
 )
 def test_dask_on_a_local_cluster_agrees_with_the_estimator(client, outputs, setting, data, face):
-    ref, _, _ = outputs(setting, data, "estimator[100:150]")
+    ref, _, _, bound = outputs(setting, data, "estimator[100:150]")
     x, y = DATA[data]
     params = SETTINGS[setting]
     with warnings.catch_warnings():
@@ -494,7 +496,7 @@ def test_dask_on_a_local_cluster_agrees_with_the_estimator(client, outputs, sett
             values, rows = _dask_sorted(x, y, params, scheduler=None), ALL
         else:
             values, rows = _dask_grid(x, y, params, scheduler=None)
-    assert _relative(ref, values, rows) <= TARGET
+    _assert_within(ref, values, rows, bound)
 
 
 # ------------------------------------------------------------------ earlier cases
