@@ -7,6 +7,7 @@ and the problem.  Nothing here imports scikit-learn or pandas.
 
 from __future__ import annotations
 
+import datetime as dt
 import numbers
 from typing import Any
 
@@ -125,12 +126,83 @@ def time_array(values: Any) -> NDArray[Any] | None:
     kind = getattr(getattr(values, "dtype", None), "kind", None)
     if kind is None and isinstance(values, (list, tuple)):
         kind = np.asarray(values).dtype.kind
+    if kind == "O" or (kind is None and isinstance(values, (list, tuple))):
+        return _object_times(np.asarray(values, dtype=object))
     if kind not in ("M", "m"):
         return None
     arr = np.asarray(values.to_numpy() if hasattr(values, "to_numpy") else values)
     if arr.dtype.kind not in "Mm":  # tz-aware pandas datetimes come as Timestamp objects
         arr = np.asarray(values, dtype="datetime64[ns]")
     return arr
+
+
+def _object_times(values: NDArray[Any]) -> NDArray[Any] | None:
+    """Objects that are all datetimes (aware ones in UTC) or all timedeltas, as an array.
+
+    A list of ``pandas.Timestamp`` or ``datetime.datetime`` (what a tz-aware
+    column's ``to_numpy()`` gives), of ``datetime.timedelta``, with ``None`` or
+    NaT for missing entries; ``None`` when the objects are not all of one of
+    these kinds (numbers, strings: checked as numbers later).
+
+    Examples
+    --------
+    >>> import datetime as dt
+    >>> utc2 = dt.timezone(dt.timedelta(hours=2))
+    >>> t = [dt.datetime(2024, 1, 1, 2, tzinfo=utc2), dt.datetime(2024, 1, 1, 1)]
+    >>> _object_times(np.array(t, dtype=object))
+    array(['2024-01-01T00:00:00.000000000', '2024-01-01T01:00:00.000000000'],
+          dtype='datetime64[ns]')
+    """
+    flat = values.ravel()
+    first = next((v for v in flat if v is not None and not _is_nat(v)), None)
+    if not isinstance(first, (dt.datetime, dt.timedelta, np.datetime64, np.timedelta64)):
+        return None  # numbers or strings: checked as numbers later, without a second pass
+    present = [v for v in flat if v is not None and not _is_nat(v)]
+    if all(isinstance(v, (dt.datetime, np.datetime64)) for v in present):
+        convert, missing = _datetime_ns, np.datetime64("NaT", "ns")
+    elif all(isinstance(v, (dt.timedelta, np.timedelta64)) for v in present):
+        convert, missing = _timedelta_ns, np.timedelta64("NaT", "ns")
+    else:
+        return None
+    out = np.array([missing if v is None or _is_nat(v) else convert(v) for v in flat])
+    return out.reshape(values.shape)
+
+
+def _datetime_ns(value: Any) -> np.datetime64:
+    """A datetime as ``datetime64[ns]`` in UTC (pandas' ``value`` keeps its nanoseconds)."""
+    if isinstance(value, np.datetime64):
+        return value.astype("datetime64[ns]")
+    ns = getattr(value, "value", None)  # pandas.Timestamp: ns since the epoch, UTC
+    if isinstance(ns, int):
+        return np.datetime64(ns, "ns")
+    if value.tzinfo is not None:
+        value = value.astimezone(dt.timezone.utc).replace(tzinfo=None)
+    return np.datetime64(value, "us").astype("datetime64[ns]")
+
+
+def _timedelta_ns(value: Any) -> np.timedelta64:
+    """A timedelta as ``timedelta64[ns]``."""
+    if isinstance(value, np.timedelta64):
+        return value.astype("timedelta64[ns]")
+    ns = getattr(value, "value", None)  # pandas.Timedelta
+    if isinstance(ns, int):
+        return np.timedelta64(ns, "ns")
+    return np.timedelta64(value, "us").astype("timedelta64[ns]")
+
+
+def _is_nat(value: Any) -> bool:
+    """NaT of numpy or pandas (``pandas.NaT`` compares unequal to itself)."""
+    try:
+        return bool(value != value)
+    except (TypeError, ValueError):
+        return False
+
+
+def _naive_utc(value: Any) -> Any:
+    """An aware datetime as naive UTC; naive ones and ``numpy.datetime64`` unchanged."""
+    if isinstance(value, dt.datetime) and value.tzinfo is not None:
+        return value.astimezone(dt.timezone.utc).replace(tzinfo=None)
+    return value
 
 
 def time_origin(times: NDArray[Any]) -> Any:

@@ -304,8 +304,7 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         model.issue_warnings(stacklevel=2)
         self.model_ = model
         self.h_, self.degree_ = model.h_used(), model.scheme.degree
-        linear = model.linear_reason() is None
-        self.weight_map_ = model.operator(x_out) if linear else model.weights(x_out[:, None])
+        self.weight_map_ = model.operator(x_out, chosen=True)  # one choice for every row
         self.x_, self.x_out_ = x, x_out
         self.unit_, self.time_origin_ = unit, origin
         return self

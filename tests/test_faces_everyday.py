@@ -234,3 +234,25 @@ def test_duplicated_timestamps_warn_on_the_pandas_face(setting):
     with pytest.warns(Sph3learnWarning, match=r"1 of 42 samples repeat the position of another"):
         d3 = third_derivative(s, **setting)
     assert d3.iloc[0] == d3.iloc[1]  # the two rows at one time get one value
+
+
+@pytest.mark.parametrize(
+    "as_given",
+    [
+        lambda t: t.to_numpy(),  # a tz-aware column's to_numpy(): Timestamp objects
+        list,  # a list of Timestamps
+        lambda t: [ts.to_pydatetime() for ts in t],  # aware datetime.datetime objects
+    ],
+    ids=["to_numpy", "list", "pydatetime"],
+)
+def test_datetime_objects_are_time_like_a_datetime_index(as_given):
+    """Datetime objects (aware ones in UTC) are read as the DatetimeIndex they came from."""
+    t = pd.date_range("2026-03-29 00:30", periods=240, freq="1min", tz="Europe/Paris")  # DST at 2:00
+    y = np.sin(np.arange(240) / 20.0)
+    ref = ThirdDerivativeEstimator(h=900, degree=5).fit(t, y).predict(t)
+    x = as_given(t)
+    got = ThirdDerivativeEstimator(h=900, degree=5).fit(x, y).predict(x)
+    trans = ThirdDerivativeTransformer(x=x, h=900, degree=5).fit(y[None])
+    assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
+    assert np.max(np.abs(trans.transform(y[None])[0] - ref)) <= 1e-10 * np.max(np.abs(ref))
+    assert trans.unit_ == "s"

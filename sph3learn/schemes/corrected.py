@@ -375,9 +375,10 @@ class CorrectedScheme:
         assert filt is not None
         other = np.ones(len(queries), dtype=bool)
         other[rows] = False
-        parts = sparse.vstack(
-            [filt.matrix(nodes, 0, n), direct_weights(nb, queries[other], order, n)], format="csr"
-        )
+        blocks = [filt.matrix(nodes, 0, n)]
+        if other.any():
+            blocks.append(direct_weights(nb, queries[other], order, n))
+        parts = sparse.vstack(blocks, format="csr")
         # rows in the queries' order: the filter's rows, then the others
         position = np.concatenate([rows, np.flatnonzero(other)])
         back = np.empty(len(queries), dtype=np.intp)

@@ -342,7 +342,9 @@ class Model:
         w = self.scheme.weights(queries, alpha)
         return w.then(self.particles.row_matrix())
 
-    def operator(self, x_out: FloatArray | None = None, order: Any = None) -> SparseWeights:
+    def operator(
+        self, x_out: FloatArray | None = None, order: Any = None, chosen: bool = False
+    ) -> SparseWeights:
         """:meth:`weights` at ``x_out`` (default: the fitted positions), cached in this model.
 
         The cache is per model, thread-safe and bounded by
@@ -354,6 +356,11 @@ class Model:
             Validated output positions.
         order : sequence of int, optional
             Multi-index (default: ``predict``'s).
+        chosen : bool
+            The map of the setting this model chose, also where the choice read
+            the samples: for a face that applies one choice to many signals by
+            design (the transformer's one h for every row).  Applied to other
+            samples it is not their own automatic choice.
 
         Returns
         -------
@@ -365,7 +372,7 @@ class Model:
             Where the fit is not linear in ``y`` (the reason is named).
         """
         why = self.linear_reason()
-        if why is not None:
+        if why is not None and not chosen:
             raise ValueError(f"no reusable weight map: {why}; evaluate the model instead")
         p = self.particles
         q = p.x if x_out is None else np.asarray(x_out, dtype=np.float64).reshape(-1, p.dim)
@@ -644,3 +651,9 @@ def shared_model(x: Any, params: dict[str, Any]) -> Model:
         return model
 
     return _memoised(_memo_key((points,), checked), build)
+
+
+def clear_models() -> None:
+    """Forget the models kept by :func:`shared_model` and :func:`memoised_model`."""
+    with _MEMO_LOCK:
+        _MEMO.clear()
