@@ -247,7 +247,8 @@ def test_duplicated_timestamps_warn_on_the_pandas_face(setting):
 )
 def test_datetime_objects_are_time_like_a_datetime_index(as_given):
     """Datetime objects (aware ones in UTC) are read as the DatetimeIndex they came from."""
-    t = pd.date_range("2026-03-29 00:30", periods=240, freq="1min", tz="Europe/Paris")  # DST at 2:00
+    # across the change to summer time at 2:00: a naive local clock would jump by an hour
+    t = pd.date_range("2026-03-29 00:30", periods=240, freq="1min", tz="Europe/Paris")
     y = np.sin(np.arange(240) / 20.0)
     ref = ThirdDerivativeEstimator(h=900, degree=5).fit(t, y).predict(t)
     x = as_given(t)
