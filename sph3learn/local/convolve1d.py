@@ -97,7 +97,37 @@ class GridFilter:
         on = (node >= self.first) & (node <= self.last)
         on &= np.abs(queries - x[np.clip(node, 0, n - 1)]) <= 4 * EPS * np.abs(queries)
         rows = np.flatnonzero(on)
+        rows = rows[self._uniform_windows(x, node[rows])]
         return rows, node[rows]
+
+    def _uniform_windows(self, x: FloatArray, nodes: IntArray) -> NDArray[np.bool_]:
+        """Whether each node's window is ``x_0 + j dx`` to :data:`UNIFORM_RTOL`.
+
+        Read over the nodes' own windows only (a few queries do not touch every
+        particle); a node's answer depends on its window alone.
+        """
+        if len(nodes) == 0:
+            return np.ones(0, dtype=bool)
+        n, W = len(x), self.taps.shape[0]
+        dx = (x[-1] - x[0]) / (n - 1)
+        lo, hi = int(nodes.min()) + self.low, int(nodes.max()) + self.low + W - 1
+        if hi - lo + 1 <= SPARSE_NODES * len(nodes) + W:
+            span = np.arange(lo, hi + 1)
+            bad = np.abs(x[span] - (x[0] + span * dx)) > UNIFORM_RTOL * dx + 8 * EPS * np.abs(
+                x[span]
+            )
+            count = np.concatenate([[0], np.cumsum(bad)])  # bad positions before each one
+            start = nodes + self.low - lo
+            return (count[start + W] - count[start]) == 0
+        good = np.empty(len(nodes), dtype=bool)
+        block = max(1, GATHER_BLOCK // max(W, 1))
+        for b in range(0, len(nodes), block):
+            idx = nodes[b : b + block, None] + self.low + np.arange(W)
+            dev = np.abs(x[idx] - (x[0] + idx * dx))
+            good[b : b + block] = np.all(
+                dev <= UNIFORM_RTOL * dx + 8 * EPS * np.abs(x[idx]), axis=1
+            )
+        return good
 
     def estimate(self, f: FloatArray, nodes: IntArray, need_norm: bool) -> LocalEstimate:
         """``sum_m w_m f_{i + low + m}`` at each node ``i``: ``(Q, T, k)`` values.
@@ -143,11 +173,12 @@ def grid_filter(
 ) -> GridFilter | None:
     """The :class:`GridFilter` of a uniform grid at one ``h``, or ``None`` where none serves.
 
-    ``None`` when the grid is not uniform to :data:`UNIFORM_RTOL`, the fit
-    weighs counts or thins, no node has its window inside the data, a probe had
-    to be widened, an edge particle sits on the support edge where the window
-    weight does not vanish, or the three probes' filters differ by more than
-    :data:`FILTER_RTOL`.  Costs three local fits and one O(n) uniformity check.
+    ``None`` when the fit weighs counts or thins, no node has its window inside
+    the data, a probe's window is not uniform or had to be widened, an edge
+    particle sits on the support edge where the window weight does not vanish,
+    or the three probes' filters differ by more than :data:`FILTER_RTOL`.
+    Costs three local fits; a node is served only where its own window is
+    uniform to :data:`UNIFORM_RTOL` (:meth:`GridFilter.nodes`).
 
     Parameters
     ----------
@@ -181,7 +212,7 @@ def grid_filter(
     reach = int(np.floor(support * (1 + 1e-12)))
     edge = abs(support - round(support)) <= 1e-9 * max(support, 1.0)
     first, last = reach + 1, n - 2 - reach
-    if last < first or (edge and window_weight(1.0, fit.window) != 0.0) or not _uniform(x):
+    if last < first or (edge and window_weight(1.0, fit.window) != 0.0):
         return None
     probe = np.array([first, (first + last) // 2, last])
     ww = corrected_weights_1d(x, x[probe], h, fit, orders)
@@ -203,7 +234,8 @@ def grid_filter(
     for other in (filters[0], filters[2]):
         if np.any(np.abs(other - middle).max(axis=0) > FILTER_RTOL * scale):
             return None
-    return GridFilter(first, last, low, middle, float(h))
+    filt = GridFilter(first, last, low, middle, float(h))
+    return filt if filt._uniform_windows(x, probe).all() else None
 
 
 def interior_nodes(x: FloatArray, queries: FloatArray, h: float) -> tuple[IntArray, IntArray, int]:
