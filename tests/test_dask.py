@@ -35,6 +35,7 @@ from sph3learn.dask import (  # noqa: E402
     groupby_third_derivative,
     third_derivative_grid,
 )
+from sph3learn.exceptions import Sph3learnWarning  # noqa: E402
 
 RTOL = 1e-12
 
@@ -298,3 +299,63 @@ def test_worker_killed_mid_computation(client):
     assert not np.any(np.isnan(out)) and out.shape == x.shape
     assert rel(out, ref) <= RTOL
     assert victim not in client.scheduler_info()["workers"]  # the killed worker was replaced
+
+
+# ------------------------------------------------------------------ one model for every face
+GAP_X = np.r_[np.arange(201) * 0.005, 1.3 + np.arange(201) * 0.005]  # a gap of 60 spacings
+
+
+def _sph3_warnings(run):
+    with pytest.warns(Sph3learnWarning) as caught:
+        run()
+    return [w for w in caught if issubclass(w.category, Sph3learnWarning)]
+
+
+def test_faces_issue_the_models_warnings_at_the_caller():
+    y = np.sin(3 * GAP_X)
+    with pytest.warns(Sph3learnWarning) as caught:
+        ThirdDerivativeEstimator(h=0.25, degree=5).fit(GAP_X, y)
+    expect = [str(w.message) for w in caught]
+    assert len(expect) == 1 and "gap(s) that the local fits reach across" in expect[0]
+    runs = {
+        "sorted": lambda: SortedSeriesEstimator(h=0.25, degree=5).fit(
+            da.from_array(GAP_X, chunks=200), y
+        ),
+        "grid": lambda: third_derivative_grid(
+            da.from_array(y, chunks=402), GAP_X, h=0.25, degree=5
+        ),
+    }
+    for name, run in runs.items():
+        shown = _sph3_warnings(run)
+        assert [str(w.message) for w in shown] == expect, name
+        assert all(w.filename == __file__ for w in shown), name  # the caller's line
+
+
+def test_model_is_fitted_as_every_face_fits_it_and_pickles():
+    import pickle
+
+    from sph3learn.dask._partition import light, shipped
+    from sph3learn.schemes import Model
+
+    x, y = iid(4000, seed=2)
+    est = SortedSeriesEstimator(h=0.02, degree=5).fit(da.from_array(x, chunks=1000), y)
+    ref = ThirdDerivativeEstimator(h=0.02, degree=5).fit(x, y)
+    assert isinstance(est.model_, Model) and est.estimator_.model_ is est.model_
+    assert est.model_.report()["h"] == ref.report_["h"] == 0.02
+    small = light(est.model_, est.frame_)
+    back = pickle.loads(pickle.dumps(small))  # what every task receives
+    assert back.particles.n <= 32 and back.params == est.model_.params
+    token = dask.base.tokenize(shipped(est.model_, est.frame_))
+    assert token == dask.base.tokenize(shipped(est.model_, est.frame_))  # deterministic
+    # 1.7e-11 here: in memory predict(x[1000:2000]) itself differs from predict(x) by 1.4e-11
+    # (the anchored path's batches of anchors), and each partition asks for its own rows
+    assert rel(est.predict().compute(scheduler="sync"), ref.predict(x)) <= 1e-10
+
+
+def test_grid_refuses_unknown_parameters_and_time_spans():
+    x = np.linspace(0.0, 1.0, 100)
+    a = da.from_array(np.sin(x)[None, :])
+    with pytest.raises(TypeError, match="x_out"):
+        third_derivative_grid(a, x, x_out=x)
+    with pytest.raises(ValueError, match="time span"):
+        third_derivative_grid(a, x, h="300ms", degree=5)

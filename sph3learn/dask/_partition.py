@@ -25,7 +25,7 @@ different number.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -36,8 +36,11 @@ from ..local.estimate import LocalEstimate
 from ..local.knn import Store
 from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
 from ..local.windows import TAPER
+from ..parallel import one_blas_thread
 from ..particles import ParticleSet
-from ..schemes import ColumnGroups, CorrectedScheme, DegreeBlend
+from ..schemes.corrected import CorrectedScheme
+from ..schemes.model import Model, fit_model
+from ..schemes.parts import corrected_fits, rebuild
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -318,12 +321,43 @@ class PartitionScheme(CorrectedScheme):
         return PartitionBall(nb.tree, nb.x, nb.radius, nb.fit, **extra)
 
 
+def fit_sample(x: Any, y: Any, params: dict[str, Any], stacklevel: int) -> Model:
+    """The model of the in-memory sample, obtained as every face obtains it (:func:`fit_model`),
+    its warnings issued at ``stacklevel`` (1: the caller of this function).
+
+    Raises
+    ------
+    ValueError
+        Where the fit is not ``scheme="corrected"`` (only the corrected fits scale out).
+    """
+    with one_blas_thread():  # as the estimator fits
+        model = fit_model(x, y, params, n_jobs=1)
+    if not model.is_local_fit:
+        raise ValueError(
+            f"sph3learn.dask scales out scheme='corrected' only, got {params.get('scheme')!r}; "
+            "for the gridded schemes on a chunked array use sph3learn.dask.third_derivative_grid"
+        )
+    model.issue_warnings(stacklevel=stacklevel + 1)
+    return model
+
+
+def as_estimator(model: Model, params: dict[str, Any]) -> Any:
+    """A :class:`~sph3learn.ThirdDerivativeEstimator` holding ``model`` (its one fitted state),
+    as if fitted on the sample: its ``h_``, ``degree_``, ``report_``, ``predict``."""
+    from ..estimator import ThirdDerivativeEstimator
+
+    est = ThirdDerivativeEstimator(**params)
+    est.model_ = model
+    est.n_features_in_ = model.particles.dim
+    return est
+
+
 def rebase(scheme: Any, local: ParticleSet, frame: Frame, coverage: Coverage) -> Any:
     """The fitted ``scheme`` with its particles replaced by a partition's ``local`` ones.
 
     Parameters
     ----------
-    scheme : CorrectedScheme or DegreeBlend or ColumnGroups
+    scheme : a fitted ``scheme="corrected"``
         Fitted in memory (on the whole data or a sample of it).
     local : ParticleSet
         The partition's particles (core and halo), same columns.
@@ -334,44 +368,89 @@ def rebase(scheme: Any, local: ParticleSet, frame: Frame, coverage: Coverage) ->
 
     Returns
     -------
-    A scheme of the same kind that evaluates on ``local``.
+    A scheme of the same shape that evaluates on ``local``, each corrected fit
+    a :class:`PartitionScheme`.
 
     Raises
     ------
     ValueError
         For the paper's schemes and CSPM (only ``scheme="corrected"`` scales out).
     """
-    if isinstance(scheme, CorrectedScheme):
-        state = {f.name: getattr(scheme, f.name) for f in fields(CorrectedScheme)}
-        state.update(particles=local, n_jobs=1, frame=None)
+
+    def move(fit: CorrectedScheme, particles: ParticleSet | None) -> PartitionScheme:
+        state = {f.name: getattr(fit, f.name) for f in fields(CorrectedScheme) if f.init}
+        state.update(particles=particles, n_jobs=1)
         return PartitionScheme(**state, data_frame=frame, coverage=coverage)
-    if isinstance(scheme, DegreeBlend):
-        parts = [rebase(part, local, frame, coverage) for part in scheme.parts]
-        return replace(scheme, particles=local, parts=parts, frame=None)
-    if isinstance(scheme, ColumnGroups):
-        single = len(scheme.groups) == 1
-        groups = [
-            (cols, rebase(sub, local if single else local.with_columns(cols), frame, coverage))
-            for cols, sub in scheme.groups
-        ]
-        return replace(scheme, particles=local, groups=groups, frame=None)
-    raise ValueError(
-        f"sph3learn.dask scales out scheme='corrected' only, got {type(scheme).__name__}; "
-        "for the gridded schemes on a chunked array use sph3learn.dask.third_derivative_grid"
-    )
+
+    return rebuild(scheme, move, local)
 
 
-def light(scheme: Any, frame: Frame) -> Any:
-    """``scheme`` without the sample's particles (a few stand in): what every task receives.
+def on_partition(model: Model, local: ParticleSet, frame: Frame, coverage: Coverage) -> Model:
+    """``model`` with its scheme moved onto a partition's ``local`` particles (:func:`rebase`)."""
+    return Model(rebase(model.scheme, local, frame, coverage), model.params, model.warnings)
 
-    The partitions replace the particles anyway (:func:`rebase`); shipping the
-    sample (up to ``max_sample`` rows) to every task would only fill the graph.
+
+def light(model: Model, frame: Frame) -> Model:
+    """``model`` without the sample's particles (a few stand in): what every task receives.
+
+    The partitions replace the particles anyway (:func:`on_partition`); shipping
+    the sample (up to ``max_sample`` rows) to every task would only fill the
+    graph.  The model pickles (its lock and weight-map cache are left behind).
     """
-    p = scheme.particles
+    p = model.particles
     keep = np.unique(np.linspace(0, p.n - 1, min(p.n, 32)).astype(np.intp))
     tiny = ParticleSet(p.x[keep], p.f[keep])
     inf = np.full(p.dim, np.inf)
-    return rebase(scheme, tiny, frame, Coverage(-inf, inf))
+    return on_partition(model, tiny, frame, Coverage(-inf, inf))
+
+
+@dataclass(frozen=True)
+class Shipped:
+    """A :class:`Model` as the graph holds it, with a deterministic dask token.
+
+    dask tokenizes the objects of a graph (``from_dask_array`` insists on a
+    deterministic token) and cannot tokenize a model's lock; the token here is
+    that of its scheme, parameters and warnings.
+    """
+
+    model: Model
+    token: str
+
+    def __dask_tokenize__(self) -> str:
+        """The token of the model's scheme, parameters and warnings."""
+        return self.token
+
+
+def shipped(model: Model, frame: Frame) -> Any:
+    """:func:`light` ``model`` as one ``dask.delayed`` :class:`Shipped`, shared by the tasks."""
+    import dask
+    from dask.base import tokenize
+
+    small = light(model, frame)
+    token = tokenize(small.scheme, small.params, small.warnings, ensure_deterministic=True)
+    return dask.delayed(Shipped(small, token), name=f"sph3learn-model-{token}", pure=True)
+
+
+def estimate_on_partition(
+    model: Shipped,
+    local: ParticleSet,
+    frame: Frame,
+    coverage: Coverage,
+    queries: FloatArray,
+    orders: IntArray | None = None,
+) -> FloatArray:
+    """The shipped ``model`` moved onto a partition, evaluated at ``queries (Q, d)``.
+
+    Returns
+    -------
+    ndarray (Q, k)
+        Of the one order ``orders`` (default: the model's ``predict`` order).
+    """
+    part = on_partition(model.model, local, frame, coverage)
+    order = part.frame.derivative if orders is None else orders
+    with one_blas_thread():  # as predict runs
+        est = part.evaluate(queries, np.asarray(order, dtype=np.intp)[None, :])
+    return est.values[:, 0, :]
 
 
 def support_radius(scheme: Any, upper_h: float | None = None) -> float:
@@ -386,7 +465,7 @@ def support_radius(scheme: Any, upper_h: float | None = None) -> float:
 
     Parameters
     ----------
-    scheme : CorrectedScheme or DegreeBlend or ColumnGroups
+    scheme : a fitted ``scheme="corrected"``
         A fitted 1-D scheme.
     upper_h : float, optional
         Largest half-width to plan for.
@@ -395,23 +474,8 @@ def support_radius(scheme: Any, upper_h: float | None = None) -> float:
     -------
     float
     """
-    schemes: list[CorrectedScheme] = []
-
-    def collect(s: Any) -> None:
-        if isinstance(s, CorrectedScheme):
-            schemes.append(s)
-        elif isinstance(s, DegreeBlend):
-            for part in s.parts:
-                collect(part)
-        elif isinstance(s, ColumnGroups):
-            for _, sub in s.groups:
-                collect(sub)
-        else:
-            raise ValueError(f"sph3learn.dask scales out scheme='corrected' only, got {s!r}")
-
-    collect(scheme)
     reach = 0.0
-    for s in schemes:
+    for s in corrected_fits(scheme):
         h = float(s.h if s.profile is None else np.max(s.profile.h))
         if upper_h is not None:
             h = max(h, upper_h)

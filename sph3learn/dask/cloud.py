@@ -6,8 +6,8 @@ DataFrame) are assigned to the cells of a product grid,
 each coordinate over a bounded sample (the outer edges at ``-inf``, ``+inf``,
 so every row is the core of exactly one cell).  Cell ``c`` also receives its
 halo: every particle inside its box widened by ``R`` per axis.  A cell builds
-its own KD-tree over core and halo, evaluates the in-memory estimator's fitted
-scheme there (:mod:`._partition`) at its core rows, and sends each value back
+its own KD-tree over core and halo, evaluates the in-memory fitted model
+there (:mod:`._partition`) at its core rows, and sends each value back
 to its input row, so the output is aligned with the input rows and chunks.
 
 Support radius.  The fit at ``q`` reads the ``K`` nearest particles (or the
@@ -17,12 +17,14 @@ neighbour is nearer to ``q`` than the halo box's faces.  ``R`` is planned as
 (the ball radius for a float ``h``), and every neighbourhood used, widened or
 not, is checked: one that reaches past the halo is a ``ValueError``.
 
-How ``h="auto"`` is chosen: by :class:`~sph3learn.ThirdDerivativeEstimator` in
-memory on the sample, *all* rows when ``n <= max_sample``, so the setting and
-every estimate are the in-memory ones.  Beyond, the sample is every
-``ceil(n / max_sample)``-th row: on exact data the choice (the degree and
-``K`` from the dimension) does not depend on it; on noisy data ``K`` is chosen
-at the sample's density, a documented approximation.
+How ``h="auto"`` is chosen: by :func:`~sph3learn.schemes.model.fit_model` (the
+one fitted model every face obtains) in memory on the sample, *all* rows when
+``n <= max_sample``, so the setting and every estimate are the in-memory ones.
+Beyond, the sample is every ``ceil(n / max_sample)``-th row: on exact data the
+choice (the degree and ``K`` from the dimension) does not depend on it; on
+noisy data ``K`` is chosen at the sample's density, a documented
+approximation.  Each task receives the model (it pickles) with a few particles
+standing in for the sample.
 """
 
 from __future__ import annotations
@@ -34,8 +36,16 @@ from numpy.typing import NDArray
 
 from ..local.anchored import ANCHOR_SPACING
 from ..particles import ParticleSet
-from ..schemes import ColumnGroups, CorrectedScheme
-from ._partition import Coverage, Frame, light, rebase
+from ..schemes.parts import corrected_fits
+from ._partition import (
+    Coverage,
+    Frame,
+    Shipped,
+    as_estimator,
+    estimate_on_partition,
+    fit_sample,
+    shipped,
+)
 from .scattered import MAX_SAMPLE, _settings
 
 FloatArray = NDArray[np.float64]
@@ -106,7 +116,7 @@ def _split(
 
 
 def _cell(
-    scheme: Any,
+    model: Shipped,
     frame: Frame,
     orders: IntArray,
     lower: FloatArray,
@@ -115,7 +125,7 @@ def _cell(
     bounds: IntArray,
     pieces: list[tuple[Any, ...]],
 ) -> tuple[Any, ...]:
-    """One cell: its core and halo, the scheme moved onto them, values at its core rows,
+    """One cell: its core and halo, the model moved onto them, values at its core rows,
     split by the input chunks ``bounds`` (row ranges)."""
     rows = np.concatenate([p[0] for p in pieces])
     x = np.concatenate([p[1] for p in pieces])
@@ -127,9 +137,7 @@ def _cell(
         return tuple(empty for _ in range(len(bounds) - 1))
     local = ParticleSet(x, y)
     coverage = Coverage(lower - R, upper + R)
-    part = rebase(scheme, local, frame, coverage)
-    est = part.evaluate(x[core], orders[None, :], need_norm=False)
-    values = est.values[:, 0, :]
+    values = estimate_on_partition(model, local, frame, coverage, x[core], orders)
     values = values[:, 0] if k is None else values
     core_rows = rows[core]
     which = np.searchsorted(bounds, core_rows, side="right") - 1
@@ -167,8 +175,12 @@ class PointCloudEstimator:
 
     Attributes
     ----------
+    model_ : Model
+        The fitted model of the sample (:func:`sph3learn.schemes.model.fit_model`,
+        as every face obtains it; its warnings were issued by ``fit``).
     estimator_ : ThirdDerivativeEstimator
-        Fitted in memory on the sample (``neighbours_``, ``degree_``, ``h_``).
+        The in-memory estimator holding ``model_``, as if fitted on the sample
+        (``neighbours_``, ``degree_``, ``h_``).
     halo_ : float
         The halo width ``R``.
     cells_ : tuple of int
@@ -220,8 +232,6 @@ class PointCloudEstimator:
         """
         import dask.array as da
 
-        from ..estimator import ThirdDerivativeEstimator
-
         X = X if isinstance(X, da.Array) else da.asarray(np.asarray(X))
         if X.ndim != 2 or X.shape[1] < 2:
             raise ValueError(
@@ -241,12 +251,9 @@ class PointCloudEstimator:
         lower, upper, xs, ys = da.compute(X.min(axis=0), X.max(axis=0), X[::step], y[::step])
         if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
             raise ValueError("X contains NaN or infinite coordinates")
-        est = ThirdDerivativeEstimator(**self.params).fit(xs, ys)
-        scheme = est.scheme_
-        inner = scheme.groups[0][1] if isinstance(scheme, ColumnGroups) else scheme
-        if not isinstance(inner, CorrectedScheme):
-            raise ValueError(f"unsupported fitted scheme {type(inner).__name__}")
-        particles = est.particles_
+        model = fit_sample(xs, ys, self.params, stacklevel=2)
+        scheme = model.scheme
+        particles = model.particles
         if step > 1:
             scale = (particles.n / n) ** (1.0 / d)  # distances at the whole data's density
         else:
@@ -254,13 +261,14 @@ class PointCloudEstimator:
         self.halo_ = self.halo_factor * scale * _reach(scheme, particles)
         n_distinct = particles.n if step == 1 else n
         self.frame_ = Frame(np.asarray(lower), np.asarray(upper), int(n_distinct))
-        self.orders_ = np.asarray(scheme.frame.derivative, dtype=np.intp)
+        self.orders_ = np.asarray(model.frame.derivative, dtype=np.intp)
         counts = self.cells or cell_counts(n, np.asarray(upper) - np.asarray(lower))
         if len(counts) != d:
             raise ValueError(f"cells must give one count per axis ({d}), got {counts!r}")
         self.cells_ = tuple(int(c) for c in counts)
         self.edges_ = _edges(xs, self.cells_)
-        self.estimator_, self.scheme_, self.X_, self.y_ = est, scheme, X, y
+        self.model_, self.scheme_, self.X_, self.y_ = model, scheme, X, y
+        self.estimator_ = as_estimator(model, self.params)
         return self
 
     def predict(self) -> Any:
@@ -282,7 +290,7 @@ class PointCloudEstimator:
         yb = y.to_delayed().reshape(len(xb), -1)[:, 0]
         lower, upper = _boxes(self.edges_)
         C = len(lower)
-        shipped = dask.delayed(light(self.scheme_, self.frame_), pure=True)
+        model = shipped(self.model_, self.frame_)
         pieces = [
             dask.delayed(_split, nout=C, pure=True)(
                 xb[i], yb[i], int(bounds[i]), self.edges_, self.halo_
@@ -291,7 +299,7 @@ class PointCloudEstimator:
         ]
         cells = [
             dask.delayed(_cell, nout=len(xb), pure=True)(
-                shipped, self.frame_, self.orders_, lower[c], upper[c], self.halo_, bounds,
+                model, self.frame_, self.orders_, lower[c], upper[c], self.halo_, bounds,
                 [pieces[i][c] for i in range(len(xb))],
             )
             for c in range(C)
@@ -310,9 +318,8 @@ class PointCloudEstimator:
 def _reach(scheme: Any, particles: ParticleSet) -> float:
     """Largest neighbourhood radius over the sample: the ``K``-th-neighbour distance at every
     sample particle (the ball radius for a float ``h``), plus an anchor step if anchored."""
-    schemes = [s for _, s in scheme.groups] if isinstance(scheme, ColumnGroups) else [scheme]
     reach = 0.0
-    for s in schemes:
+    for s in corrected_fits(scheme):
         if s.radius is not None:
             reach = max(reach, float(s.radius))
             continue

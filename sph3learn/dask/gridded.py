@@ -2,11 +2,15 @@
 
 Every line of the array along ``axis`` is a signal sampled at the shared
 coordinates ``x``, so the in-memory reference is
-:class:`~sph3learn.ThirdDerivativeTransformer` applied to the lines: one
-linear map ``W = F_0 F_1 ... F_m`` (sparse factors; the anchored corrected
-scheme is ``C A``, the paper's stencils one ``W``), with ``f'''(x_i) =
-sum_j W_ij f_j``.  Row ``i`` of ``W`` reaches the samples ``j`` in
-``[lo_i, hi_i]`` only, so the overlap depth is
+:class:`~sph3learn.ThirdDerivativeTransformer` applied to the lines.  The
+model is obtained as the transformer obtains it (:mod:`sph3learn.schemes.model`:
+``shared_model(x)`` at a fixed setting, the fit of the mean line otherwise),
+its warnings are issued at the caller, and its weight map
+(``Model.operator(x, chosen=True)``: the model's one choice for every line,
+cached in the model) is one linear map ``W = F_0 F_1 ... F_m`` (sparse
+factors; the anchored corrected scheme is ``C A``, the paper's stencils one
+``W``), with ``f'''(x_i) = sum_j W_ij f_j``.  Row ``i`` of ``W`` reaches the
+samples ``j`` in ``[lo_i, hi_i]`` only, so the overlap depth is
 
 .. math:: D = \\max_i \\max(i - lo_i,\\ hi_i - i)
 
@@ -88,7 +92,8 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
         The derivative axis.
     **params
         :class:`~sph3learn.ThirdDerivativeTransformer` parameters (``scheme``,
-        ``h``, ``degree``, ``window``, ``boundary``, ...).
+        ``h``, ``degree``, ``window``, ``boundary``, ``nan_policy``, ...; not
+        ``x_out`` or ``unit``).
 
     Returns
     -------
@@ -99,7 +104,15 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
     ------
     ValueError
         When a chunk along ``axis`` is shorter than the overlap depth (with more
-        than one chunk), or for bad ``x`` (the transformer's checks).
+        than one chunk), or for bad ``x`` or parameters (the model's checks).
+    TypeError
+        For a parameter the transformer does not take.
+
+    Warns
+    -----
+    Sph3learnWarning
+        The model's warnings (a fit across a gap, merged or widened windows), in
+        the estimator's words.
 
     Examples
     --------
@@ -112,7 +125,7 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
     """
     import dask.array as da
 
-    from ..transformer import ThirdDerivativeTransformer
+    from ..transformer import _transformer_model
 
     arr = array if isinstance(array, da.Array) else da.asarray(np.asarray(array))
     arr = arr.astype(np.float64)
@@ -125,8 +138,8 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
         raise ValueError(f"x must have {n} coordinates (array.shape[{axis}]), got {coords.shape}")
     if not np.all(np.diff(coords) > 0):
         raise ValueError("x must be strictly increasing along the derivative axis")
-    tr = ThirdDerivativeTransformer(x=coords, **params)
-    if _needs_signal(tr):
+    settings, omit = _settings(params)
+    if _needs_signal(settings):
         lines = da.moveaxis(arr, axis, -1).reshape(-1, n)
         complete = ~da.isnan(lines).any(axis=1)
         total = da.where(complete[:, None], lines, 0.0).sum(axis=0)
@@ -134,11 +147,12 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
         total, count = da.compute(total, count)
         if count == 0:
             raise ValueError("every line of the array contains NaN: no complete line to fit h from")
-        signal = (total / count)[None, :]
+        signal = total / count
     else:
-        signal = np.zeros((1, n))  # the stencils read only x
-    tr.fit(signal)
-    factors = tr.weight_map_.factors
+        signal = np.zeros(n)  # the stencils read only x
+    model = _transformer_model(coords, signal, settings)
+    model.issue_warnings(stacklevel=2)
+    factors = model.operator(coords, chosen=True).factors  # one choice for every line
     first, last = _reach(factors)
     rows = np.arange(n)
     depth = int(max(np.max(rows - first), np.max(last - rows), 0))
@@ -150,7 +164,6 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
             f"array.rechunk({{{axis}: {max(depth, 1)}}}) or larger"
         )
     starts = np.concatenate([[0], np.cumsum(sizes)])
-    omit = tr.nan_policy == "omit"
 
     def block(values: FloatArray, block_info: Any = None) -> FloatArray:
         i = block_info[0]["chunk-location"][axis]
@@ -189,8 +202,27 @@ def _pattern(factor: sparse.csr_array) -> sparse.csr_array:
     return out
 
 
-def _needs_signal(tr: Any) -> bool:
-    """Whether the transformer's setting may depend on the samples: always for the corrected
-    scheme (``h="auto"``, and a fixed ``h`` thins exact data only), never for the paper's
+def _settings(params: dict[str, Any]) -> tuple[dict[str, Any], bool]:
+    """The model's parameters (the transformer's, validated) and whether NaN is omitted."""
+    from .. import _validation as V
+    from .._params import check_params
+    from ..transformer import ESTIMATOR_PARAMETERS
+
+    names = (*ESTIMATOR_PARAMETERS, "nan_policy")
+    unknown = sorted(set(params) - set(names))
+    if unknown:
+        raise TypeError(
+            f"third_derivative_grid() got an unexpected keyword argument {unknown[0]!r}; "
+            f"valid ones are {', '.join(names)}"
+        )
+    checked = check_params(params, where="third_derivative_grid")
+    settings = {name: checked[name] for name in ESTIMATOR_PARAMETERS}
+    settings["h"] = V.resolve_h(checked["h"], None, False)  # a time span needs time x
+    return settings, checked["nan_policy"] == "omit"
+
+
+def _needs_signal(settings: dict[str, Any]) -> bool:
+    """Whether the setting may depend on the samples: always for the corrected scheme
+    (``h="auto"``, and a fixed ``h`` thins exact data only), never for the paper's
     stencils with ``boundary="raise"`` (they read only ``x``)."""
-    return not (tr.scheme in ("trapezoid", "simpson") and tr.boundary == "raise")
+    return not (settings["scheme"] in ("trapezoid", "simpson") and settings["boundary"] == "raise")

@@ -5,8 +5,8 @@ The particles ``x`` (sorted, a chunked dask array) and samples ``y`` (1-D or
 Partition ``i`` (the chunk's particles ``[a_i, b_i]``) receives a halo from
 its neighbours: every particle in ``[a_i - R, a_i)`` and ``(b_i, b_i + R]``,
 however many chunks that takes.  It predicts f''' at its own particles (or at
-the queries falling in ``[a_i, a_{i+1})``) with the *fitted* scheme of the
-in-memory estimator moved onto its particles (:mod:`._partition`).
+the queries falling in ``[a_i, a_{i+1})``) with the in-memory fitted model
+moved onto its particles (:mod:`._partition`).
 
 Support radius.  With ``h`` the half-width (the largest of ``h(x)`` with a
 profile) the estimate at ``q`` reads the particles within ``TAPER h`` of its
@@ -21,11 +21,14 @@ the engine used is checked against the halo, and one that reaches past it is a
 ``ValueError`` (raise ``halo_factor``), never a different number.
 
 How ``h="auto"`` is chosen.  The automatic choice (noise level, ``h`` or
-``h(x)``, degree) is made once, by :class:`~sph3learn.ThirdDerivativeEstimator`
-in memory, on a bounded sample: *all* particles when ``n <= max_sample``
-(default ``2e6``, 32 MB of float64 ``x`` and ``y``); the setting is then the
-in-memory estimator's and every estimate equals its ``predict`` to rounding
-(the same particles, weights and arithmetic).  Beyond ``max_sample`` the
+``h(x)``, degree) is made once, in memory, by
+:func:`~sph3learn.schemes.model.fit_model` (the one fitted model every face
+obtains, its checks and warnings the estimator's), on a bounded sample: *all*
+particles when ``n <= max_sample`` (default ``2e6``, 32 MB of float64 ``x``
+and ``y``); the model is then the in-memory estimator's and every estimate
+equals its ``predict`` to rounding (the same particles, weights and
+arithmetic).  Each task receives the model (it pickles) with a few particles
+standing in for the sample, and evaluates it moved onto its partition.  Beyond ``max_sample`` the
 sample is every ``k``-th particle (``k = ceil(n / max_sample)``, both ends
 kept), so the probes, the ladder and ``h(x)`` span the whole range.  On exact
 data the choice balances truncation (a function of ``h``) against rounding
@@ -53,7 +56,8 @@ from ..local.estimate import FitSettings
 from ..local.window1d import corrected_1d, exact_data_neighbours
 from ..local.windows import TAPER
 from ..particles import ParticleSet
-from ..schemes import ColumnGroups, CorrectedScheme, DegreeBlend
+from ..schemes.model import Model
+from ..schemes.parts import rebuild
 from ..selection.ladder import noisy_moment_degree
 from ..selection.robust import (
     CLIP,
@@ -63,7 +67,16 @@ from ..selection.robust import (
     SCALE_WINDOW,
     clip_residuals,
 )
-from ._partition import Coverage, Frame, light, rebase, support_radius
+from ._partition import (
+    Coverage,
+    Frame,
+    Shipped,
+    as_estimator,
+    estimate_on_partition,
+    fit_sample,
+    shipped,
+    support_radius,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -148,8 +161,13 @@ class SortedSeriesEstimator:
 
     Attributes
     ----------
+    model_ : Model
+        The fitted model of the sample (:func:`sph3learn.schemes.model.fit_model`,
+        as every face obtains it; its warnings were issued by ``fit``); its
+        ``report()`` holds the setting, noise and warnings.
     estimator_ : ThirdDerivativeEstimator
-        Fitted in memory on the sample: ``h_``, ``degree_``, ``h_profile_``.
+        The in-memory estimator holding ``model_``, as if fitted on the sample:
+        ``h_``, ``degree_``, ``h_profile_``.
     n_ : int
         Distinct particles of the whole series.
     halo_ : float
@@ -197,8 +215,6 @@ class SortedSeriesEstimator:
         """
         import dask
 
-        from ..estimator import ThirdDerivativeEstimator
-
         x = _as_dask(x, "x")
         if x.ndim != 1:
             raise ValueError(f"x must be one-dimensional (sorted positions), got shape {x.shape}")
@@ -245,8 +261,8 @@ class SortedSeriesEstimator:
         self.frame_ = Frame(np.array([first[0]]), np.array([last[-1]]), n)
         xs = np.concatenate([p[1] for p in parts])
         ys = np.concatenate([p[2] for p in parts])
-        self._choose(ThirdDerivativeEstimator, xs, ys, step)
-        self.halo_ = self.halo_factor * support_radius(self.estimator_.scheme_)
+        self._choose(xs, ys, step)
+        self.halo_ = self.halo_factor * support_radius(self.model_.scheme)
         self._shipped = None
         if self.clip_ is not None and np.any(self.rows_ < CLIP_RANKS):
             raise ValueError(
@@ -255,15 +271,18 @@ class SortedSeriesEstimator:
             )
         return self
 
-    def _choose(self, estimator_class: Any, xs: FloatArray, ys: FloatArray, step: int) -> None:
-        """Fit the in-memory estimator on the sample and keep its scheme for the partitions."""
-        est = estimator_class(**self.params).fit(xs, ys)
-        scheme = est.scheme_
-        _check_unmoved(scheme, xs, ys)
-        self.clip_ = _clip_plan(self.params, scheme, self.n_, self.frame_)
+    def _choose(self, xs: FloatArray, ys: FloatArray, step: int) -> None:
+        """Fit the model on the sample (issuing its warnings at the caller of ``fit``) and
+        keep it, made the whole data's, for the partitions."""
+        model = fit_sample(xs, ys, self.params, stacklevel=3)
+        _check_unmoved(model.scheme, xs, ys)
+        self.clip_ = _clip_plan(self.params, model, self.n_, self.frame_)
+        scheme = model.scheme
         if step > 1:
-            scheme = _for_whole_data(scheme, self.n_, self.frame_, step)
-        self.estimator_, self.sample_step_, self.scheme_ = est, step, scheme
+            scheme = _for_whole_data(model, self.n_, self.frame_, step)
+        self.model_, self.sample_step_, self.scheme_ = model, step, scheme
+        self.estimator_ = as_estimator(model, self.params)
+        self._whole = Model(scheme, model.params, model.warnings)  # what the partitions use
 
     # -------------------------------------------------------------- predict
     def predict(self, queries: Any = None) -> Any:
@@ -317,7 +336,7 @@ class SortedSeriesEstimator:
         lower = -np.inf if i == 0 else self.first_[i] - R
         upper = np.inf if i == len(self.first_) - 1 else self.last_[i] + R
         if getattr(self, "_shipped", None) is None:  # one copy in the graph, shared by the tasks
-            self._shipped = dask.delayed(light(self.scheme_, self.frame_), pure=True)
+            self._shipped = shipped(self._whole, self.frame_)
         return dask.delayed(_predict_partition, pure=True)(
             self._shipped, self.frame_, self.clip_, lower, upper,
             [xb[j] for j in left], [yb[j] for j in left], xb[i], yb[i],
@@ -417,16 +436,16 @@ class ClipPlan:
         return cut.with_samples(cleaned.f[inside])
 
 
-def _clip_plan(params: dict[str, Any], scheme: Any, n: int, frame: Frame) -> ClipPlan | None:
+def _clip_plan(params: dict[str, Any], model: Model, n: int, frame: Frame) -> ClipPlan | None:
     """The clip the in-memory fit applied (noisy 1-D data, ``h="auto"``, ``outliers="clip"``)."""
     if params.get("h", "auto") != "auto" or params.get("outliers", "clip") != "clip":
         return None
-    noise = scheme.noise_std()
+    noise = model.noise_std()
     if not np.any(noise > 0):
         return None
     span = float(frame.upper[0] - frame.lower[0])
     h = 0.5 * PILOT_PARTICLES * span / (n - 1)
-    share = noisy_moment_degree(noise, scheme.particles.f) is not None
+    share = noisy_moment_degree(noise, model.particles.f) is not None
     return ClipPlan(h, params.get("window", "triweight"), share)
 
 
@@ -456,37 +475,33 @@ def _check_unmoved(scheme: Any, x: FloatArray, y: FloatArray) -> None:
         )
 
 
-def _for_whole_data(scheme: Any, n: int, frame: Frame, step: int) -> Any:
+def _for_whole_data(model: Model, n: int, frame: Frame, step: int) -> Any:
     """A setting chosen on every ``step``-th particle, made the whole data's: the thinning cap
     for ``n``, and a warning on noisy data (chosen at ``1/step`` of the density)."""
-    if isinstance(scheme, CorrectedScheme):
-        if np.any(scheme.noise_std() > 0):
-            warnings.warn(
-                f"h was chosen on every {step}-th particle (max_sample): on noisy data that "
-                f"sample holds 1/{step} of the information, so h is larger than the in-memory "
-                f"choice (by about {step}^(1/(2p+3))) and the estimate smoother; raise "
-                "max_sample, or pass a fixed h",
-                Sph3learnWarning,
-                stacklevel=4,
-            )
-        cap = scheme.max_neighbours
+    if np.any(model.noise_std() > 0):
+        warnings.warn(
+            f"h was chosen on every {step}-th particle (max_sample): on noisy data that "
+            f"sample holds 1/{step} of the information, so h is larger than the in-memory "
+            f"choice (by about {step}^(1/(2p+3))) and the estimate smoother; raise "
+            "max_sample, or pass a fixed h",
+            Sph3learnWarning,
+            stacklevel=4,
+        )
+    mean_spacing = float(frame.upper[0] - frame.lower[0]) / max(n - 1, 1)
+
+    def recap(fit: Any, _: Any) -> Any:
+        cap = fit.max_neighbours
         if cap is not None:
-            cap = exact_data_neighbours(scheme.degree, n)
-        mean_spacing = float(frame.upper[0] - frame.lower[0]) / max(n - 1, 1)
-        if cap is not None and 2 * TAPER * scheme.h / mean_spacing <= cap:
+            cap = exact_data_neighbours(fit.degree, n)
+        if cap is not None and 2 * TAPER * fit.h / mean_spacing <= cap:
             cap = None
-        return replace(scheme, max_neighbours=cap)
-    if isinstance(scheme, DegreeBlend):
-        parts = [_for_whole_data(p, n, frame, step) for p in scheme.parts]
-        return replace(scheme, parts=parts)
-    if isinstance(scheme, ColumnGroups):
-        groups = [(cols, _for_whole_data(s, n, frame, step)) for cols, s in scheme.groups]
-        return replace(scheme, groups=groups)
-    return scheme
+        return replace(fit, max_neighbours=cap)
+
+    return rebuild(model.scheme, recap)
 
 
 def _predict_partition(
-    scheme: Any,
+    model: Shipped,
     frame: Frame,
     clip: ClipPlan | None,
     lower: float,
@@ -499,7 +514,7 @@ def _predict_partition(
     right_y: list[FloatArray],
     queries: FloatArray | None,
 ) -> FloatArray:
-    """One partition: gather its halo, move the scheme onto it, predict its own queries."""
+    """One partition: gather its halo, move the model onto it, predict its own queries."""
     lx = np.concatenate([np.asarray(b, dtype=np.float64) for b in left_x] or [np.zeros(0)])
     ly = np.concatenate(
         [np.asarray(b, dtype=np.float64) for b in left_y] or [np.zeros((0,) + np.shape(core_y)[1:])]
@@ -521,8 +536,6 @@ def _predict_partition(
     else:
         local = _within(local, x, y, lower, upper)
     coverage = Coverage(np.array([lower]), np.array([upper]))
-    part = rebase(scheme, local, frame, coverage)
     q = np.asarray(core_x if queries is None else queries, dtype=np.float64)
-    values = part.evaluate(q[:, None], np.array([[3]], dtype=np.intp), need_norm=False).values
-    out = values[:, 0, :]
+    out = estimate_on_partition(model, local, frame, coverage, q[:, None])
     return out[:, 0] if np.ndim(core_y) == 1 else out
