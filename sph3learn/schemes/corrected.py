@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,8 +31,8 @@ from scipy.stats import norm
 
 from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights, direct_weights
-from ..local.convolve1d import GridFilter, grid_filter
 from ..local.estimate import FitSettings
+from ..local.grid_filter import GridFilter, grid_filter
 from ..local.knn import basis_size, default_neighbours
 from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
 from ..local.profile import HProfile
@@ -207,7 +208,7 @@ class CorrectedScheme:
     profile: HProfile | None = field(default=None, repr=False)
     noise_profile: NoiseProfile | None = field(default=None, repr=False)
     moment_degree: int | None = None
-    _filters: dict[tuple[int, ...], GridFilter | None] = field(
+    _filters: dict[None, GridFilter | None] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
 
@@ -294,12 +295,13 @@ class CorrectedScheme:
 
     @property
     def fits_at_queries(self) -> bool:
-        """Whether every query is fitted where it is (no anchors): a 1-D uniform grid at one h.
+        """Whether queries take the grid path: a 1-D uniform grid at one h (no anchor lattice).
 
-        On a grid the direct local fit is the more accurate estimator (no Taylor
-        steps) and, at interior nodes, the cheapest (one correlation,
-        :meth:`grid_filter`).  Which path a query takes depends on the fitted
-        model only, never on the other queries asked with it.
+        There every interior node is one correlation with the model's filter
+        (:meth:`grid_filter`), a query between two such nodes the blend of their
+        Taylor polynomials (steps under one spacing), and every other query one
+        fit where it is.  Which path a query takes depends on the fitted model
+        and its own window only, never on the other queries asked with it.
         """
         p = self.particles
         return (
@@ -310,47 +312,64 @@ class CorrectedScheme:
             and p.grid is not None
         )
 
-    def _direct_estimate(
-        self, nb: Neighbourhood, queries: FloatArray, orders: IntArray, need_norm: bool
-    ) -> Estimate:
-        """One fit per query; interior grid nodes through the model's grid filter."""
-        f = self.particles.f
-        filt = self.grid_filter(tuple(int(o) for o in orders[:, 0]))
-        rows = np.zeros(0, dtype=np.intp)
-        if filt is not None:
-            rows, nodes = filt.nodes(self.particles.x1, queries[:, 0])
-        if len(rows) == 0:
-            est = nb.estimate(f, queries, orders, need_norm)
-            return Estimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
-        assert filt is not None
-        fast = filt.estimate(f, nodes, need_norm)
-        keep = np.ones(len(queries), dtype=bool)
-        keep[rows] = False
-        est = nb.estimate(f, queries[keep], orders, need_norm)
-        rest = Estimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
-        return _merge(len(queries), rows, fast, rest)
-
-    def grid_filter(self, orders: tuple[int, ...]) -> GridFilter | None:
-        """The filter of every interior node of the grid at this setting (cached per orders).
+    def grid_filter(self) -> GridFilter | None:
+        """The filters of every interior node of the grid at this setting (cached).
 
         A fit at an interior node of a uniform grid is one correlation: the same
-        weights at every node (:mod:`sph3learn.local.convolve1d`), taken once per
-        model, so that :meth:`evaluate` and :meth:`weights` apply the same taps
-        and a node's estimate does not depend on the other queries.  ``None``
-        off a grid or where the filter cannot serve (the nodes are then fitted
-        one by one).
+        weights at every node (:mod:`sph3learn.local.grid_filter`), taken once
+        per model for every order up to the degree, so that :meth:`evaluate` and
+        :meth:`weights` apply the same taps.  ``None`` off a grid or where the
+        filter cannot serve (the queries are then fitted one by one).
         """
         if not self.fits_at_queries:
             return None
-        if orders not in self._filters:
+        if None not in self._filters:
             fit = FitSettings(self.degree, self.window)
-            self._filters[orders] = grid_filter(self.particles.x1, self.h, fit, orders)
-        return self._filters[orders]
+            self._filters[None] = grid_filter(self.particles.x1, self.h, fit)
+        return self._filters[None]
+
+    def _grid_paths(
+        self, queries: FloatArray
+    ) -> tuple[GridFilter | None, list[IntArray], IntArray, IntArray]:
+        """Rows of ``queries`` at served nodes, in served cells, and the rest; the nodes."""
+        filt = self.grid_filter()
+        empty = np.zeros(0, dtype=np.intp)
+        if filt is None:
+            return None, [empty, empty, np.arange(len(queries))], empty, empty
+        x, q = self.particles.x1, queries[:, 0]
+        node_rows, nodes = filt.nodes(x, q)
+        cell_rows, left = filt.cells(x, q, node_rows)
+        rest = np.ones(len(queries), dtype=bool)
+        rest[node_rows] = rest[cell_rows] = False
+        return filt, [node_rows, cell_rows, np.flatnonzero(rest)], nodes, left
+
+    def _direct_estimate(
+        self, nb: Neighbourhood, queries: FloatArray, orders: IntArray, need_norm: bool
+    ) -> Estimate:
+        """The grid path (:attr:`fits_at_queries`): nodes, cells, then one fit per query."""
+        f, x = self.particles.f, self.particles.x1
+        filt, (node_rows, cell_rows, rest), nodes, left = self._grid_paths(queries)
+        parts = []
+        if filt is not None:
+            alpha = orders[:, 0]
+            if len(node_rows):
+                parts.append((node_rows, filt.estimate(f, nodes, alpha, need_norm)))
+            if len(cell_rows):
+                est = filt.blend(f, x, queries[cell_rows, 0], left, alpha, need_norm)
+                parts.append((cell_rows, est))
+        if len(rest) or not parts:
+            parts.append((rest, nb.estimate(f, queries[rest], orders, need_norm)))
+        if len(parts) == 1 and len(parts[0][0]) == len(queries):
+            est = parts[0][1]
+            return Estimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
+        return _merge(len(queries), parts, need_norm)
 
     def weights(self, queries: FloatArray, order: IntArray) -> SparseWeights:
         """``W (Q, n)`` with ``W.apply(particles.f)`` equal to :meth:`evaluate`.
 
-        Anchored: the Taylor blend ``C`` after the anchors' weights ``A``.
+        Anchored: the Taylor blend ``C`` after the anchors' weights ``A``; on the
+        grid path the filter's rows, the cells' blended rows and one fit's
+        weights per other query.
 
         Parameters
         ----------
@@ -366,40 +385,37 @@ class CorrectedScheme:
         nb, n = self.neighbourhood(), self.particles.n
         if not self.fits_at_queries:
             return SparseWeights(anchored_weights(nb, queries, order, n))
-        filt = self.grid_filter((int(order[0]),))
-        rows = np.zeros(0, dtype=np.intp)
-        if filt is not None:
-            rows, nodes = filt.nodes(self.particles.x1, queries[:, 0])
-        if len(rows) == 0:
+        filt, (node_rows, cell_rows, rest), nodes, left = self._grid_paths(queries)
+        if filt is None:
             return SparseWeights((direct_weights(nb, queries, order, n),))
-        assert filt is not None
-        other = np.ones(len(queries), dtype=bool)
-        other[rows] = False
-        blocks = [filt.matrix(nodes, 0, n)]
-        if other.any():
-            blocks.append(direct_weights(nb, queries[other], order, n))
-        parts = sparse.vstack(blocks, format="csr")
-        # rows in the queries' order: the filter's rows, then the others
-        position = np.concatenate([rows, np.flatnonzero(other)])
+        alpha, x = int(order[0]), self.particles.x1
+        blocks = [
+            filt.matrix(nodes, alpha, n),
+            filt.blend_matrix(x, queries[cell_rows, 0], left, alpha, n),
+        ]
+        if len(rest):
+            blocks.append(direct_weights(nb, queries[rest], order, n))
+        stacked = sparse.vstack(blocks, format="csr")
+        position = np.concatenate([node_rows, cell_rows, rest])  # stacked row -> query
         back = np.empty(len(queries), dtype=np.intp)
         back[position] = np.arange(len(queries))
-        return SparseWeights((sparse.csr_array(parts[back]),))
+        return SparseWeights((sparse.csr_array(stacked[back]),))
 
 
-def _merge(total: int, rows: IntArray, fast: Estimate, rest: Estimate) -> Estimate:
-    """The filter's estimates at ``rows`` and the general path's at the other queries."""
-    other = np.ones(total, dtype=bool)
-    other[rows] = False
-    values = np.empty((total, *fast.values.shape[1:]))
-    values[rows], values[other] = fast.values, rest.values
-    norm = None
-    if fast.weight_norm is not None and rest.weight_norm is not None:
-        norm = np.empty((total, fast.weight_norm.shape[1]))
-        norm[rows], norm[other] = fast.weight_norm, rest.weight_norm
-    reach = None
-    if fast.reach is not None and rest.reach is not None:
-        reach = np.empty(total)
-        reach[rows], reach[other] = fast.reach, rest.reach
+def _merge(total: int, parts: list[tuple[IntArray, Any]], need_norm: bool) -> Estimate:
+    """One estimate from the paths' estimates at their rows (every row in one part)."""
+    first = parts[0][1]
+    values = np.empty((total, *first.values.shape[1:]))
+    has_norm = need_norm and all(est.weight_norm is not None for _, est in parts)
+    norm = np.empty((total, first.values.shape[1])) if has_norm else None
+    has_reach = all(est.reach is not None for _, est in parts)
+    reach = np.empty(total) if has_reach else None
+    for rows, est in parts:
+        values[rows] = est.values
+        if norm is not None:
+            norm[rows] = est.weight_norm
+        if reach is not None:
+            reach[rows] = est.reach
     return Estimate(values, norm, reach=reach)
 
 
