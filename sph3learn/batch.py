@@ -7,11 +7,15 @@ included), the CLI and any other face that fits many series call
 :func:`series_derivatives`, or :func:`derivative_columns` for one series per
 column.  Each series gets its own fit, so with ``h="auto"`` each gets its own
 smoothing length.  At a fixed numeric ``h`` and ``degree``
-(``scheme="corrected"``) the weights depend on ``x`` only: they are cached
-(:func:`weight_map`) and applied as one sparse product to all the series
-sampled at the same ``x``.  With ``n_jobs`` the work is spread over
-:func:`worker_count` worker processes: no more than there are batches of
-series or cores to run them.
+(``scheme="corrected"``) the weights depend on ``x`` only: the series sampled
+at the same ``x`` share one fitted model of those positions
+(:func:`~sph3learn.schemes.model.shared_model`), whose linear map
+(:meth:`~sph3learn.schemes.model.Model.operator`, cached in the model) is
+applied as one sparse product to all of them.  Its f''' is the estimator's,
+and its warnings (duplicates, gaps, span, widened ``h``) are the estimator's
+words, shown once per kind for all the series.  With ``n_jobs`` the work is
+spread over :func:`worker_count` worker processes: no more than there are
+batches of series or cores to run them.
 """
 
 from __future__ import annotations
@@ -20,7 +24,6 @@ import functools
 import os
 import re
 import warnings
-from collections import OrderedDict
 from collections.abc import Callable, Hashable, Iterator
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -31,13 +34,12 @@ from scipy import sparse
 
 from . import _validation as V
 from ._params import check_params
-from .estimator import ThirdDerivativeEstimator, _default_order, warn_duplicates
+from .estimator import ThirdDerivativeEstimator, _default_order
 from .exceptions import Sph3learnWarning
 from .local.window1d import THIN_MIN_PARTICLES
 from .local.windows import TAPER
 from .parallel import resolve_n_jobs
-from .particles import ParticleSet
-from .schemes import SparseWeights, fit_corrected, rows_weight_matrix
+from .schemes.model import MODEL_MEMO_SIZE, Model, fit_model, shared_model
 
 FloatArray = NDArray[np.float64]
 Series = tuple[str, NDArray[np.intp], int]
@@ -45,13 +47,10 @@ Series = tuple[str, NDArray[np.intp], int]
 Member = tuple[int, NDArray[np.intp], int]
 """A series in a unit: its index in the series, its rows (as fitted), its column of ``Y``."""
 
-_CACHE: OrderedDict[tuple[Any, ...], SparseWeights] = OrderedDict()
-CACHE_SIZE = 8
-"""Weight matrices kept for reuse (about ``n * width`` floats each)."""
 PREDICT_CHUNK = 20_000
 """Queries per ``predict`` call between progress reports."""
 MAX_WEIGHT_ENTRIES = 20_000_000
-"""Largest weight matrix (non-zeros) built for the shared-x fast path; wider
+"""Largest weight matrix (non-zeros) built for the shared-x path; wider
 windows of long series are predicted directly, never as a dense-in-effect matrix."""
 BANDS = ("std", "lower", "upper")
 """What :func:`derivative_columns` can add: the standard error of ``predict``
@@ -71,9 +70,13 @@ def weight_matrix(
 
     ``x`` may be unsorted and hold duplicates, merged as
     :class:`~sph3learn.ThirdDerivativeEstimator` merges them.  Shape ``(Q, n)``.
-    With at most :data:`~sph3learn.local.window1d.THIN_MIN_PARTICLES` distinct
-    ``x`` the weights do not depend on ``f``; above it exact data are thinned,
-    which only a fit on ``f`` can decide.
+    It is the linear map of the fitted model of ``x`` alone
+    (:func:`~sph3learn.schemes.model.shared_model`,
+    :meth:`~sph3learn.schemes.model.Model.operator`), whose warnings are issued
+    here; ``queries`` are checked as ``predict`` checks them.  With at most
+    :data:`~sph3learn.local.window1d.THIN_MIN_PARTICLES` distinct ``x`` the
+    weights do not depend on ``f``; above it exact data are thinned, which only
+    a fit on ``f`` can decide (a ``ValueError`` here).
 
     Examples
     --------
@@ -83,36 +86,22 @@ def weight_matrix(
     >>> W.shape, np.round(W @ x**3, 8) + 0.0
     ((2, 11), array([6., 6.]))
     """
-    return weight_map(x, queries, h, degree, window).matrix()
+    model = shared_model(x, {"h": h, "degree": degree, "window": window})
+    model.issue_warnings(stacklevel=2)
+    return model.operator(model.queries(queries)).matrix()
 
 
-def weight_map(
-    x: FloatArray, queries: FloatArray, h: float, degree: int, window: str = "triweight"
-) -> SparseWeights:
-    """:func:`weight_matrix` as its factors, applied in ``predict``'s order."""
-    particles = ParticleSet(x[:, None], np.zeros(len(x)))
-    return rows_weight_matrix(fit_corrected(particles, h, degree, window), queries)
+def _shares_weights(params: dict[str, Any], x: FloatArray) -> bool:
+    """Whether a series at ``x`` takes the shared-x path: one model of ``x`` alone, and
+    its linear map (:meth:`~sph3learn.schemes.model.Model.operator`) for every series there.
 
-
-def _cached_weights(x: FloatArray, h: float, degree: int, window: str) -> SparseWeights:
-    key = (x.tobytes(), h, degree, window)
-    W = _CACHE.get(key)
-    if W is None:
-        W = weight_map(x, x, h, degree, window)
-        _CACHE[key] = W
-        while len(_CACHE) > CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    else:
-        _CACHE.move_to_end(key)
-    return W
-
-
-def _fast_path(params: dict[str, Any], x: FloatArray) -> bool:
-    """Whether a column's f''' can come from the cached shared-x weights.
-
-    Only for the corrected scheme at a fixed ``(h, degree)``, with at most
-    :data:`~sph3learn.local.window1d.THIN_MIN_PARTICLES` samples (so that the
-    weights do not depend on ``f``) and a sparse-enough matrix.
+    Decided before any fit, from the setting and ``x`` only, so that the units
+    are formed here and fitted in workers: a fixed ``(h, degree)`` of the
+    corrected scheme (a model linear in ``y``,
+    :meth:`~sph3learn.schemes.model.Model.linear_reason`), at most
+    :data:`~sph3learn.local.window1d.THIN_MIN_PARTICLES` samples (above it
+    exact data are thinned, which the samples decide) and a sparse-enough map
+    (:data:`MAX_WEIGHT_ENTRIES`).
     """
     if params["scheme"] != "corrected" or params["h"] == "auto" or params["degree"] == "auto":
         return False
@@ -123,12 +112,39 @@ def _fast_path(params: dict[str, Any], x: FloatArray) -> bool:
     return len(x) * width <= MAX_WEIGHT_ENTRIES
 
 
+def _kept(positions: int) -> bool:
+    """Whether the shared-x models of a call's ``positions`` distinct ``x`` are worth keeping.
+
+    :func:`~sph3learn.schemes.model.shared_model` keeps the last
+    :data:`~sph3learn.schemes.model.MODEL_MEMO_SIZE` models: beyond that a call's
+    lone series (one per ``x``, such as trajectories each sampled at its own
+    times) would only push each other out, and a repeated call would find none
+    of them.  Those series are fitted as the estimator fits them
+    (:func:`~sph3learn.schemes.model.fit_model` on their samples, then
+    :meth:`~sph3learn.schemes.model.Model.evaluate`): the same checks and
+    warnings, ``predict``'s own numbers, and no reusable map built.
+    """
+    return positions <= MODEL_MEMO_SIZE
+
+
+def _entry(model: Model) -> dict[str, Any]:
+    """A shared-x series' ``h``, ``degree``, ``noise_std`` and ``end_zone``, as its
+    estimator reports them (no noise level: the shared map never reads the samples)."""
+    degree = model.scheme.degree
+    return {
+        "h": model.h_used(),
+        "degree": degree if degree is None else int(degree),
+        "noise_std": None,
+        "end_zone": model.end_zone(),
+    }
+
+
 @dataclass(frozen=True)
 class _Unit:
     """One piece of work: a series fitted on its own, or equal-x series stacked.
 
-    ``fast``: the shared-x fast path, ``y`` of shape ``(n, m)`` for ``m`` series
-    at the same sorted ``x``; else one series, ``y`` of shape ``(n,)``.
+    ``fast``: the shared-x path (:func:`_shares_weights`), ``y`` of shape ``(n, m)``
+    for ``m`` series at the same sorted ``x``; else one series, ``y`` of shape ``(n,)``.
     """
 
     x: FloatArray
@@ -136,6 +152,10 @@ class _Unit:
     fast: bool
     names: tuple[str, ...] = ()
     """How an error names each member (empty: a lone series, not named)."""
+    keep: bool = True
+    """On the shared-x path: the model of ``x`` alone and its map, kept for reuse
+    (:func:`~sph3learn.schemes.model.shared_model`); ``False`` for a lone series
+    among more distinct ``x`` than are kept (:func:`_kept`): its own model, evaluated."""
 
 
 @dataclass
@@ -157,6 +177,36 @@ class _MemberError(Exception):
         self.member = member
 
 
+def _shared_x(unit: _Unit, params: dict[str, Any]) -> _Done:
+    """f''' of the series of a shared-x unit: one model's map, or a lone series' own model.
+
+    Either way the model is :func:`~sph3learn.schemes.model.fit_model`'s, with
+    the estimator's fit-time checks, and its warnings are issued here (for
+    :func:`_fit_units` to record and show once for all series).
+    """
+    m = unit.y.shape[1]
+    try:
+        if unit.keep:
+            h, degree = float(params["h"]), int(params["degree"])
+            for j in range(m):
+                try:  # the samples' checks, as fit makes them (the model saw x alone)
+                    V.check_scales(unit.x[:, None], unit.y[:, j], h, degree, "x")
+                except ValueError as exc:
+                    raise _MemberError(j, exc) from exc
+            model = shared_model(unit.x, params)
+            values = model.operator(unit.x).apply(unit.y)  # every row, duplicates included
+        else:
+            model = fit_model(unit.x, unit.y[:, 0], params)
+            values = model.evaluate(model.queries(unit.x)).values[:, 0, :]
+    except ValueError as exc:  # of the shared x: named by the first series at it
+        raise _MemberError(0, exc) from exc
+    model.issue_warnings()
+    entry = _entry(model)
+    zone = entry["end_zone"]
+    in_zone = 0 if zone is None else int(np.sum((unit.x < zone[0]) | (unit.x > zone[1])))
+    return _Done(values=values, info=[dict(entry) for _ in range(m)], in_zone=m * in_zone)
+
+
 def _fit_unit(
     unit: _Unit,
     est: ThirdDerivativeEstimator,
@@ -167,21 +217,7 @@ def _fit_unit(
 ) -> _Done:
     """f''' (and the ``bands``) of one unit at its own ``x``."""
     if unit.fast:
-        h, degree = float(params["h"]), int(params["degree"])
-        for m in range(unit.y.shape[1]):
-            try:
-                V.check_scales(unit.x[:, None], unit.y[:, m], h, degree, "x")  # as fit does
-            except ValueError as exc:
-                raise _MemberError(m, exc) from exc
-        try:
-            W = _cached_weights(unit.x, h, degree, params["window"])
-        except ValueError as exc:  # of the shared x: named by the first series at it
-            raise _MemberError(0, exc) from exc
-        _, counts = np.unique(unit.x, return_counts=True)
-        if len(counts) < len(unit.x):  # as the estimator's fit warns
-            warn_duplicates(len(unit.x) - len(counts), len(unit.x), int(np.sum(counts > 1)))
-        entry = {"h": h, "degree": degree, "noise_std": None, "end_zone": None}
-        return _Done(values=W.apply(unit.y), info=[dict(entry) for _ in range(unit.y.shape[1])])
+        return _shared_x(unit, params)
     x, n = unit.x, len(unit.x)
     try:
         est.fit(x, unit.y)
@@ -421,8 +457,8 @@ def _units(
 ) -> tuple[list[_Unit], list[list[Member]]]:
     """The units of work and the series each one holds, every series checked before any fit.
 
-    Series at a fixed setting on the shared-x fast path are stacked by their
-    sorted ``x`` (one weight matrix, one product for all of them); the others
+    Series on the shared-x path (:func:`_shares_weights`) are stacked by their
+    sorted ``x`` (one model, one map, one product for all of them); the others
     are a unit each.
     """
     fixed = not bands and params["scheme"] == "corrected" and "auto" not in (
@@ -439,7 +475,7 @@ def _units(
                 f"{name} has {distinct} distinct x value(s): a third derivative needs at least "
                 f"{min_distinct}; drop that group or merge it with another"
             )
-        if fixed and _fast_path(params, xs):
+        if fixed and _shares_weights(params, xs):
             order = np.argsort(xs, kind="stable")
             xs, y, rows = xs[order], y[order], rows[order]
             key = xs.tobytes()
@@ -453,8 +489,9 @@ def _units(
         else:
             units.append(_Unit(xs, y, False))
             members.append([(s, rows, col)])
+    keep = _kept(len(stacks))
     for u, xs, ys in stacks.values():
-        units[u] = _Unit(xs, np.column_stack(ys), True)
+        units[u] = _Unit(xs, np.column_stack(ys), True, keep=keep or len(ys) > 1)
     if len(series) > 1:
         units = [
             replace(unit, names=tuple(series[s][0] for s, _, _ in members[u]))
@@ -524,7 +561,9 @@ def series_derivatives(
     records: list[tuple[int, type[Warning], str]] = []
     in_zone = 0
     for u, res in _fit_all(units, params, bands, level, n_jobs, progress):
-        records.extend((members[u][0][0], category, message) for category, message in res.warned)
+        records.extend(  # the series of a stack warned alike: each is counted
+            (s, category, message) for category, message in res.warned for s, _, _ in members[u]
+        )
         assert res.values is not None
         for i, (s, rows, col) in enumerate(members[u]):
             out[rows, col] = res.values[:, i] if units[u].fast else res.values
@@ -582,7 +621,7 @@ def derivative_columns(
     :data:`BANDS`), each ``(n, k)``: ``"std"`` the standard error of the
     estimate (noise only), ``"lower"``/``"upper"`` the bias-corrected interval
     at ``level`` (:meth:`~sph3learn.ThirdDerivativeEstimator.predict_interval`).
-    Bands need the noise level, so they bypass the shared-x fast path.
+    Bands need the noise level, so they bypass the shared-x path.
     ``time_x``: ``x`` is elapsed time in ``estimator_params["unit"]`` (seconds by
     default), so that ``h`` may be a time span (:func:`sph3learn._params.check_h`).
     ``workers``: processes the columns are spread over (scikit-learn's reading

@@ -8,9 +8,11 @@ of a groupby) is fitted on its own, so with ``h="auto"`` every signal gets its
 own smoothing length; with ``n_jobs`` the series are spread over worker
 processes, with a progress display on a terminal (:mod:`sph3learn.progress`).
 With a fixed numeric ``h`` and ``degree`` (``scheme="corrected"``) the weights
-depend on ``x`` only; they are cached and applied as one sparse product to all
-the series sampled at the same ``x``, which makes many trajectories on one grid
-cheap.
+depend on ``x`` only: the series sampled at the same ``x`` share one fitted
+model of those positions and its linear map (kept for reuse,
+:func:`sph3learn.schemes.model.shared_model`), applied as one sparse product to
+all of them, which makes many trajectories on one grid cheap.  Every fit is
+the estimator's, with its checks and its warnings' words.
 """
 
 from __future__ import annotations
@@ -207,10 +209,13 @@ def third_derivative(
 
     Notes
     -----
-    Warnings are shown once for all series, naming the first series that
-    raised each and how many others did alike.  At a fixed numeric ``h`` and
-    ``degree`` (``scheme="corrected"``, no bands) the series sampled at the
-    same ``x`` share one cached weight matrix, applied to all of them at once.
+    Warnings are the estimator's (duplicates, a fit reaching across a gap, an
+    ``h`` spanning the data, ...), shown once per kind for all series, naming
+    the first series that raised each and how many others did alike.  At a
+    fixed numeric ``h`` and ``degree`` (``scheme="corrected"``, no bands) the
+    series sampled at the same ``x`` share one fitted model and its weight
+    map (kept for reuse across calls), applied to all of them at once; the
+    result equals the estimator's ``predict`` to rounding.
 
     Examples
     --------

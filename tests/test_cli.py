@@ -446,3 +446,26 @@ def test_jobs_spread_columns_over_processes_with_equal_output(tmp_path, capsys):
     assert outs[0] == outs[1]
     code, _, err = run([src, "--x", "t", "--jobs", "0"], capsys)
     assert code == 2 and "--jobs: must be a non-zero integer, got 0" in err
+
+
+def test_a_fit_across_a_gap_is_a_warning_line_once(tmp_path, capsys):
+    # issue 25: the CLI's fixed-h path runs the estimator's checks, in its words
+    import warnings
+
+    from sph3learn import ThirdDerivativeEstimator
+
+    x = np.r_[np.arange(201) * 0.005, 1.3 + np.arange(201) * 0.005]  # a gap of 60 spacings
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ThirdDerivativeEstimator(h=0.25, degree=5).fit(x, np.sin(x))
+    (words,) = [str(w.message) for w in caught]
+    path = tmp_path / "gap.csv"
+    pd.DataFrame({"t": x, "a": np.sin(x), "b": np.cos(x)}).to_csv(path, index=False)
+    for ys, quiet in ((["--y", "a"], ["-q"]), ([], [])):
+        code, out, err = run(
+            [path, "--x", "t", *ys, "--h", "0.25", "--degree", "5", *quiet], capsys
+        )
+        assert code == 0 and out
+        lines = [line for line in err.splitlines() if "reach across" in line]
+        assert len(lines) == 1, err  # once for all columns
+        assert lines[0].startswith(f"sph3learn: warning: {words}")

@@ -272,3 +272,98 @@ def test_one_available_core_runs_the_series_in_this_process(monkeypatch):
     out, _, _ = batch.derivative_columns(x, Y, list("abc"), workers=8, h=2.0, degree=4)
     np.testing.assert_allclose(out, np.array([6.0, 12.0, 18.0]) + 0 * out, rtol=1e-8)
     assert batch.worker_count(8, 3) == 1 and batch.worker_count(8, 3, local=False) == 3
+
+
+# ------------------------------------------------ the shared-x path is the one model (issue 25)
+def _agreement_data():
+    rng = np.random.default_rng(25)
+    n = 300
+    grid = np.linspace(0.0, 2.0, n)
+    scattered = rng.uniform(0.0, 2.0, n)
+    base = rng.uniform(0.0, 2.0, n - 40)
+    duplicated = np.concatenate([base, rng.choice(base, 40, replace=False)])
+    return {
+        "grid": (grid, np.sin(3 * grid)),
+        "scattered": (scattered, np.sin(3 * scattered)),
+        "duplicated": (duplicated, np.sin(3 * duplicated)),
+        "noisy": (grid, np.sin(3 * grid) + 1e-3 * rng.normal(size=n)),
+    }
+
+
+@pytest.mark.parametrize("data", ["grid", "scattered", "duplicated", "noisy"])
+@pytest.mark.parametrize("groups", [3, batch.MODEL_MEMO_SIZE + 2])
+def test_shared_x_path_equals_predict(data, groups):
+    # 3 groups: one shared model and its map; more distinct x than models are kept:
+    # the lone series fit their own model (as the estimator does), the stack shares one
+    from sph3learn import ThirdDerivativeEstimator
+
+    x, y = _agreement_data()[data]
+    setting = {"h": 0.15, "degree": 5}
+    shift = np.repeat(np.arange(groups) * 1e-3, len(x))
+    shift[: 2 * len(x)] = 0.0  # the first two groups share x (a stack) whatever ``groups``
+    t = np.tile(x, groups) + shift
+    scale = np.repeat(np.arange(1.0, groups + 1), len(x))
+    df = pd.DataFrame({"g": np.repeat(np.arange(groups), len(x)), "t": t})
+    df["y"] = scale * np.sin(3 * t) + np.tile(y - np.sin(3 * x), groups)
+    out = quiet(third_derivative, df.groupby("g")["y"], x="t", **setting).to_numpy()
+    for g in [0, 1, groups - 1]:
+        rows = slice(g * len(x), (g + 1) * len(x))
+        xs, ys = t[rows], df["y"].to_numpy()[rows]
+        ref = quiet(ThirdDerivativeEstimator(**setting).fit, xs, ys).predict(xs)
+        assert np.max(np.abs(out[rows] - ref)) <= 1e-10 * np.max(np.abs(ref))
+    series = quiet(third_derivative, pd.Series(y, index=x), **setting).to_numpy()
+    ref = quiet(ThirdDerivativeEstimator(**setting).fit, x, y).predict(x)
+    assert np.max(np.abs(series - ref)) <= 1e-10 * np.max(np.abs(ref))
+
+
+def test_the_shared_model_and_its_map_are_reused_across_calls():
+    from sph3learn.schemes.model import shared_model
+
+    x = np.linspace(0.0, 6.0, 120)
+    first = third_derivative(pd.Series(np.sin(x), index=x), h=0.8, degree=5)
+    params = batch.checked_setting({"h": 0.8, "degree": 5, "n_jobs": None}, False)
+    model = shared_model(x, params)
+    W = model.operator(x)
+    second = third_derivative(pd.Series(np.cos(x), index=x), h=0.8, degree=5)
+    assert shared_model(x, params) is model and model.operator(x) is W
+    np.testing.assert_array_equal(first.to_numpy(), W.apply(np.sin(x)[:, None])[:, 0])
+    np.testing.assert_array_equal(second.to_numpy(), W.apply(np.cos(x)[:, None])[:, 0])
+
+
+GAP_X = np.r_[np.arange(201) * 0.005, 1.3 + np.arange(201) * 0.005]  # a gap of 60 spacings
+
+
+@pytest.mark.parametrize("groups", [1, 4, batch.MODEL_MEMO_SIZE + 3])
+def test_a_gap_warns_once_per_call_on_the_shared_x_path(groups):
+    from sph3learn import ThirdDerivativeEstimator
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ThirdDerivativeEstimator(h=0.25, degree=5).fit(GAP_X, np.sin(GAP_X))
+    (words,) = [str(w.message) for w in caught]
+    assert "reaches across" in words or "reach across" in words
+    # groups 0 and 1 share x (a stack), the others have their own (stretched) x
+    parts = [
+        pd.DataFrame({"g": g, "t": (t := GAP_X * (1.0 + 0.01 * max(g - 1, 0))), "y": np.sin(t)})
+        for g in range(groups)
+    ]
+    df = pd.concat(parts, ignore_index=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        third_derivative(df.groupby("g")["y"], x="t", h=0.25, degree=5)
+    shown = [str(w.message) for w in caught if issubclass(w.category, Sph3learnWarning)]
+    gaps = [m for m in shown if "gap(s) that the local fits reach across" in m]
+    assert len(gaps) == 1, shown  # one per kind, not one per group
+    if groups == 1:
+        assert gaps[0] == words  # the estimator's exact words
+    else:
+        assert gaps[0].startswith(words[:40]) and f"and {groups - 1} more of {groups}" in gaps[0]
+    assert all(w.filename == __file__ for w in caught)  # pointed at the user's call
+
+
+def test_weight_matrix_checks_queries_and_warns_as_the_estimator():
+    with pytest.warns(Sph3learnWarning, match="gap\\(s\\) that the local fits reach across"):
+        W = weight_matrix(GAP_X, np.array([0.5, 1.5]), h=0.25, degree=5)
+    assert W.shape == (2, len(GAP_X))
+    with pytest.raises(ValueError, match="outside|range"):
+        quiet(weight_matrix, GAP_X, np.array([3.0]), h=0.25, degree=5)
