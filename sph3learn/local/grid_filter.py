@@ -271,7 +271,9 @@ class GridFilter:
         return sparse.csr_array((rows.ravel(), cols.ravel(), indptr), shape=(len(left), n))
 
 
-def grid_filter(x: FloatArray, h: float, fit: FitSettings) -> GridFilter | None:
+def grid_filter(
+    x: FloatArray, h: float, fit: FitSettings, span: float | None = None
+) -> GridFilter | None:
     """The :class:`GridFilter` of a uniform grid at one ``h``, or ``None`` where none serves.
 
     ``None`` when the fit weighs counts or thins, no node has its window inside
@@ -289,6 +291,9 @@ def grid_filter(x: FloatArray, h: float, fit: FitSettings) -> GridFilter | None:
         Half-width (support ``TAPER h``).
     fit : FitSettings
         Settings of the fit.
+    span : float, optional
+        The extent ``h`` is capped by (half of it), default ``x``'s own: a
+        partition of the data passes the whole data's.
 
     Returns
     -------
@@ -307,7 +312,8 @@ def grid_filter(x: FloatArray, h: float, fit: FitSettings) -> GridFilter | None:
     if n < 3 or fit.counts is not None or fit.max_neighbours is not None:
         return None
     dx = (x[-1] - x[0]) / (n - 1)
-    support = TAPER * min(h, 0.5 * float(x[-1] - x[0])) / dx
+    h = min(h, 0.5 * float(x[-1] - x[0] if span is None else span))
+    support = TAPER * h / dx
     reach = int(np.floor(support * (1 + 1e-12)))
     edge = abs(support - round(support)) <= 1e-9 * max(support, 1.0)
     first, last = reach + 1, n - 2 - reach

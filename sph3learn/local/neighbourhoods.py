@@ -10,6 +10,7 @@ sorted particles is the fast special case (``searchsorted``, no tree).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol
@@ -21,7 +22,7 @@ from scipy.spatial import cKDTree
 from .estimate import FitSettings, LocalEstimate
 from .knn import Store, ball_fits, corrected_nd, knn_fits
 from .profile import HProfile
-from .window1d import corrected_1d, corrected_weights_1d
+from .window1d import WindowWeights, corrected_1d, corrected_weights_1d
 from .windows import TAPER
 
 FloatArray = NDArray[np.float64]
@@ -161,6 +162,34 @@ class SortedWindows:
 
     def fit_weights(self, points: FloatArray, orders: IntArray, columns: int, store: Store) -> None:
         """:meth:`Neighbourhood.fit_weights` for this neighbourhood."""
+        for rows, ww in self._weight_chunks(points, orders, columns):
+            store(rows, ww.index, ww.weights)
+
+    def estimate_by_weights(
+        self, f: FloatArray, queries: FloatArray, orders: IntArray, need_norm: bool
+    ) -> LocalEstimate:
+        """:meth:`estimate` from the explicit weights of :meth:`fit_weights`.
+
+        The numbers :func:`~sph3learn.local.anchored.direct_weights` gives as a
+        map (the same chunks for one order and one column), where the moment
+        path of :meth:`estimate` rounds differently (one-sided windows at a high
+        degree: up to ``eps sum |w_j||f_j|`` apart).
+        """
+        Q, T, k = len(queries), len(orders), f.shape[1]
+        values = np.empty((Q, T, k))
+        norm = np.empty((Q, T)) if need_norm else None
+        reach = np.empty(Q)
+        for rows, ww in self._weight_chunks(queries, orders, k):
+            values[rows] = np.einsum("qmt,qmk->qtk", ww.weights, f[ww.index])
+            if norm is not None:
+                norm[rows] = np.sqrt(np.sum(ww.weights**2, axis=1))
+            reach[rows] = ww.h
+        return LocalEstimate(values, norm, reach=reach)
+
+    def _weight_chunks(
+        self, points: FloatArray, orders: IntArray, columns: int
+    ) -> Iterator[tuple[IntArray, WindowWeights]]:
+        """The fits at ``points`` in chunks bounded by ``fit.block``: ``(rows, weights)``."""
         if not len(points):  # a chunk of queries may need no anchor of its own
             return
         x, p = self.x, points[:, 0]
@@ -177,7 +206,7 @@ class SortedWindows:
             hr = h if np.ndim(h) == 0 else h[rows]
             ww = corrected_weights_1d(x, p[rows], hr, self.fit, orders_1d)
             self.check_reach(p[rows], np.asarray(ww.h, dtype=np.float64))
-            store(rows, ww.index, ww.weights)
+            yield rows, ww
 
     def check_reach(self, points: FloatArray, reach: FloatArray) -> None:
         """Called with every fit's points and the half-widths it used (after widening);

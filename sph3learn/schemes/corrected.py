@@ -325,7 +325,8 @@ class CorrectedScheme:
             return None
         if None not in self._filters:
             fit = FitSettings(self.degree, self.window)
-            self._filters[None] = grid_filter(self.particles.x1, self.h, fit)
+            span = self.neighbourhood().span  # h is capped at half the whole data's span
+            self._filters[None] = grid_filter(self.particles.x1, self.h, fit, span)
         return self._filters[None]
 
     def _grid_paths(
@@ -357,8 +358,9 @@ class CorrectedScheme:
             if len(cell_rows):
                 est = filt.blend(f, x, queries[cell_rows, 0], left, alpha, need_norm)
                 parts.append((cell_rows, est))
-        if len(rest) or not parts:
-            parts.append((rest, nb.estimate(f, queries[rest], orders, need_norm)))
+        if len(rest) or not parts:  # explicit weights: the numbers weights() gives
+            assert isinstance(nb, SortedWindows)
+            parts.append((rest, nb.estimate_by_weights(f, queries[rest], orders, need_norm)))
         if len(parts) == 1 and len(parts[0][0]) == len(queries):
             est = parts[0][1]
             return Estimate(est.values, est.weight_norm if need_norm else None, reach=est.reach)
