@@ -153,7 +153,7 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("third_derivative", "n_jobs = 0 (fixed h, degree)", "third_derivative(pd.Series(y, index=x), n_jobs=0, h=0.3, degree=4)", "ValueError", r"n_jobs must be None or a non-zero integer, got 0"),  # noqa: E501
     ("third_derivative", "derivative (1, 2) (fixed h, degree)", "third_derivative(pd.Series(y, index=x), derivative=(1, 2), h=0.3, degree=4)", "ValueError", r"derivative=\(1, 2\): 1-D data have only d3/dx3"),  # noqa: E501
     ("third_derivative", "rtol a string", "third_derivative(pd.Series(y, index=x), rtol='a')", "TypeError", r"rtol must be a number, got str 'a'"),  # noqa: E501
-    ("third_derivative", "too few rows", "third_derivative(pd.Series(y[:3], index=x[:3]), h=0.3, degree=4)", "ValueError", r"too few particles: a degree-4 corrected fit needs at least 5 distinct x values, got 3"),  # noqa: E501
+    ("third_derivative", "too few rows", "third_derivative(pd.Series(y[:3], index=x[:3]), h=0.3, degree=4)", "ValueError", r"too few particles: a third derivative needs at least 4 distinct x values; got 3"),  # noqa: E501
     ("third_derivative", "unknown estimator keyword", "third_derivative(pd.Series(y, index=x), hh=1)", "TypeError", r"unexpected keyword argument 'hh'"),  # noqa: E501
     ("transformer", "X 1-D", "T().fit(y)", "ValueError", r"Expected 2D array, got 1D array"),  # noqa: E501
     ("transformer", "fewer than 4 columns", "T().fit(np.zeros((2, 3)))", "ValueError", r"too few features: a third derivative needs at least 4 .* got n_features = 3"),  # noqa: E501
@@ -185,7 +185,7 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("CLI", "non-numeric, non-date x column", "cli('good.csv', '--x', 's', '--y', 'f')", "exit 1", r"column 's' has a non-numeric value 'a' at row 0"),  # noqa: E501
     ("CLI", "output column exists", "cli('good.csv', '--x', 't', '--y', 'f', '--suffix', '')", "exit 1", r"output column 'f' already exists; choose another --suffix"),  # noqa: E501
     ("CLI", "NaN in y", "cli('nan.csv', '--x', 't')", "exit 1", r"column 'f' contains NaN \(first at row 10\)"),  # noqa: E501
-    ("CLI", "too few rows", "cli('few.csv', '--x', 't', '--h', '0.3', '--degree', '4')", "exit 1", r"too few particles: a degree-4 corrected fit needs at least 5"),  # noqa: E501
+    ("CLI", "too few rows", "cli('few.csv', '--x', 't', '--h', '0.3', '--degree', '4')", "exit 1", r"too few particles: a third derivative needs at least 4 distinct x values"),  # noqa: E501
     ("CLI", "bad --h", "cli('good.csv', '--x', 't', '--h', '-1')", "exit 2", r"argument --h: h must be a positive finite number"),  # noqa: E501
     ("CLI", "bad --degree", "cli('good.csv', '--x', 't', '--degree', '2')", "exit 2", r"argument --degree: degree must be between 3 and 15 for a third derivative, got 2"),  # noqa: E501
     ("CLI", "--degree not an integer", "cli('good.csv', '--x', 't', '--degree', '4.5')", "exit 2", r"argument --degree: degree: cannot read '4.5'"),  # noqa: E501
