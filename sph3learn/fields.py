@@ -1,19 +1,30 @@
-"""Derivatives of gridded N-D fields along one axis: every line one column of one fit.
+"""Derivatives of gridded N-D fields along one axis: every line one column of one model.
 
 A field ``values`` of any shape is sampled on a grid; along ``axis`` it holds
 ``m = values.size / n`` lines of ``n`` samples at the shared coordinates
 ``x_1 < ... < x_n``.  :func:`derivative` moves ``axis`` to the front, reshapes
-the field to an ``(n, m)`` matrix whose columns are the lines, and fits ONE
-:class:`~sph3learn.estimator.ThirdDerivativeEstimator` to it:
+the field to an ``(n, m)`` matrix whose columns are the lines, and obtains ONE
+fitted model (:mod:`sph3learn.schemes.model`), with the estimator's checks and
+warnings:
 
-* at a fixed ``h`` and degree every line shares one set of weights
-  ``w_ij`` (on a uniform grid the interior rows are one stencil, applied to all
-  lines by one correlation), so ``d^r f / dx^r (x_i) = sum_j w_ij^(r) f_j`` costs
-  what a finite-difference stencil costs;
+* at a fixed ``h`` and degree every line shares one set of weights ``w_ij``:
+  the model of the positions alone
+  (:func:`~sph3learn.schemes.model.shared_model`, memoised), whose
+  :meth:`~sph3learn.schemes.model.Model.operator` is one sparse map per order,
+  built once per grid and setting and applied to all lines, so
+  ``d^r f / dx^r (x_i) = sum_j w_ij^(r) f_j`` costs what a finite-difference
+  stencil costs.  Above :data:`~sph3learn.local.window1d.THIN_MIN_PARTICLES`
+  nodes exact lines may be thinned, which the samples decide: there the model
+  is fitted on the lines and evaluated;
 * with ``h="auto"`` every line gets its own automatic choice (noise level,
   ``h(x)`` and degree per column, :mod:`sph3learn.schemes.columns`), and lines
   that choose alike share one fitted scheme and so one set of weights.  It is
   one fit with ``m`` columns, never ``m`` fits.
+
+Each order is evaluated on its own, as ``predict`` evaluates the third
+derivative, so an order's numbers do not depend on the other orders asked
+for.  With every line fitted (a fixed setting, or ``sample_lines=None``) they
+are ``ThirdDerivativeEstimator(...).fit(x, lines)``'s at every node.
 
 Mixed partials.  On a tensor-product grid (``values[i, j] = f(x_i, y_j)``) the
 estimate along x is a linear operator ``D_x`` acting on each line, and along y
@@ -71,14 +82,17 @@ class FieldDerivative:
     flagged : ndarray of bool
         Estimates flagged by :func:`end_flags` with ``k = flag_ends``
         (all False without ``flag_ends``).
-    scheme : CorrectedScheme or DegreeBlend or ColumnGroups
-        The fitted scheme (:mod:`sph3learn.schemes`); its columns are the
-        lines in C order of the other axes (with ``h="auto"`` and sampling:
-        the sampled lines).
+    scheme : Scheme
+        The fitted scheme (:mod:`sph3learn.schemes`) on the field's samples; its
+        columns are the lines in C order of the other axes (with ``h="auto"``
+        and sampling: the sampled lines).
     estimator : ThirdDerivativeEstimator or None
         With ``h="auto"``: the fitted estimator (``h_``, ``degree_``,
         ``end_zone_`` per fitted column); ``None`` for a fixed ``h`` or with
-        ``quiet=True``, fitted without the estimator's diagnostics.
+        ``quiet=True``.
+    model : Model or None
+        The fitted model (:mod:`sph3learn.schemes.model`); at a fixed setting
+        the model of the positions alone, shared by every field on the grid.
     """
 
     values: FloatArray
@@ -86,6 +100,14 @@ class FieldDerivative:
     flagged: BoolArray
     scheme: Any
     estimator: Any
+    model: Any = None
+
+    def report(self) -> dict[str, Any]:
+        """The model's :meth:`~sph3learn.schemes.model.Model.report`, with the noise
+        level of the fitted lines (``noise_std`` per column of :attr:`scheme`)."""
+        if self.model is None:
+            raise ValueError("no model: this result was built without one")
+        return {**self.model.report(), "noise_std": self.scheme.noise_std().copy()}
 
 
 def coordinates(x: ArrayLike | float | None, n: int) -> tuple[FloatArray, bool]:
@@ -203,7 +225,7 @@ def derivative(
 ) -> FloatArray | FieldDerivative:
     """f''' (or f, f', f'') along one axis of a gridded array of any shape.
 
-    Every line along ``axis`` is a column of one multi-column fit of the
+    Every line along ``axis`` is a column of one fitted model of the
     corrected scheme (see the module docstring): the local polynomial of
     degree ``p`` fitted by weighted least squares in a window of half-width
     ``h`` around each node gives ``d^r f/dx^r`` as ``sum_j w_ij^(r) f_j`` with
@@ -221,8 +243,8 @@ def derivative(
         ``None``: unit spacing; a number: the spacing; a vector: the
         coordinates (uniform or not, increasing or decreasing).
     order : int or sequence of int, default=3
-        Derivative order(s), 0 to 3, all from the same local fits.  Several
-        orders stack on a new leading axis.
+        Derivative order(s), 0 to 3, all from the same model (each order
+        evaluated on its own).  Several orders stack on a new leading axis.
     h : float or "auto", default="auto"
         Half-width of the local fits, in the units of ``x``; ``"auto"``: each
         line's own choice (noise level, ``h(x)`` and degree).
@@ -246,12 +268,13 @@ def derivative(
         PDE regression should drop rather than fit.  Only noisy lines flag
         anything (exact lines have zero standard error).
     return_std : bool, default=False
-        Return a :class:`FieldDerivative` (values, std, flags, estimator)
-        instead of the values alone.
+        Return a :class:`FieldDerivative` (values, std, flags, scheme,
+        estimator, model and its report) instead of the values alone.
     quiet : bool, default=False
-        Fit the scheme without the estimator's fit diagnostics and silence its
-        :class:`~sph3learn.exceptions.Sph3learnWarning` (per-line notices such
-        as an under-resolved line, clipped outliers, the ends' zone); the
+        Keep the model's warnings (the estimator's fit-time checks: a fit that
+        reaches across a gap, an under-resolved line, clipped outliers, a
+        widened ``h``) in its report instead of issuing them, and silence the
+        :class:`~sph3learn.exceptions.Sph3learnWarning` of the evaluation; the
         estimates are the same.
     **params
         Other :class:`~sph3learn.estimator.ThirdDerivativeEstimator`
@@ -280,7 +303,32 @@ def derivative(
            [6., 6., 6.],
            [6., 6., 6.]])
     """
-    from .estimator import ThirdDerivativeEstimator
+    return _derivative(
+        values, axis, x, order, h=h, degree=degree, flag_ends=flag_ends, return_std=return_std,
+        sample_lines=sample_lines, quiet=quiet, memo=False, stacklevel=3, **params,
+    )  # fmt: skip
+
+
+def _derivative(
+    values: ArrayLike,
+    axis: int,
+    x: ArrayLike | float | None,
+    order: int | Sequence[int],
+    *,
+    h: float | str,
+    degree: int | str,
+    flag_ends: float | None,
+    return_std: bool,
+    sample_lines: int | None,
+    quiet: bool,
+    memo: bool,
+    stacklevel: int,
+    **params: Any,
+) -> FloatArray | FieldDerivative:
+    """:func:`derivative`; ``memo``: the automatic choice memoised on the data
+    (:func:`~sph3learn.schemes.model.memoised_model`, for faces that ask several orders
+    of one field in several calls); ``stacklevel`` of the model's warnings, from here."""
+    from ._params import check_params
     from .exceptions import Sph3learnWarning
 
     orders, single = _orders(order)
@@ -305,36 +353,39 @@ def derivative(
         )
     if flag_ends is not None and not (np.isfinite(flag_ends) and flag_ends > 1):
         raise ValueError(f"flag_ends must be a number > 1 (k x the median std), got {flag_ends!r}")
+    given = {"h": h, "degree": degree, **params}
+    checked = check_params(given, where="derivative")  # names and values, before any work
     coords, flipped = coordinates(x, n)
     moved = np.moveaxis(arr, axis, 0)
     rest = moved.shape[1:]
     columns = moved.reshape(n, -1)
     if flipped:
         columns = columns[::-1]
-    est = ThirdDerivativeEstimator(h=h, degree=degree, **params)
     m = columns.shape[1]
     sampled = None
     if h == "auto" and sample_lines is not None and m > sample_lines:
         sampled = _sample_grid(rest, int(sample_lines))
+    fitted = columns if sampled is None else columns[:, sampled[0]]
+    need = return_std or flag_ends is not None
+    alphas = [np.array([[o]], dtype=np.intp) for o in orders]
     with warnings.catch_warnings():
         if quiet:
             warnings.simplefilter("ignore", Sph3learnWarning)
-        fitted = columns if sampled is None else columns[:, sampled[0]]
-        if h == "auto" and not quiet:
-            est.fit(coords, fitted)
-            scheme = est.scheme_
-        else:  # the scheme alone, without the estimator's fit diagnostics (warnings)
-            scheme = _fit_fixed(est, coords, fitted)
-            est = None
-    if not _local(scheme):
-        raise ValueError(f"derivative needs scheme='corrected', got {params.get('scheme')!r}")
-    q = coords[:, None]
-    alphas = np.array(orders, dtype=np.intp)[:, None]
-    need = return_std or flag_ends is not None
-    if sampled is None:
-        out, std = _evaluate(scheme, q, alphas, need, coords)
-    else:
-        out, std = _evaluate_sampled(scheme, columns, sampled[1], q, alphas, need, return_std)
+        model, est, shared = _fit_lines(coords, fitted, given, checked, quiet, memo)
+        if not quiet:
+            model.issue_warnings(stacklevel=stacklevel)
+        if not model.is_local_fit:
+            raise ValueError(f"derivative needs scheme='corrected', got {params.get('scheme')!r}")
+        if shared:
+            out, std, scheme = _apply_shared(model, columns, orders, need)
+        elif sampled is None:
+            out, std = _evaluate(model, coords, alphas, need)
+            scheme = model.scheme
+        else:
+            out, std = _evaluate_sampled(
+                model, columns, sampled[1], coords, alphas, need, return_std
+            )
+            scheme = model.scheme
     flagged = np.zeros(out.shape, dtype=bool)
     if flag_ends is not None:
         flagged = end_flags(std, float(flag_ends), axis=0)
@@ -351,45 +402,91 @@ def derivative(
     values_out = back(out)
     if not return_std:
         return values_out
-    return FieldDerivative(values_out, back(std), back(flagged), scheme, est)
+    return FieldDerivative(values_out, back(std), back(flagged), scheme, est, model)
 
 
-def _fit_fixed(est: Any, coords: FloatArray, columns: FloatArray) -> Any:
-    """The scheme of a fixed ``h``: parameters checked as the estimator checks them."""
-    from ._params import check_params
+def _fit_lines(
+    coords: FloatArray,
+    columns: FloatArray,
+    params: dict[str, Any],
+    checked: dict[str, Any],
+    quiet: bool,
+    memo: bool,
+) -> tuple[Any, Any, bool]:
+    """The one model of the lines: ``(model, estimator or None, shared)``.
+
+    ``shared``: the model of the positions alone (a fixed setting whose weights no
+    sample decides), memoised for every field on the grid.  Else the model fitted
+    on the lines, through the estimator (``h="auto"``, to return it), or memoised
+    on the data (``memo``).  Its warnings are collected, not issued.  ``params`` as
+    given, ``checked`` validated.
+    """
+    from .estimator import ThirdDerivativeEstimator
     from .parallel import resolve_n_jobs
-    from .particles import ParticleSet
-    from .schemes import fit_scheme
+    from .schemes.lines import shares_weights
+    from .schemes.model import fit_model, memoised_model, shared_model
 
-    checked = check_params(est.get_params())
-    return fit_scheme(
-        ParticleSet(coords[:, None], columns), checked, resolve_n_jobs(checked["n_jobs"])
-    )
+    if shares_weights(checked, len(coords)):
+        return shared_model(coords, params), None, True
+    if memo:
+        return memoised_model(coords, columns, params), None, False
+    if checked["h"] == "auto" and not quiet:
+        est = ThirdDerivativeEstimator(**params)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the model keeps them: issued by the caller
+            est.fit(coords, columns)
+        return est.model_, est, False
+    n_jobs = resolve_n_jobs(checked["n_jobs"])
+    return fit_model(coords, columns, params, n_jobs=n_jobs), None, False
 
 
-def _local(scheme: Any) -> bool:
-    from .schemes import ColumnGroups, CorrectedScheme, DegreeBlend
+def _apply_shared(
+    model: Any, columns: FloatArray, orders: list[int], need: bool
+) -> tuple[FloatArray, FloatArray, Any]:
+    """Values ``(n, T, m)``, standard errors and the scheme on the lines, by the model's
+    cached weight maps (one per order) applied to every line."""
+    from . import _validation as V
+    from .schemes.lines import noise_at, with_samples
 
-    return isinstance(scheme, (CorrectedScheme, DegreeBlend, ColumnGroups))
+    p = model.particles
+    V.check_scales(np.stack([p.lower, p.upper]), columns, model.params["h"])  # the samples' scale
+    n, m = columns.shape
+    out = np.empty((n, len(orders), m))
+    norm = np.empty((n, len(orders), 1))
+    for t, o in enumerate(orders):
+        W = model.operator(None, (o,))
+        out[:, t] = W.apply(columns)
+        if need:
+            M = W.matrix()
+            norm[:, t, 0] = np.sqrt(np.asarray(M.multiply(M).sum(axis=1)).ravel())
+    scheme = with_samples(model.scheme, columns)  # the setting on the field's samples
+    if not need:
+        return out, np.zeros_like(out), scheme
+    sigma = noise_at(scheme, p.x1, scheme.noise_std())
+    return out, norm * sigma[:, None, :], scheme
 
 
 def _evaluate(
-    scheme: Any, q: FloatArray, alphas: NDArray[np.intp], need: bool, coords: FloatArray
+    model: Any, coords: FloatArray, alphas: list[NDArray[np.intp]], need: bool
 ) -> tuple[FloatArray, FloatArray]:
-    """Values ``(n, T, m)`` and their standard errors (zeros unless ``need``)."""
-    op = _cached_operator(scheme, coords, [int(a) for a in alphas[:, 0]])
-    if op is not None:
-        out, norm = _apply_operator(op, scheme.particles.f, need)
-    else:
-        result = scheme.evaluate(q, alphas, need_norm=need)
-        out, norm = result.values, result.weight_norm
+    """Values ``(n, T, m)`` and their standard errors (zeros unless ``need``), each order
+    evaluated on its own at the nodes, as ``predict`` evaluates."""
+    from .schemes.lines import noise_at
+
+    q = coords[:, None]
+    parts = [model.evaluate(q, alpha, need_norm=need) for alpha in alphas]
+    out = np.concatenate([est.values for est in parts], axis=1)
     if not need:
         return out, np.zeros_like(out)
-    assert norm is not None
-    norm = norm if norm.ndim == 3 else norm[:, :, None]
-    profile = getattr(scheme, "noise_profile", None)
-    sigma = scheme.noise_std()[None, :] if profile is None else profile.at(coords)
+    norm = np.concatenate([_norms(est.weight_norm) for est in parts], axis=1)
+    sigma = noise_at(model.scheme, coords, model.noise_std())
     return out, norm * sigma[:, None, :]
+
+
+def _norms(norm: Any) -> FloatArray:
+    """Weight norms ``(Q, T)`` (shared by the columns) or ``(Q, T, k)`` as ``(Q, T, k or 1)``."""
+    assert norm is not None
+    return norm if norm.ndim == 3 else norm[:, :, None]
 
 
 def _sample_grid(rest: tuple[int, ...], target: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -428,171 +525,49 @@ def _sample_grid(rest: tuple[int, ...], target: int) -> tuple[NDArray[np.intp], 
     return sample.astype(np.intp), nearest.astype(np.intp)
 
 
-def _column_schemes(scheme: Any, k: int) -> list[Any]:
-    """The fitted (sub-)scheme serving each of the ``k`` sampled columns."""
-    from .schemes import ColumnGroups
-
-    if not isinstance(scheme, ColumnGroups):
-        return [scheme] * k
-    out: list[Any] = [None] * k
-    for cols, sub in scheme.groups:
-        for c in cols:
-            out[int(c)] = sub
-    return out
-
-
-def _rebind(scheme: Any, f: FloatArray) -> Any:
-    """``scheme``'s setting (h(x), degree along x) on other samples ``f (n, k)``."""
-    from dataclasses import replace
-
-    from .schemes import DegreeBlend
-
-    if isinstance(scheme, DegreeBlend):
-        parts = [replace(part, particles=part.particles.with_samples(f), noise=None)
-                 for part in scheme.parts]  # fmt: skip
-        return replace(scheme, particles=scheme.particles.with_samples(f), parts=parts)
-    return replace(scheme, particles=scheme.particles.with_samples(f), noise=None)
-
-
 def _evaluate_sampled(
-    scheme: Any,
+    model: Any,
     columns: FloatArray,
     nearest: NDArray[np.intp],
-    q: FloatArray,
-    alphas: NDArray[np.intp],
+    coords: FloatArray,
+    alphas: list[NDArray[np.intp]],
     need: bool,
     scaled: bool = True,
 ) -> tuple[FloatArray, FloatArray]:
     """Every line evaluated with its nearest sampled line's setting, on its own samples.
 
     Lines whose nearest samples share one fitted scheme are evaluated together
-    (one set of weights).  Standard errors use each line's own noise level
-    (:func:`sph3learn.schemes.corrected.estimate_noise`), constant along the line;
-    without ``scaled`` the weight norms alone (all :func:`end_flags` needs).
+    (one set of weights), each order on its own.  Standard errors use each
+    line's own noise level (:func:`sph3learn.schemes.corrected.estimate_noise`),
+    constant along the line; without ``scaled`` the weight norms alone (all
+    :func:`end_flags` needs).
     """
     from .particles import ParticleSet
     from .schemes.corrected import estimate_noise
+    from .schemes.lines import column_schemes, with_samples
 
-    per_sample = _column_schemes(scheme, int(nearest.max()) + 1)
-    owner = np.array([id(s) for s in per_sample])[nearest]
+    scheme = model.scheme
+    per_sample = column_schemes(scheme, int(nearest.max()) + 1)
+    ids = np.array([id(s) for s in per_sample])
+    owner = ids[nearest]
+    q = coords[:, None]
     n, T, m = len(q), len(alphas), columns.shape[1]
     out = np.empty((n, T, m))
     norm = np.empty((n, T, m)) if need else None
     for key in np.unique(owner):
         lines = np.flatnonzero(owner == key)
-        sub = per_sample[int(np.flatnonzero(np.array([id(s) for s in per_sample]) == key)[0])]
-        res = _rebind(sub, columns[:, lines]).evaluate(q, alphas, need_norm=need)
-        out[:, :, lines] = res.values
-        if norm is not None:
-            w = res.weight_norm
-            norm[:, :, lines] = w if w.ndim == 3 else w[:, :, None]
+        sub = with_samples(per_sample[int(np.flatnonzero(ids == key)[0])], columns[:, lines])
+        for t, alpha in enumerate(alphas):
+            res = sub.evaluate(q, alpha, need_norm=need)
+            out[:, t, lines] = res.values[:, 0]
+            if norm is not None:
+                norm[:, t, lines] = _norms(res.weight_norm)[:, 0]
     if norm is None:
         return out, np.zeros_like(out)
     if not scaled:  # flags only: std / median(std) along a line is norm / median(norm)
         return out, norm
     sigma = estimate_noise(ParticleSet(q, columns), scheme.window)
     return out, norm * sigma[None, None, :]
-
-
-def _uniform_operator(
-    scheme: Any, coords: FloatArray, orders: list[int]
-) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray, list[Any]] | None:
-    """One setting on a uniform grid: the interior stencil and the ends' rows, per order.
-
-    At a fixed ``h`` (no ``h(x)``) on a uniform grid every interior node's
-    window holds the same relative positions, so its weights are one stencil
-    ``w_k`` (offsets ``-r..r``); only the nodes whose window meets an end need
-    their own rows.  Both come from the scheme's own weight matrices
-    (:meth:`CorrectedScheme.weights`), at one interior node and at the end
-    nodes, so the result equals :meth:`CorrectedScheme.evaluate` to rounding.
-
-    Returns
-    -------
-    None where it does not apply (``h(x)``, thinning, no grid, few interior
-    nodes); else ``(interior, ends, stencil (T, 2r + 1), end_rows)``, the
-    last T sparse ``(E, n)`` matrices.
-    """
-    from .local.convolve1d import interior_nodes
-    from .schemes import CorrectedScheme
-
-    p = scheme.particles
-    if not isinstance(scheme, CorrectedScheme) or scheme.profile is not None:
-        return None
-    if scheme.max_neighbours is not None or p.counts is not None or p.grid is None:
-        return None
-    if len(p.x1) != len(coords) or not np.array_equal(p.x1, coords):
-        return None  # positions restored or merged: the general path
-    n = len(coords)
-    rows, nodes, reach = interior_nodes(coords, coords, float(scheme.h))
-    if len(rows) < 3 or reach == 0 or not np.array_equal(rows, nodes):
-        return None
-    if not np.array_equal(rows, np.arange(rows[0], rows[-1] + 1)):
-        return None
-    inside = np.zeros(n, dtype=bool)
-    inside[rows] = True
-    ends = np.flatnonzero(~inside)
-    centre = int(rows[len(rows) // 2])
-    probe = coords[np.concatenate([[centre], ends])][:, None]
-    stencil = np.zeros((len(orders), 2 * reach + 1))
-    end_rows = []
-    for t, order in enumerate(orders):
-        W = scheme.weights(probe, np.array([order], dtype=np.intp)).matrix()
-        first = W[[0]].toarray()[0]
-        stencil[t] = first[centre - reach : centre + reach + 1]
-        if np.abs(first).sum() - np.abs(stencil[t]).sum() > 1e-12 * np.abs(first).sum():
-            return None  # the window reaches farther than the grid test said
-        end_rows.append(W[1:])  # sparse: dense BLAS crawls on subnormal samples
-    return rows, ends, stencil, end_rows
-
-
-_OPERATORS: dict[tuple[Any, ...], Any] = {}
-_OPERATOR_CACHE = 8
-
-
-def _cached_operator(scheme: Any, coords: FloatArray, orders: list[int]) -> Any:
-    """:func:`_uniform_operator`, kept for the last few (grid, setting, orders).
-
-    The weights depend on the positions and the setting only, never on the
-    samples, so a second field on the same grid at the same setting reuses them.
-    """
-    from .schemes import CorrectedScheme
-
-    if not isinstance(scheme, CorrectedScheme) or scheme.profile is not None:
-        return None
-    key = (
-        len(coords), float(coords[0]), float(coords[-1]), hash(coords.tobytes()),
-        float(scheme.h), int(scheme.degree), scheme.window, scheme.max_neighbours, tuple(orders),
-    )  # fmt: skip
-    if key not in _OPERATORS:
-        while len(_OPERATORS) >= _OPERATOR_CACHE:
-            _OPERATORS.pop(next(iter(_OPERATORS)))
-        _OPERATORS[key] = _uniform_operator(scheme, coords, orders)
-    return _OPERATORS[key]
-
-
-def _apply_operator(
-    op: tuple[NDArray[np.intp], NDArray[np.intp], FloatArray, list[Any]],
-    columns: FloatArray,
-    need: bool,
-) -> tuple[FloatArray, FloatArray]:
-    """``sum_k w_k f_{i+k}`` at the interior nodes and the end rows at the ends."""
-    from scipy.ndimage import correlate1d
-
-    rows, ends, stencil, end_rows = op
-    n, m = columns.shape
-    T = stencil.shape[0]
-    out = np.empty((n, T, m))
-    lo, hi = int(rows[0]), int(rows[-1]) + 1  # the interior nodes are contiguous
-    for t in range(T):
-        # correlate1d: sum_k w_k f[i + k - r], the stencil's offsets -r..r
-        out[lo:hi, t] = correlate1d(columns, stencil[t], axis=0, mode="nearest")[lo:hi]
-        out[ends, t] = end_rows[t] @ columns
-    if not need:
-        return out, np.zeros((n, T, 1))
-    norm = np.empty((n, T, 1))
-    norm[rows, :, 0] = np.sqrt(np.sum(stencil**2, axis=1))[None, :]
-    norm[ends, :, 0] = np.stack([np.sqrt((e.multiply(e)).sum(axis=1)) for e in end_rows], 1)
-    return out, norm
 
 
 field_derivative = derivative

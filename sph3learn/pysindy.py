@@ -10,8 +10,12 @@ both places PySINDy differentiates:
   ``differentiation_method(d=order, axis=axis, **diff_kwargs)`` for every
   derivative term: ``PDELibrary(..., differentiation_method=SPHDerivative,
   diff_kwargs={...})``.  The orders d = 1, 2, 3 along one axis come from the
-  same local fits (:func:`sph3learn.fields.derivative`); the last field's fit
-  is cached, so the library's three calls cost one fit.
+  same fitted model (:func:`sph3learn.fields.derivative`): at a fixed setting
+  the model of the grid, with one cached weight map per order; with
+  ``h="auto"`` the model of the field, memoised on its bytes
+  (:func:`sph3learn.schemes.model.memoised_model`), so the library's three
+  calls cost one fit.  Each call evaluates its own order only, so ``d``'s
+  numbers are those of ``fields.derivative(..., order=d)``.
 
 Two silent bugs of PySINDy 2.1.0 this avoids: ``SINDyDerivative`` inside
 ``PDELibrary`` ignores the order ``d`` (its ``u_xxx`` is the first
@@ -51,29 +55,23 @@ order=(1, 2, 3))`` gives u_x, u_xx, u_xxx from one fit, and
 
 from __future__ import annotations
 
-import hashlib
 from typing import Any
 
 import numpy as np
 from pysindy.differentiation import BaseDifferentiation
 
-from sph3learn.fields import derivative as _field_derivative
+from sph3learn.fields import _derivative
+from sph3learn.schemes.model import clear_models
 
 __all__ = ["SPHDerivative", "clear_cache", "drop_nan_rows"]
 
 _ORDERS = (0, 1, 2, 3)
-_CACHE: dict[tuple[Any, ...], np.ndarray] = {}
-_CACHE_SIZE = 4
 
 
 def clear_cache() -> None:
-    """Forget the cached fits (:class:`SPHDerivative` keeps the last few fields)."""
-    _CACHE.clear()
-
-
-def _fingerprint(a: np.ndarray) -> tuple[Any, ...]:
-    data = np.ascontiguousarray(a)
-    return (data.shape, data.dtype.str, hashlib.blake2b(data.tobytes(), digest_size=16).digest())
+    """Forget the memoised fitted models (:func:`sph3learn.schemes.model.clear_models`):
+    the next call fits again."""
+    clear_models()
 
 
 class SPHDerivative(BaseDifferentiation):
@@ -137,29 +135,14 @@ class SPHDerivative(BaseDifferentiation):
         self.window = window
         self.save_smooth = save_smooth
 
-    def _all_orders(self, x: np.ndarray, t: Any) -> np.ndarray:
-        """f, f', f'', f''' along ``axis`` (leading axis of 4), from one fit (cached)."""
-        axis = self.axis % x.ndim if -x.ndim <= self.axis < x.ndim else self.axis
-        n = x.shape[axis] if isinstance(axis, int) and 0 <= axis < x.ndim else 0
-        coords: Any
-        if np.ndim(t) == 0:
-            coords = float(t)
-        else:
-            coords = np.asarray(t, dtype=np.float64).reshape(-1)
-        params = (self.h, self.degree, self.flag_ends, self.sample_lines, self.window)
-        tkey = coords if np.ndim(coords) == 0 else _fingerprint(coords)
-        key = (_fingerprint(x), axis, n, tkey, params)
-        if key in _CACHE:
-            return _CACHE[key]
-        out = _field_derivative(
-            x, axis=self.axis, x=coords, order=_ORDERS, h=self.h, degree=self.degree,
-            flag_ends=self.flag_ends, sample_lines=self.sample_lines, window=self.window,
-            quiet=True,
+    def _orders(self, x: np.ndarray, t: Any, orders: tuple[int, ...]) -> np.ndarray:
+        """The derivatives ``orders`` along ``axis`` (leading axis), from the one model."""
+        coords: Any = float(t) if np.ndim(t) == 0 else np.asarray(t, dtype=np.float64).ravel()
+        return _derivative(
+            x, self.axis, coords, orders, h=self.h, degree=self.degree,
+            flag_ends=self.flag_ends, return_std=False, sample_lines=self.sample_lines,
+            quiet=True, memo=True, stacklevel=2, window=self.window,
         )  # fmt: skip
-        while len(_CACHE) >= _CACHE_SIZE:
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = out
-        return out
 
     def _differentiate(self, x: Any, t: Any = 1) -> np.ndarray:
         """The ``d``-th derivative of ``x`` along ``axis``.
@@ -182,9 +165,12 @@ class SPHDerivative(BaseDifferentiation):
         arr = np.asarray(x, dtype=np.float64)
         if np.ndim(t) == 0 and not float(t) > 0:
             raise ValueError(f"t must be a positive spacing or the coordinates, got {t!r}")
-        allorders = self._all_orders(arr, t)
-        self.smoothed_x_ = allorders[0] if self.save_smooth else arr
-        return allorders[self.d].copy()
+        if not self.save_smooth:
+            self.smoothed_x_ = arr
+            return self._orders(arr, t, (self.d,))[0]
+        out = self._orders(arr, t, (0, self.d))
+        self.smoothed_x_ = out[0]
+        return out[1]
 
 
 def drop_nan_rows(optimizer: Any) -> Any:

@@ -5,12 +5,16 @@ registered when this module is imported) returns a ``DataArray`` with the same
 dims (in the same order), coords and name, and the attrs carried over with the
 ``units`` divided by the coordinate's units cubed.  The work is
 :func:`sph3learn.fields.derivative` along ``dim`` through ``xr.apply_ufunc``:
-every line along ``dim`` is a column of one fit.
+every line along ``dim`` is a column of one fitted model
+(:mod:`sph3learn.schemes.model`), with the estimator's numbers, checks and
+warnings (a fit that reaches across a gap warns in the estimator's words;
+``quiet=True`` silences them).
 
 Dask-backed arrays go through ``xr.apply_ufunc(..., dask="parallelized")``:
 ``dim`` is a core dimension and must be a single chunk (rechunk with
 ``da.chunk({dim: -1})``); every chunk of the other dimensions is one fit of
-its own lines, computed lazily.
+its own lines, computed lazily (at a fixed setting every chunk applies the
+weight maps of the one model of the coordinate, fitted once per process).
 
 Needs the optional ``xarray`` extra (``pip install "sph3learn[xarray]"``).
 This module is named ``sph3learn.xarray``; with absolute imports its own

@@ -8,6 +8,7 @@ import pytest
 from sph3learn import ThirdDerivativeEstimator
 from sph3learn.exceptions import Sph3learnWarning
 from sph3learn.fields import _sample_grid, coordinates, derivative, end_flags
+from sph3learn.schemes import model as model_module
 
 
 def cubic_field(x, shape_before=(3,), shape_after=(2,)):
@@ -34,7 +35,7 @@ def test_exact_on_cubics_along_a_middle_axis_with_nonuniform_x(h):
     np.testing.assert_allclose(d[3], np.broadcast_to(6 * A, f.shape), atol=1e-7 * scale)
 
 
-def test_uniform_grid_stencil_path_equals_the_estimator_column_by_column():
+def test_fixed_setting_shared_weights_equal_the_estimator_column_by_column():
     x = np.linspace(0.0, 3.0, 120)
     rng = np.random.default_rng(2)
     field = np.sin(np.outer(rng.uniform(1, 3, 7), x)) + 1e-3 * rng.standard_normal((7, 120))
@@ -55,8 +56,8 @@ def test_auto_every_line_equals_the_multicolumn_estimator():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", Sph3learnWarning)
         got = derivative(noisy.T, axis=0, x=x, sample_lines=None)
-        est = ThirdDerivativeEstimator().fit(x, noisy.T)
-    np.testing.assert_allclose(got, est.predict(x), rtol=1e-12, atol=1e-12)
+        ref = ThirdDerivativeEstimator().fit(x, noisy.T).predict(x)
+    np.testing.assert_array_equal(got, ref)  # one model, evaluated as predict evaluates
     assert got.shape == (150, 3)
 
 
@@ -186,3 +187,81 @@ def test_sampled_lines_on_a_product_lattice_of_two_other_axes():
     truth = -4 * s * (2 * s**2 - 3) * np.exp(-(s**2))
     err = np.abs(out - truth)[:, 20:130].mean() / np.abs(truth).mean()
     assert err < 0.1, err
+
+
+def test_an_order_does_not_depend_on_the_others_asked_for():
+    # defaults on exact data (degree 8, a small h): several orders evaluated together
+    # differ from one alone by up to 1e-8 of scale; each is evaluated on its own
+    x = np.sort(np.random.default_rng(8).uniform(0.0, 2.0, 300))
+    lines = np.stack([np.sin(3 * x), np.cos(2 * x)], axis=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        together = derivative(lines, axis=0, x=x, order=(0, 1, 2, 3), sample_lines=None)
+        for o in range(4):
+            np.testing.assert_array_equal(
+                together[o], derivative(lines, axis=0, x=x, order=o, sample_lines=None)
+            )
+        ref = ThirdDerivativeEstimator().fit(x, lines).predict(x)
+    np.testing.assert_array_equal(together[3], ref)
+
+
+GAP_X = np.r_[np.arange(201) * 0.005, 1.3 + np.arange(201) * 0.005]  # a gap of 60 spacings
+
+
+def _sph3_messages(caught):
+    return [str(w.message) for w in caught if issubclass(w.category, Sph3learnWarning)]
+
+
+@pytest.mark.parametrize("h", [0.25, "auto"])
+def test_the_model_warnings_are_the_estimators_and_quiet_keeps_them_in_the_report(h):
+    y = np.sin(3 * GAP_X)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ThirdDerivativeEstimator(h=h, degree=5).fit(GAP_X, y)
+    expected = _sph3_messages(caught)
+    assert any("reach across" in m for m in expected) or h == "auto"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = derivative(y, x=GAP_X, h=h, degree=5, return_std=True, sample_lines=None)
+    assert _sph3_messages(caught) == expected
+    assert all(w.filename == __file__ for w in caught)  # issued at the caller's line
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        quiet = derivative(y, x=GAP_X, h=h, degree=5, return_std=True, quiet=True)
+    assert not _sph3_messages(caught)
+    assert quiet.report()["warnings"] == expected
+    np.testing.assert_array_equal(quiet.values, out.values)
+
+
+def test_fields_on_one_grid_share_one_model_and_its_weight_maps(monkeypatch):
+    x = np.linspace(0.0, 1.0, 101)
+    calls = []
+    fit = model_module.fit_model
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return fit(*args, **kwargs)
+
+    monkeypatch.setattr(model_module, "fit_model", counting)
+    model_module.clear_models()
+    rng = np.random.default_rng(9)
+    first = derivative(rng.normal(size=(3, 101)), axis=1, x=x, h=0.1, degree=5, return_std=True)
+    second = derivative(rng.normal(size=(101, 4)), axis=0, x=x, h=0.1, degree=5, return_std=True)
+    assert len(calls) == 1 and first.model is second.model
+    assert first.model.report()["linear"] is None
+    # the report: the model's setting, the fitted lines' noise
+    assert first.report()["h"] == 0.1 and first.report()["noise_std"].shape == (3,)
+
+
+def test_beyond_the_thinning_threshold_the_model_is_fitted_on_the_lines():
+    # exact lines of more than THIN_MIN_PARTICLES nodes are thinned, which the samples
+    # decide: fields fits them as the estimator does and gives its numbers
+    from sph3learn.local.window1d import THIN_MIN_PARTICLES
+
+    x = np.linspace(0.0, 1.0, THIN_MIN_PARTICLES + 5001)
+    y = np.sin(2 * np.pi * x)
+    h = 20 * (x[1] - x[0])
+    out = derivative(y, x=x, h=h, degree=5, return_std=True)
+    assert out.model.report()["linear"] is not None  # thinned
+    ref = ThirdDerivativeEstimator(h=h, degree=5).fit(x, y).predict(x)
+    np.testing.assert_array_equal(out.values, ref)

@@ -9,7 +9,8 @@ import pytest
 
 ps = pytest.importorskip("pysindy")
 from sph3learn.fields import derivative  # noqa: E402
-from sph3learn.pysindy import _CACHE, SPHDerivative, clear_cache, drop_nan_rows  # noqa: E402
+from sph3learn.pysindy import SPHDerivative, clear_cache, drop_nan_rows  # noqa: E402
+from sph3learn.schemes import model as model_module  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "kdv_pysindy.py"
 
@@ -36,7 +37,20 @@ def test_is_a_pysindy_differentiation_method_for_an_ode():
     np.testing.assert_allclose(model.coefficients(), [[0, 0, 1], [0, -1, 0]], atol=1e-6)
 
 
-def test_pde_library_gets_the_right_orders_from_one_fit():
+def _count_fits(monkeypatch):
+    calls = []
+    fit = model_module.fit_model
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return fit(*args, **kwargs)
+
+    monkeypatch.setattr(model_module, "fit_model", counting)
+    return calls
+
+
+def test_pde_library_gets_the_right_orders_from_one_fit(monkeypatch):
+    calls = _count_fits(monkeypatch)
     x = np.linspace(-1.0, 1.0, 60)
     t = np.linspace(0.0, 1.0, 8)
     X, T = np.meshgrid(x, t, indexing="ij")
@@ -53,7 +67,22 @@ def test_pde_library_gets_the_right_orders_from_one_fit():
     np.testing.assert_allclose(theta[..., 1], (1 + T) * (3 * X**2 - 2), atol=1e-9)
     np.testing.assert_allclose(theta[..., 2], (1 + T) * 6 * X, atol=1e-9)
     np.testing.assert_allclose(theta[..., 3], (1 + T) * 6.0, atol=1e-8)
-    assert len(_CACHE) == 1  # d = 1, 2, 3 along x: one fit
+    assert len(calls) == 1  # d = 1, 2, 3 along x: one model (of the grid)
+
+
+@pytest.mark.parametrize("params", [{"h": 0.3, "degree": 5}, {"sample_lines": None}])
+def test_each_order_equals_fields_and_the_model_is_fitted_once(monkeypatch, params):
+    rng = np.random.default_rng(1)
+    x = np.linspace(-1.0, 1.0, 80)
+    u = np.sin(3 * x)[:, None] * np.linspace(1, 2, 5)[None, :] + 1e-3 * rng.normal(size=(80, 5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = derivative(u, axis=0, x=x, order=(1, 2, 3), **params)
+    clear_cache()
+    calls = _count_fits(monkeypatch)
+    for d in (1, 2, 3):
+        np.testing.assert_array_equal(SPHDerivative(d=d, axis=0, **params)(u, x), ref[d - 1])
+    assert len(calls) == 1  # three calls, one model (of the grid, or memoised on the field)
 
 
 @pytest.mark.skipif(ps.__version__ != "2.1.0", reason="documents a PySINDy 2.1.0 bug")

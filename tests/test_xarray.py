@@ -1,10 +1,14 @@
 """sph3learn.xarray: DataArray in, the same DataArray out (coords, dims, name, attrs)."""
 
+import warnings
+
 import numpy as np
 import pytest
 
 xr = pytest.importorskip("xarray")
 import sph3learn.xarray as sx  # noqa: E402  (registers the da.sph3 accessor)
+from sph3learn import ThirdDerivativeEstimator  # noqa: E402
+from sph3learn.exceptions import Sph3learnWarning  # noqa: E402
 from sph3learn.fields import derivative  # noqa: E402
 
 
@@ -91,3 +95,23 @@ def test_bad_input():
         sx.third_derivative(da.assign_coords(x=[str(v) for v in da.x.values]), "x")
     with pytest.raises(ValueError, match="DataArray"):
         sx.third_derivative(da.values, "x")
+
+
+@pytest.mark.parametrize("params", [{"h": 0.25, "degree": 5}, {}])
+def test_a_line_equals_the_estimator_and_warns_with_its_words(params):
+    x = np.r_[np.arange(201) * 0.005, 1.3 + np.arange(201) * 0.005]  # a gap of 60 spacings
+    y = np.sin(3 * x)
+    da = xr.DataArray(y, dims="x", coords={"x": x})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ref = ThirdDerivativeEstimator(**params).fit(x, y).predict(x)
+    expected = [str(w.message) for w in caught if issubclass(w.category, Sph3learnWarning)]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = da.sph3.third_derivative("x", sample_lines=None, **params)
+    shown = [str(w.message) for w in caught if issubclass(w.category, Sph3learnWarning)]
+    assert set(shown) <= set(expected) and (shown or not expected)
+    if "h" in params:
+        assert any("reach across" in m for m in shown)
+    # the fixed setting's weight map and predict sum in different orders: rounding apart
+    np.testing.assert_allclose(out.values, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
