@@ -469,16 +469,16 @@ def _apply_shared(
 def _evaluate(
     model: Any, coords: FloatArray, alphas: list[NDArray[np.intp]], need: bool
 ) -> tuple[FloatArray, FloatArray]:
-    """Values ``(n, T, m)`` and their standard errors (zeros unless ``need``), each order
-    evaluated on its own at the nodes, as ``predict`` evaluates."""
+    """Values ``(n, T, m)`` and their standard errors (zeros unless ``need``) of every order,
+    from one evaluation at the nodes (each order equals ``predict``'s to rounding)."""
     from .schemes.lines import noise_at
 
     q = coords[:, None]
-    parts = [model.evaluate(q, alpha, need_norm=need) for alpha in alphas]
-    out = np.concatenate([est.values for est in parts], axis=1)
+    est = model.evaluate(q, np.concatenate(alphas), need_norm=need)
+    out = est.values
     if not need:
         return out, np.zeros_like(out)
-    norm = np.concatenate([_norms(est.weight_norm) for est in parts], axis=1)
+    norm = _norms(est.weight_norm)
     sigma = noise_at(model.scheme, coords, model.noise_std())
     return out, norm * sigma[:, None, :]
 
@@ -537,7 +537,7 @@ def _evaluate_sampled(
     """Every line evaluated with its nearest sampled line's setting, on its own samples.
 
     Lines whose nearest samples share one fitted scheme are evaluated together
-    (one set of weights), each order on its own.  Standard errors use each
+    (one set of weights), every order in one evaluation.  Standard errors use each
     line's own noise level (:func:`sph3learn.schemes.corrected.estimate_noise`),
     constant along the line; without ``scaled`` the weight norms alone (all
     :func:`end_flags` needs).
@@ -557,11 +557,10 @@ def _evaluate_sampled(
     for key in np.unique(owner):
         lines = np.flatnonzero(owner == key)
         sub = with_samples(per_sample[int(np.flatnonzero(ids == key)[0])], columns[:, lines])
-        for t, alpha in enumerate(alphas):
-            res = sub.evaluate(q, alpha, need_norm=need)
-            out[:, t, lines] = res.values[:, 0]
-            if norm is not None:
-                norm[:, t, lines] = _norms(res.weight_norm)[:, 0]
+        res = sub.evaluate(q, np.concatenate(alphas), need_norm=need)
+        out[:, :, lines] = res.values
+        if norm is not None:
+            norm[:, :, lines] = _norms(res.weight_norm)
     if norm is None:
         return out, np.zeros_like(out)
     if not scaled:  # flags only: std / median(std) along a line is norm / median(norm)

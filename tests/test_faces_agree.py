@@ -402,13 +402,10 @@ GAP_FACES: dict[str, Callable[[Any], Any]] = {
     "dask-sorted": _gap_dask_sorted,
     "dask-grid": _gap_dask_grid,
 }
-GAP_KNOWN = {  # measured on the committed code when this test was written (75546d7, c9df6f0)
-    "series": "the fast path (fixed h, shared weights) runs no gap check: silent",
-    "groupby": "the fast path (fixed h, shared weights) runs no gap check: silent",
-    "fields": "fields' fixed-h path fits the scheme without the estimator's checks: silent",
-    "xarray": "fields' fixed-h path fits the scheme without the estimator's checks: silent",
-    "cli": "the CLI takes the pandas fast path, which runs no gap check: no warning line",
-}
+GAP_KNOWN: dict[str, str] = {}
+"""Faces that miss the gap warning, with why: none since the faces fit through the model
+(before: the Series and groupby fast path, fields and xarray at a fixed h, and the CLI were
+silent, measured at 75546d7 and c9df6f0)."""
 
 
 @pytest.mark.parametrize(

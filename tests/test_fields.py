@@ -189,20 +189,29 @@ def test_sampled_lines_on_a_product_lattice_of_two_other_axes():
     assert err < 0.1, err
 
 
-def test_an_order_does_not_depend_on_the_others_asked_for():
-    # defaults on exact data (degree 8, a small h): several orders evaluated together
-    # differ from one alone by up to 1e-8 of scale; each is evaluated on its own
+def test_an_order_does_not_depend_on_the_others_beyond_rounding():
+    """Several orders come from one evaluation; each equals it alone to its rounding.
+
+    The defaults on exact data (degree 8, a small h) make the rounding large:
+    the orders are solved and summed together, another order of the same sums
+    (measured at df2ae5e: orders 0-2 identical, order 3 2.6e-15 of scale, 1.2e-4 of
+    eps sum_j |w_j||f_j|; up to 1.3e-8 of scale at bea37f5).
+    """
     x = np.sort(np.random.default_rng(8).uniform(0.0, 2.0, 300))
     lines = np.stack([np.sin(3 * x), np.cos(2 * x)], axis=1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", Sph3learnWarning)
         together = derivative(lines, axis=0, x=x, order=(0, 1, 2, 3), sample_lines=None)
+        est = ThirdDerivativeEstimator().fit(x, lines)
         for o in range(4):
-            np.testing.assert_array_equal(
-                together[o], derivative(lines, axis=0, x=x, order=o, sample_lines=None)
-            )
-        ref = ThirdDerivativeEstimator().fit(x, lines).predict(x)
-    np.testing.assert_array_equal(together[3], ref)
+            alone = derivative(lines, axis=0, x=x, order=o, sample_lines=None)
+            W = est.model_.weights(x[:, None], order=[o]).matrix()
+            bound = np.finfo(float).eps * (abs(W) @ np.abs(lines))
+            allowed = np.maximum(1e-10 * np.max(np.abs(alone)), bound)
+            assert np.all(np.abs(together[o] - alone) <= allowed), o
+        np.testing.assert_array_equal(
+            derivative(lines, axis=0, x=x, order=3, sample_lines=None), est.predict(x)
+        )
 
 
 GAP_X = np.r_[np.arange(201) * 0.005, 1.3 + np.arange(201) * 0.005]  # a gap of 60 spacings

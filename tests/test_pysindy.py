@@ -80,8 +80,9 @@ def test_each_order_equals_fields_and_the_model_is_fitted_once(monkeypatch, para
         ref = derivative(u, axis=0, x=x, order=(1, 2, 3), **params)
     clear_cache()
     calls = _count_fits(monkeypatch)
-    for d in (1, 2, 3):
-        np.testing.assert_array_equal(SPHDerivative(d=d, axis=0, **params)(u, x), ref[d - 1])
+    for d in (1, 2, 3):  # one order alone against three together: rounding apart
+        got = SPHDerivative(d=d, axis=0, **params)(u, x)
+        assert np.max(np.abs(got - ref[d - 1])) <= 1e-12 * np.max(np.abs(ref[d - 1]))
     assert len(calls) == 1  # three calls, one model (of the grid, or memoised on the field)
 
 
