@@ -8,7 +8,7 @@ window).  So the queries are cut into chunks fixed by the queries alone
 (:func:`query_chunks`), and one thread or many evaluate the same chunks: the
 same bits for any ``n_jobs``.  NumPy, LAPACK and ``cKDTree`` release the GIL
 in the batched work, so threads share the particles without copying them.
-Below :data:`MIN_QUERIES_PER_JOB` queries per thread the split does not pay
+Below :data:`MIN_QUERIES_PER_JOB` queries per chunk the split does not pay
 (measured: docs/measurements.md).
 
 The fits run with one BLAS thread (:func:`one_blas_thread`); the limit is
@@ -35,8 +35,9 @@ R = TypeVar("R")
 
 
 MIN_QUERIES_PER_JOB = 20_000
-"""Fewest queries per thread for which splitting pays: thread start-up against the
-shared work (measured: docs/measurements.md)."""
+"""Fewest queries per chunk (:func:`query_chunks`), and so per thread, for which
+splitting pays: thread start-up against the shared work (measured:
+docs/measurements.md)."""
 
 
 def resolve_n_jobs(n_jobs: int | None) -> int:
@@ -158,7 +159,9 @@ def map_queries(
     order = None
     key = queries if queries.ndim == 1 else queries[:, 0]
     if np.any(key[1:] < key[:-1]):
-        order = np.argsort(key, kind="stable")
+        # any fixed order serves (the same queries, the same chunks): the default sort is
+        # 4x faster than a stable one (1e6 queries: 0.034 s, 0.14 s)
+        order = np.argsort(key)
         queries = queries[order]
     chunks = np.array_split(queries, count)
     workers = min(n_jobs, count, available_cores())

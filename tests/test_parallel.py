@@ -1,11 +1,14 @@
-"""n_jobs: query-parallel predictions equal serial ones (to rounding in 1-D, exactly in N-D)."""
+"""n_jobs: query-parallel predictions equal serial ones bit for bit (the chunks are fixed by
+the queries alone, whatever the thread count)."""
+
+import threading
 
 import numpy as np
 import pytest
 
-from sph3learn import ThirdDerivativeEstimator
+from sph3learn import ThirdDerivativeEstimator, parallel
 from sph3learn.local.estimate import LocalEstimate
-from sph3learn.parallel import MIN_QUERIES_PER_JOB, map_queries, resolve_n_jobs
+from sph3learn.parallel import MIN_QUERIES_PER_JOB, map_queries, query_chunks, resolve_n_jobs
 
 
 def test_resolve_n_jobs():
@@ -31,19 +34,43 @@ def test_map_queries_restores_the_order_and_joins_fields():
     assert map_queries(lambda c: c + 1.0, q[:100], 2).shape == (100,)  # too few: serial
 
 
-def test_1d_predict_and_std_equal_to_rounding_with_two_threads():
+@pytest.mark.parametrize("cores", [1, 2, 16])
+def test_chunks_are_fixed_by_the_queries_and_threads_bounded(monkeypatch, cores):
+    monkeypatch.setattr(parallel, "available_cores", lambda: cores)
+    q = np.linspace(0.0, 1.0, 5 * MIN_QUERIES_PER_JOB + 3)
+    assert query_chunks(len(q)) == 5
+    layouts = {}
+    for jobs in (1, 2, 3, 8):
+        seen, threads, lock = [], set(), threading.Lock()
+
+        def evaluate(chunk, seen=seen, threads=threads, lock=lock):
+            with lock:
+                seen.append((float(chunk[0]), len(chunk)))
+                threads.add(threading.get_ident())
+            return chunk * 2.0
+
+        np.testing.assert_array_equal(map_queries(evaluate, q, jobs), 2.0 * q)
+        layouts[jobs] = sorted(seen)
+        assert len(threads) <= min(jobs, 5, cores)
+        if min(jobs, cores) == 1:
+            assert threads == {threading.get_ident()}  # no pool: in the calling thread
+    assert len({tuple(layout) for layout in layouts.values()}) == 1  # the same chunks
+    assert [n for _, n in layouts[1]] == [MIN_QUERIES_PER_JOB + 1] * 3 + [MIN_QUERIES_PER_JOB] * 2
+
+
+def test_1d_predict_and_std_identical_with_two_threads():
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 1, 60_000)
     y = np.sin(2 * np.pi * x) + 1e-4 * rng.normal(size=x.size)
     q = rng.uniform(0, 1, 3 * MIN_QUERIES_PER_JOB)  # unsorted
-    setting = dict(h=0.05, degree=6)  # a fixed setting: the test is about the split
+    setting = dict(h=0.05, degree=6)  # a fixed setting (the defaults: tests/test_threads.py)
     serial = ThirdDerivativeEstimator(**setting).fit(x, y).predict(q, return_std=True)
     threads = ThirdDerivativeEstimator(n_jobs=2, **setting).fit(x, y).predict(q, return_std=True)
-    # each chunk pads its anchors' windows to its own width, so the batched products
-    # round differently: measured 1.4e-11 absolute (5e-14 of max |f'''|) with NumPy 2.3,
-    # 6.9e-10 (2.4e-12 of max |f'''|, 2.6e-12 of the value) with NumPy 2.4
+    # one thread and two evaluate the same three chunks (query_chunks): the same bits.
+    # Each chunk pads its anchors' windows to its own width, so a layout that followed
+    # n_jobs differed in the last digits (2.4e-12 of the largest estimate, NumPy 2.4)
     for a, b in zip(serial, threads):
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-11 * np.abs(a).max())
+        np.testing.assert_array_equal(a, b)
 
 
 def test_nd_partials_identical_with_two_threads():
