@@ -39,8 +39,8 @@ def test_weights_carry_the_filters_taps():
     assert filt is not None and filt.first < 2000 < filt.last
     row = est.model_.weights(X[[2000]][:, None]).matrix().toarray()[0]
     taps = np.zeros(len(X))
-    taps[2000 + filt.low : 2000 + filt.low + len(filt.taps)] = filt.taps[:, 3]
-    assert np.array_equal(row, taps)
+    taps[2000 + filt.low : 2000 + filt.low + len(filt.taps)] = filt.taps[:, 3] / filt.h**3
+    assert np.allclose(row, taps, rtol=1e-15, atol=0)  # the same taps, unscaled
     W = est.model_.weights(X[:, None])
     full = est.predict(X)
     diff, scale = np.abs(W.apply(y).ravel() - full), np.max(np.abs(full))

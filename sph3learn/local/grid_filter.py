@@ -43,7 +43,7 @@ from scipy import sparse
 
 from ..kernels import window_weight
 from .estimate import FitSettings, LocalEstimate
-from .window1d import corrected_weights_1d
+from .window1d import corrected_weights_1d, min_particles
 from .windows import TAPER
 
 FloatArray = NDArray[np.float64]
@@ -61,6 +61,11 @@ SPARSE_NODES = 8
 """Nodes are correlated over the span they read while it is at most this many times
 their number; sparser nodes are gathered one window at a time."""
 
+MAX_FILTER_TAPS = 512
+"""Widest window of exact data served by the filter rather than thinned: one tap of a
+correlation costs about a five-hundredth of a thinned fit per node (measured on 1e5
+grid nodes: 6350 taps 4.3 s, thinned to 24 particles 0.36 s)."""
+
 GATHER_BLOCK = 1 << 20
 """Samples gathered at once when sparse nodes are filtered one by one."""
 
@@ -76,7 +81,8 @@ class GridFilter:
     low : int
         Offset of the filters' first tap: node ``i`` reads ``f[i + low + m]``.
     taps : ndarray (W, p + 1)
-        Column ``beta`` is the filter of ``f^(beta)``, in x units.
+        Column ``beta`` is the filter of ``h^beta f^(beta)`` (scaled units, so
+        that high orders at small scales neither overflow nor underflow).
     h : float
         Half-width.
     x0, dx : float
@@ -167,10 +173,12 @@ class GridFilter:
         return np.abs(values - (self.x0 + index * self.dx)) <= tol
 
     # ------------------------------------------------------------ numbers
-    def estimate(
-        self, f: FloatArray, nodes: IntArray, orders: IntArray, need_norm: bool
-    ) -> LocalEstimate:
-        """``D_beta f`` at ``nodes`` for ``beta`` in ``orders``: ``(Q, T, k)`` values.
+    def _unscale(self, orders: IntArray) -> FloatArray:
+        """``h^-alpha`` per order: scaled taps to x units."""
+        return float(self.h) ** -np.asarray(orders, dtype=np.float64)
+
+    def _scaled(self, f: FloatArray, nodes: IntArray, orders: IntArray) -> FloatArray:
+        """``h^beta D_beta f`` at ``nodes`` for ``beta`` in ``orders``: ``(Q, T, k)``.
 
         Dense nodes by one ``numpy.correlate`` over the span they read; sparse
         ones (a span over :data:`SPARSE_NODES` times their number) gathered in
@@ -191,10 +199,23 @@ class GridFilter:
             for lo in range(0, Q, block):
                 idx = nodes[lo : lo + block, None] + self.low + np.arange(W)
                 values[lo : lo + block] = np.einsum("qmc,mt->qtc", f[idx], taps)
+        return values
+
+    def estimate(
+        self, f: FloatArray, nodes: IntArray, orders: IntArray, need_norm: bool
+    ) -> LocalEstimate:
+        """``D_alpha f`` at ``nodes`` for ``alpha`` in ``orders``: ``(Q, T, k)`` values."""
+        unscale = self._unscale(orders)
+        values = self._scaled(f, nodes, orders) * unscale[None, :, None]
         norm = None
         if need_norm:
-            norm = np.array(np.broadcast_to(np.sqrt(np.sum(taps**2, axis=0)), (Q, T)))
-        return LocalEstimate(values, norm, reach=np.full(Q, float(self.h)))
+            taps = self.taps[:, orders]
+            norm = np.array(
+                np.broadcast_to(
+                    np.sqrt(np.sum(taps**2, axis=0)) * unscale, (len(nodes), len(orders))
+                )
+            )
+        return LocalEstimate(values, norm, reach=np.full(len(nodes), float(self.h)))
 
     def blend(
         self,
@@ -205,18 +226,22 @@ class GridFilter:
         orders: IntArray,
         need_norm: bool,
     ) -> LocalEstimate:
-        """The blend of the Taylor polynomials of nodes ``left`` and ``left + 1`` at ``queries``."""
+        """The blend of the Taylor polynomials of nodes ``left`` and ``left + 1`` at ``queries``.
+
+        In scaled units: ``E_beta = h^beta D_beta f`` at the nodes and steps
+        ``u = (x - a_c)/h``, unscaled by ``h^-alpha`` at the end.
+        """
         p = self.taps.shape[1] - 1
-        every = np.arange(p + 1)
         nodes = np.concatenate([left, left + 1])
-        D = self.estimate(f, nodes, every, False).values  # (2Q, p + 1, k)
+        E = self._scaled(f, nodes, np.arange(p + 1))  # (2Q, p + 1, k)
         Q, k = len(left), f.shape[1]
         values = np.zeros((Q, len(orders), k))
         lam = (queries - x[left]) / (x[left + 1] - x[left])
         for c, (weight, anchor) in enumerate(((1.0 - lam, x[left]), (lam, x[left + 1]))):
-            factors = self._taylor(queries - anchor, orders)  # (Q, T, p + 1)
-            part = np.einsum("qtb,qbk->qtk", factors, D[c * Q : (c + 1) * Q])
+            factors = self._taylor((queries - anchor) / self.h, orders)  # (Q, T, p + 1)
+            part = np.einsum("qtb,qbk->qtk", factors, E[c * Q : (c + 1) * Q])
             values += weight[:, None, None] * part
+        values *= self._unscale(orders)[None, :, None]
         norm = None
         if need_norm:
             norm = np.empty((Q, len(orders)))
@@ -228,35 +253,37 @@ class GridFilter:
                     norm[part, t] = np.sqrt(np.sum(rows**2, axis=1))
         return LocalEstimate(values, norm, reach=np.full(Q, float(self.h)))
 
-    def _taylor(self, step: FloatArray, orders: IntArray) -> FloatArray:
-        """``step^(beta - alpha) / (beta - alpha)!`` where ``beta >= alpha``, else 0.
+    def _taylor(self, u: FloatArray, orders: IntArray) -> FloatArray:
+        """``u^(beta - alpha) / (beta - alpha)!`` where ``beta >= alpha``, else 0.
 
         Returns ``(Q, T, p + 1)``.
         """
         p = self.taps.shape[1] - 1
-        out = np.zeros((len(step), len(orders), p + 1))
+        out = np.zeros((len(u), len(orders), p + 1))
         for t, alpha in enumerate(orders):
             for beta in range(int(alpha), p + 1):
-                out[:, t, beta] = step ** (beta - alpha) / factorial(beta - alpha)
+                out[:, t, beta] = u ** (beta - alpha) / factorial(beta - alpha)
         return out
 
     def _blend_rows(
         self, x: FloatArray, queries: FloatArray, left: IntArray, alpha: int
     ) -> FloatArray:
-        """The blend's weights on the samples ``left + low .. left + low + W``: ``(Q, W + 1)``."""
+        """The blend's x-unit weights on the samples ``left + low .. left + low + W``:
+        ``(Q, W + 1)``."""
         lam = (queries - x[left]) / (x[left + 1] - x[left])
         orders = np.array([alpha])
         rows = np.zeros((len(left), self.width + 1))
         for shift, (weight, anchor) in enumerate(((1.0 - lam, x[left]), (lam, x[left + 1]))):
-            factors = self._taylor(queries - anchor, orders)[:, 0]  # (Q, p + 1)
+            factors = self._taylor((queries - anchor) / self.h, orders)[:, 0]  # (Q, p + 1)
             rows[:, shift : shift + self.width] += weight[:, None] * (factors @ self.taps.T)
-        return rows
+        return rows * self._unscale(orders)[0]
 
     def matrix(self, nodes: IntArray, alpha: int, n: int) -> sparse.csr_array:
         """The rows of order ``alpha`` at ``nodes`` as a sparse ``(Q, n)`` map (the same taps)."""
         W = self.width
         cols = nodes[:, None] + self.low + np.arange(W)
-        data = np.broadcast_to(self.taps[:, alpha], cols.shape)
+        taps = self.taps[:, alpha] * self._unscale(np.array([alpha]))[0]
+        data = np.broadcast_to(taps, cols.shape)
         indptr = np.arange(0, len(nodes) * W + 1, W)
         return sparse.csr_array((data.ravel(), cols.ravel(), indptr), shape=(len(nodes), n))
 
@@ -305,7 +332,8 @@ def grid_filter(
     >>> filt = grid_filter(x, 0.1, FitSettings(4))
     >>> (filt.first, filt.last, filt.taps.shape)
     (16, 84, (31, 5))
-    >>> bool(np.allclose(filt.taps[:, 3] @ (x[50 + filt.low : 66] ** 3), 6.0, rtol=1e-9))
+    >>> w3 = filt.taps[:, 3] / filt.h**3  # scaled units to x units
+    >>> bool(np.allclose(w3 @ (x[50 + filt.low : 66] ** 3), 6.0, rtol=1e-9))
     True
     """
     n = len(x)
@@ -319,19 +347,28 @@ def grid_filter(
     first, last = reach + 1, n - 2 - reach
     if last < first or (edge and window_weight(1.0, fit.window) != 0.0):
         return None
+    if 2 * reach + 1 < min_particles(fit.degree):
+        return None  # a window this narrow is widened: the general path fits it
     probe = np.array([first, (first + last) // 2, last])
     orders = tuple(range(fit.degree + 1))
-    ww = corrected_weights_1d(x, x[probe], h, fit, orders)
-    if np.any(ww.h > h * (1 + 1e-12)):
-        return None  # widened: the fit there is not the plain window
-    live = [np.any(ww.weights[q] != 0.0, axis=1) for q in range(3)]
-    rel = [ww.index[q][live[q]] - int(probe[q]) for q in range(3)]
+    rel, weights = [], []
+    for i in probe:  # each probe's fit in local scaled coordinates (x_j - x_i)/h
+        lo, hi = max(int(i) - reach - 1, 0), min(int(i) + reach + 2, n)
+        try:
+            ww = corrected_weights_1d((x[lo:hi] - x[i]) / h, np.zeros(1), 1.0, fit, orders)
+        except ValueError:  # not solvable on its own window: the general path widens it
+            return None
+        if np.any(ww.h > 1.0 + 1e-12):
+            return None  # widened: the fit there is not the plain window
+        live = np.any(ww.weights[0] != 0.0, axis=1)
+        rel.append(ww.index[0][live] + lo - int(i))
+        weights.append(ww.weights[0][live])  # filters of h^beta f^(beta)
     low = min(int(r.min()) for r in rel)  # the union of the three windows, relative
     top = max(int(r.max()) for r in rel)
     filters = []
     for q in range(3):  # windows may differ by an edge node whose weight is ~0
         dense = np.zeros((top - low + 1, len(orders)))
-        dense[rel[q] - low] = ww.weights[q][live[q]]
+        dense[rel[q] - low] = weights[q]
         filters.append(dense)
     if first + low < 0 or last + top > n - 1:
         return None

@@ -32,7 +32,7 @@ from scipy.stats import norm
 from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights, direct_weights
 from ..local.estimate import FitSettings
-from ..local.grid_filter import GridFilter, grid_filter
+from ..local.grid_filter import MAX_FILTER_TAPS, GridFilter, grid_filter
 from ..local.knn import basis_size, default_neighbours
 from ..local.neighbourhoods import Ball, NearestNeighbours, Neighbourhood, SortedWindows
 from ..local.profile import HProfile
@@ -626,7 +626,14 @@ def fit_corrected(
             f"{min_particles(degree_used)} distinct x values, got {p.n}"
         )
     cap = exact_data_neighbours(degree_used, p.n)
-    if cap is not None and 2 * TAPER * h_used / p.mean_spacing > cap:
+    window_size = 2 * TAPER * h_used / p.mean_spacing
+    if cap is not None and (
+        window_size <= cap or (window_size <= MAX_FILTER_TAPS and p.grid is not None)
+    ):
+        # windows within the cap hold nothing to thin; on a grid the model's filter
+        # serves a window of up to MAX_FILTER_TAPS for less than the thinned fits cost
+        cap = None
+    if cap is not None:
         # noisy data are never thinned: every sample lowers the variance
         exact = noise == 0 if noise is not None else looks_exact(p.x1, p.f, window, p.counts)
         if not np.all(exact):
