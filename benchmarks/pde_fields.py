@@ -59,7 +59,8 @@ def fixed_h(kdv, repeats: int) -> None:
     import pysindy as ps
     from findiff import Diff
 
-    from sph3learn.fields import _OPERATORS, derivative
+    from sph3learn.fields import derivative
+    from sph3learn.schemes.model import clear_models
 
     x, t = kdv.grid()
     dx = x[1] - x[0]
@@ -69,7 +70,7 @@ def fixed_h(kdv, repeats: int) -> None:
     fd3 = ps.FiniteDifference(d=3, axis=0)
 
     def cold() -> np.ndarray:
-        _OPERATORS.clear()
+        clear_models()
         return derivative(u, axis=0, x=x, h=4 * dx, degree=8)
 
     fns = {

@@ -21,7 +21,6 @@ batches of series or cores to run them.
 from __future__ import annotations
 
 import functools
-import os
 import re
 import warnings
 from collections.abc import Callable, Hashable, Iterator
@@ -34,12 +33,11 @@ from scipy import sparse
 
 from . import _validation as V
 from ._params import check_params
-from .estimator import ThirdDerivativeEstimator, _default_order
 from .exceptions import Sph3learnWarning
 from .local.window1d import THIN_MIN_PARTICLES
 from .local.windows import TAPER
-from .parallel import resolve_n_jobs
-from .schemes.model import MODEL_MEMO_SIZE, Model, fit_model, shared_model
+from .parallel import available_cores, one_blas_thread, resolve_n_jobs
+from .schemes.model import MODEL_MEMO_SIZE, Model, default_order, fit_model, shared_model
 
 FloatArray = NDArray[np.float64]
 Series = tuple[str, NDArray[np.intp], int]
@@ -207,42 +205,49 @@ def _shared_x(unit: _Unit, params: dict[str, Any]) -> _Done:
     return _Done(values=values, info=[dict(entry) for _ in range(m)], in_zone=m * in_zone)
 
 
+def _noise(model: Model) -> float:
+    """The series' noise level, as the estimator's ``noise_std_`` reports it."""
+    return float(model.noise_std()[0])
+
+
 def _fit_unit(
     unit: _Unit,
-    est: ThirdDerivativeEstimator,
     params: dict[str, Any],
     bands: tuple[str, ...],
     level: float,
     report: Callable[[float], None] | None,
 ) -> _Done:
-    """f''' (and the ``bands``) of one unit at its own ``x``."""
+    """f''' (and the ``bands``) of one unit at its own ``x``: the model's own numbers."""
     if unit.fast:
         return _shared_x(unit, params)
     x, n = unit.x, len(unit.x)
     try:
-        est.fit(x, unit.y)
-        est.scheme_.frame.warned["ends"] = True  # one warning for all series, by the caller
+        with one_blas_thread():
+            model = fit_model(x, unit.y, params)
+        model.issue_warnings()  # recorded by the caller, shown once for all series
+        model.frame.warned["ends"] = True  # one ends warning for all series, by the caller
+        q = model.queries(x)
         values = np.empty(n)
         extra = {b: np.empty(n) for b in bands}
         for lo in range(0, n, PREDICT_CHUNK):
             part = slice(lo, lo + PREDICT_CHUNK)
-            if "std" in bands:
-                values[part], extra["std"][part] = est.predict(x[part], return_std=True)
-            else:
-                values[part] = est.predict(x[part])
-            if "lower" in bands or "upper" in bands:
-                lower, upper = est.predict_interval(x[part], level=level)
-                for name, bound in (("lower", lower), ("upper", upper)):
-                    if name in extra:
-                        extra[name][part] = bound
+            with one_blas_thread():
+                f3, std = model.predict(q[part], return_std="std" in bands)
+                values[part] = f3[:, 0]
+                if std is not None:
+                    extra["std"][part] = std[:, 0]
+                if "lower" in bands or "upper" in bands:
+                    lower, upper = model.interval(q[part], level)
+                    for name, bound in (("lower", lower), ("upper", upper)):
+                        if name in extra:
+                            extra[name][part] = bound[:, 0]
             if report is not None:
                 report(min(n, lo + PREDICT_CHUNK) / n)
     except ValueError as exc:
         raise _MemberError(0, exc) from exc
-    noise = getattr(est, "noise_std_", None)
-    zone = getattr(est, "end_zone_", None)
+    info = {**_entry(model), "noise_std": _noise(model)}
+    zone = info["end_zone"]
     in_zone = 0 if zone is None else int(np.sum((x < zone[0]) | (x > zone[1])))
-    info = {"h": est.h_, "degree": est.degree_, "noise_std": noise, "end_zone": zone}
     return _Done(values=values, extra=extra, info=[info], in_zone=in_zone)
 
 
@@ -260,14 +265,13 @@ def _fit_units(
     name in front (in a worker, joblib raises it in the caller and stops the
     other batches).  ``report(i, fraction)``: progress within unit ``i``.
     """
-    est = ThirdDerivativeEstimator(**params)
     done: list[_Done] = []
     for i, unit in enumerate(units):
         step = None if report is None else functools.partial(report, i)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", Sph3learnWarning)  # others: the usual filters
             try:
-                res = _fit_unit(unit, est, params, bands, level, step)
+                res = _fit_unit(unit, params, bands, level, step)
             except _MemberError as err:
                 message = str(err)
                 if unit.names:
@@ -317,20 +321,6 @@ def _show_warnings(
             more = f" and {count - 1} more of {len(names)} {noun}" if count > 1 else ""
             message = f"{message} [{names[s]}{more}]"
         warnings.warn(message, category, stacklevel=stacklevel)
-
-
-def available_cores() -> int:
-    """Cores this process may run on: its CPU affinity where the system reports it, else all.
-
-    Examples
-    --------
-    >>> 1 <= available_cores() <= (os.cpu_count() or 1)
-    True
-    """
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - macOS, Windows
-        return max(1, os.cpu_count() or 1)
 
 
 def worker_count(n_jobs: int, tasks: int, local: bool = True) -> int:
@@ -596,7 +586,7 @@ def checked_setting(estimator_params: dict[str, Any], time_x: bool) -> dict[str,
     params = check_params(estimator_params, where="third_derivative")
     params["h"] = V.resolve_h(params["h"], params["unit"], time_x)
     params["unit"] = None  # x is already in the time unit
-    _default_order(params["derivative"], 1)  # 1-D: None or (3,), on the fast path too
+    default_order(params["derivative"], 1)  # 1-D: None or (3,), on the fast path too
     params["nan_policy"] = "raise"
     return params
 

@@ -345,19 +345,10 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         std : ndarray like ``f3``, only with ``return_std=True``
         """
         model = self._model()
-        scheme = model.scheme
         q = model.queries(X)
-        est = model.evaluate(q, need_norm=return_std)
+        values, std = model.predict(q, return_std)
         model.warn_ends(q)
-        values = self._out(est.values[:, 0, :])
-        if not return_std:
-            return values
-        assert est.weight_norm is not None
-        norm = est.weight_norm[:, 0]  # (Q,) or, per column, (Q, k)
-        profile = getattr(scheme, "noise_profile", None)  # sigma(x) of noisy 1-D data
-        sigma = scheme.noise_std()[None, :] if profile is None else profile.at(q[:, 0])
-        std = (norm if norm.ndim == 2 else norm[:, None]) * sigma
-        return values, self._out(std)
+        return self._out(values) if std is None else (self._out(values), self._out(std))
 
     @single_blas_thread
     def predict_interval(self, X: Any, level: float = 0.95) -> tuple[FloatArray, FloatArray]:
@@ -389,36 +380,10 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         -------
         lower, upper : ndarray of shape (n_queries,) or (n_queries, k)
         """
-        from .schemes.intervals import (
-            bias_corrected,
-            exact_columns,
-            heteroscedastic_scaled,
-            interval_bounds,
-            noise_at,
-            standard_error,
-            varies,
-        )
-
         level = V.check_level(level)
         model = self._model()
-        q = model.queries(X)
-        orders = model.frame.derivative[None, :]
-        scheme = model.scheme
-        local = model.local_scheme()
-        sigma = noise_at(local, q)
-        exact = bool(np.any(exact_columns(sigma)))
-        point = f_scale = None
-        if exact:  # the bound is centred on predict's estimate, and needs its norms
-            point = scheme.evaluate(q, orders, need_norm=model.has_weight_norms)
-            f_scale = scheme.particles.f_scale
-        raised = bias_corrected(local)
-        corrected = raised.evaluate(q, orders, need_norm=True)
-        se = None
-        if varies(local):
-            base = standard_error(corrected, sigma)
-            se = heteroscedastic_scaled(raised, q, orders[0], base)
-        centre, half, _ = interval_bounds(point, corrected, sigma, level, f_scale, se)
-        return self._out(centre - half), self._out(centre + half)
+        lower, upper = model.interval(model.queries(X), level)
+        return self._out(lower), self._out(upper)
 
     @single_blas_thread
     def score(self, X: Any, y: Any) -> float:
@@ -608,6 +573,8 @@ SCORE_OUTSIDE_COUNT = 2
 """... and more than this many (a shuffled fold may hold out the first and last samples)."""
 SCORE_GAP_RATIO = 4.0
 """``score``: spacings of the training x over this many times their median are holes."""
+
+
 def _check_orders(orders: Any, dim: int) -> IntArray:
     """Validated derivative orders ``(T, d)`` for :meth:`predict_derivatives`."""
     if orders is None:

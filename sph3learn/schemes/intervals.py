@@ -353,7 +353,3 @@ def confidence_interval(
         centre[:, exact] = point.values[:, 0, exact]
     return centre, half, se
 
-
-interval_bounds = confidence_interval
-"""Old name of :func:`confidence_interval`, kept until ``estimator.py`` imports the new
-one (issue 25): :func:`sph3learn.local.windows.interval_bounds` is an index range."""

@@ -54,6 +54,15 @@ from .corrected import CorrectedScheme, fit_corrected
 from .cspm import CSPMScheme
 from .diagnostics import diagnose, exact_error, warn_end_queries, warn_fit
 from .gridded import GriddedScheme
+from .intervals import (
+    bias_corrected,
+    confidence_interval,
+    exact_columns,
+    heteroscedastic_scaled,
+    noise_at,
+    standard_error,
+    varies,
+)
 from .registry import fit_scheme
 
 FloatArray = NDArray[np.float64]
@@ -319,6 +328,47 @@ class Model:
         if orders is None:
             orders = self.frame.derivative[None, :]
         return self.scheme.evaluate(queries, orders, need_norm=need_norm)
+
+    def predict(self, queries: FloatArray, return_std: bool = False) -> tuple[FloatArray, Any]:
+        """``predict``'s numbers at validated ``queries (Q, d)``: values and standard errors.
+
+        The standard error is ``sigma sqrt(sum_j w_j^2)`` from the estimate's
+        linear weights, ``sigma`` the noise level (``sigma(x)`` of noisy 1-D
+        data at the query): the noise only, not the bias.
+
+        Returns
+        -------
+        values : ndarray (Q, k)
+        std : ndarray (Q, k) or None
+        """
+        est = self.evaluate(queries, need_norm=return_std)
+        values = est.values[:, 0, :]
+        if not return_std:
+            return values, None
+        assert est.weight_norm is not None
+        norm = est.weight_norm[:, 0]  # (Q,) or, per column, (Q, k)
+        profile = getattr(self.scheme, "noise_profile", None)
+        sigma = self.scheme.noise_std()[None, :] if profile is None else profile.at(queries[:, 0])
+        return values, (norm if norm.ndim == 2 else norm[:, None]) * sigma
+
+    def interval(self, queries: FloatArray, level: float) -> tuple[FloatArray, FloatArray]:
+        """The robust bias-corrected interval at validated ``queries`` (eqs. in
+        :mod:`sph3learn.schemes.intervals`): ``(lower, upper)``, each ``(Q, k)``."""
+        orders = self.frame.derivative[None, :]
+        local = self.local_scheme()
+        sigma = noise_at(local, queries)
+        point = f_scale = None
+        if bool(np.any(exact_columns(sigma))):  # a bound centred on predict's estimate
+            point = self.scheme.evaluate(queries, orders, need_norm=self.has_weight_norms)
+            f_scale = self.scheme.particles.f_scale
+        raised = bias_corrected(local)
+        corrected = raised.evaluate(queries, orders, need_norm=True)
+        se = None
+        if varies(local):
+            base = standard_error(corrected, sigma)
+            se = heteroscedastic_scaled(raised, queries, orders[0], base)
+        centre, half, _ = confidence_interval(point, corrected, sigma, level, f_scale, se)
+        return centre - half, centre + half
 
     def weights(self, queries: FloatArray, order: IntArray | None = None) -> SparseWeights:
         """``W (Q, n_rows)`` over the rows of ``y`` as given: ``W.apply(y)`` is :meth:`evaluate`.
