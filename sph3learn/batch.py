@@ -53,6 +53,15 @@ windows of long series are predicted directly, never as a dense-in-effect matrix
 BANDS = ("std", "lower", "upper")
 """What :func:`derivative_columns` can add: the standard error of ``predict``
 (``return_std=True``) and the bounds of ``predict_interval``."""
+WORK_PER_WORKER = 10_000
+"""Points of automatically chosen series per worker process (a point at a fixed setting
+counts :data:`FIXED_POINT_WORK`): below it a cold pool's start-up (about a second,
+each worker importing NumPy and SciPy) costs more than the fits it would share
+(measured: benchmarks/pool_startup.py)."""
+
+FIXED_POINT_WORK = 0.1
+"""The work of a point fitted at a fixed setting, in points of the automatic choice."""
+
 CHUNKS_PER_WORKER = 8
 """Batches of series per worker process when the series are spread over processes:
 few enough that dispatch and pickling stay small beside the fits, enough to even
@@ -392,7 +401,10 @@ def _fit_all(
     costs = [len(unit.x) for unit in units]
     starts = np.cumsum([0, *costs])
     total = max(int(starts[-1]), 1)
-    workers, backend = _process_pool(n_jobs, len(units)) if n_jobs > 1 else (1, None)
+    per_point = 1.0 if "auto" in (params["h"], params["degree"]) else FIXED_POINT_WORK
+    work = per_point * sum(len(unit.x) for unit in units if not unit.fast)
+    tasks = min(len(units), int(work // WORK_PER_WORKER))  # a pool must pay its start-up
+    workers, backend = _process_pool(n_jobs, tasks) if n_jobs > 1 else (1, None)
     if workers > 1:
         from joblib import Parallel, delayed
 

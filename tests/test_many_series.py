@@ -32,13 +32,20 @@ def trajectories(groups=8, n=60, seed=0, shuffle=True, shared_x=False, duplicate
     return df.set_axis(pd.Index(1000 + np.arange(len(df)) * 3, name="row"))
 
 
+@pytest.fixture
+def pools(monkeypatch):
+    """Spread any work over processes: the series here are too small to pay a pool's start-up
+    (batch.WORK_PER_WORKER), and the process path is what these tests check."""
+    monkeypatch.setattr(batch, "WORK_PER_WORKER", 1e-9)
+
+
 def quiet(func, *args, **kwargs):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", Sph3learnWarning)
         return func(*args, **kwargs)
 
 
-def test_groupby_n_jobs_2_equals_serial_and_each_group_alone():
+def test_groupby_n_jobs_2_equals_serial_and_each_group_alone(pools):
     df = trajectories(groups=6)
     gb = df.groupby("traj")["pos"]
     serial = quiet(third_derivative, gb, x="t")
@@ -55,7 +62,7 @@ def test_groupby_n_jobs_2_equals_serial_and_each_group_alone():
         assert parallel.attrs["sph3learn"][key]["pos"]["h"] == alone.attrs["sph3learn"][0]["h"]
 
 
-def test_bands_and_data_frame_columns_with_n_jobs_2():
+def test_bands_and_data_frame_columns_with_n_jobs_2(pools):
     df = trajectories(groups=3, n=50)
     gb = df.groupby("traj")[["t", "pos", "vel"]]
     d3, std = quiet(third_derivative, gb, x="t", return_std=True, n_jobs=2)
@@ -72,7 +79,7 @@ def test_bands_and_data_frame_columns_with_n_jobs_2():
     assert set(cols.attrs["sph3learn"]) == {0, 1, 2, 3}
 
 
-def test_rows_aligned_with_shuffled_rows_and_unsorted_groups():
+def test_rows_aligned_with_shuffled_rows_and_unsorted_groups(pools):
     df = trajectories(groups=4, n=40, seed=3)
     keys = df["traj"].unique()
     assert list(keys) != sorted(keys) and not df["t"].is_monotonic_increasing
@@ -246,7 +253,7 @@ def loky_workers():
 
 
 @pytest.mark.parametrize("face", ["third_derivative", "derivative_columns"])
-def test_n_jobs_8_on_4_series_starts_at_most_one_worker_per_series_and_core(face):
+def test_n_jobs_8_on_4_series_starts_at_most_one_worker_per_series_and_core(face, pools):
     # issue 25: loky starts every worker asked for, so n_jobs=8 started 8 (and 2 trackers)
     x = np.linspace(0.0, 6.0, 300)
     Y = np.column_stack([np.sin(x) * k for k in range(1, 5)])
@@ -257,6 +264,22 @@ def test_n_jobs_8_on_4_series_starts_at_most_one_worker_per_series_and_core(face
         out, _, _ = quiet(batch.derivative_columns, x, Y, list("abcd"), workers=8)
     np.testing.assert_array_equal(out, ref)
     assert len(loky_workers()) <= min(4, batch.available_cores())
+
+
+def test_work_too_small_for_a_pool_runs_in_this_process(monkeypatch):
+    """4 series of 300 points with the defaults (1200 points of work, under
+    WORK_PER_WORKER): serially 0.29 s, on a cold pool of 2 workers 1.18 s (measured)."""
+    import joblib
+
+    def no_pool(*args, **kwargs):
+        raise AssertionError("a process pool was started")
+
+    monkeypatch.setattr(joblib, "Parallel", no_pool)
+    x = np.linspace(0.0, 6.0, 300)
+    Y = np.column_stack([np.sin(x) * k for k in range(1, 5)])
+    out = quiet(third_derivative, pd.DataFrame(Y, index=x), n_jobs=8).to_numpy()
+    ref = quiet(third_derivative, pd.DataFrame(Y, index=x)).to_numpy()
+    np.testing.assert_array_equal(out, ref)
 
 
 def test_one_available_core_runs_the_series_in_this_process(monkeypatch):
