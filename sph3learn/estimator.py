@@ -347,7 +347,7 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         model = self._model()
         q = model.queries(X)
         values, std = model.predict(q, return_std)
-        model.warn_ends(q)
+        model.warn_ends(q, stacklevel=3)  # the user's line, past single_blas_thread
         return self._out(values) if std is None else (self._out(values), self._out(std))
 
     @single_blas_thread

@@ -257,3 +257,14 @@ def test_datetime_objects_are_time_like_a_datetime_index(as_given):
     assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
     assert np.max(np.abs(trans.transform(y[None])[0] - ref)) <= 1e-10 * np.max(np.abs(ref))
     assert trans.unit_ == "s"
+
+
+def test_the_ends_warning_points_at_the_callers_line():
+    x = np.linspace(0.0, 1.0, 400)
+    y = np.sin(3 * x) + 1e-3 * np.random.default_rng(0).normal(size=400)
+    est = ThirdDerivativeEstimator().fit(x, y)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        est.predict(x)
+    ends = [w for w in caught if "ends' zone" in str(w.message)]
+    assert len(ends) == 1 and ends[0].filename == __file__

@@ -265,8 +265,11 @@ def warn_fit(diag: FitDiagnostics, h: float) -> None:
         )
 
 
-def warn_end_queries(diag: FitDiagnostics, queries: FloatArray) -> bool:
-    """Warn when queries fall in the end zone; return whether it warned."""
+def warn_end_queries(diag: FitDiagnostics, queries: FloatArray, stacklevel: int = 2) -> bool:
+    """Warn when queries fall in the end zone; return whether it warned.
+
+    ``stacklevel`` as :func:`warnings.warn`'s, counted from this function's caller.
+    """
     if diag.end_zone is None or diag.end_variance is None:
         return False
     left, right = diag.end_zone
@@ -280,6 +283,6 @@ def warn_end_queries(diag: FitDiagnostics, queries: FloatArray) -> bool:
         "predict(return_std=True) or predict_interval to weigh them, or drop them "
         "(end_zone_ gives the range). Warned once per fit",
         Sph3learnWarning,
-        stacklevel=4,
+        stacklevel=stacklevel + 1,
     )
     return True

@@ -440,13 +440,17 @@ class Model:
                 self._operators.popitem(last=False)
         return W
 
-    def warn_ends(self, q: FloatArray) -> None:
-        """Warn (once per model) when queries fall in the ends' zone of high variance."""
+    def warn_ends(self, q: FloatArray, stacklevel: int = 2) -> None:
+        """Warn (once per model) when queries fall in the ends' zone of high variance.
+
+        ``stacklevel`` as :func:`warnings.warn`'s, counted from the caller (2: its caller).
+        """
         frame = self.frame
         if frame.diagnostics is None or frame.warned.get("ends"):
             return
         with self._lock:
-            if not frame.warned.get("ends") and warn_end_queries(frame.diagnostics, q):
+            diag = frame.diagnostics
+            if not frame.warned.get("ends") and warn_end_queries(diag, q, stacklevel + 1):
                 frame.warned["ends"] = True
 
     def local_scheme(self) -> Any:
