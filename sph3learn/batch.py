@@ -9,7 +9,7 @@ column.  Each series gets its own fit, so with ``h="auto"`` each gets its own
 smoothing length.  At a fixed numeric ``h`` and ``degree``
 (``scheme="corrected"``) the weights depend on ``x`` only: the series sampled
 at the same ``x`` share one fitted model of those positions
-(:func:`~sph3learn.schemes.model.shared_model`), whose linear map
+(:func:`~sph3learn.schemes.shared.shared_model`), whose linear map
 (:meth:`~sph3learn.schemes.model.Model.operator`, cached in the model) is
 applied as one sparse product to all of them.  Its f''' is the estimator's,
 and its warnings (duplicates, gaps, span, widened ``h``) are the estimator's
@@ -34,10 +34,10 @@ from scipy import sparse
 from . import _validation as V
 from ._params import check_params
 from .exceptions import Sph3learnWarning
-from .local.window1d import THIN_MIN_PARTICLES
 from .local.windows import TAPER
 from .parallel import available_cores, one_blas_thread, resolve_n_jobs
-from .schemes.model import MODEL_MEMO_SIZE, Model, default_order, fit_model, shared_model
+from .schemes.model import Model, default_order, fit_model
+from .schemes.shared import MODEL_MEMO_SIZE, shared_model, shares_weights
 
 FloatArray = NDArray[np.float64]
 Series = tuple[str, NDArray[np.intp], int]
@@ -78,7 +78,7 @@ def weight_matrix(
     ``x`` may be unsorted and hold duplicates, merged as
     :class:`~sph3learn.ThirdDerivativeEstimator` merges them.  Shape ``(Q, n)``.
     It is the linear map of the fitted model of ``x`` alone
-    (:func:`~sph3learn.schemes.model.shared_model`,
+    (:func:`~sph3learn.schemes.shared.shared_model`,
     :meth:`~sph3learn.schemes.model.Model.operator`), whose warnings are issued
     here; ``queries`` are checked as ``predict`` checks them.  With at most
     :data:`~sph3learn.local.window1d.THIN_MIN_PARTICLES` distinct ``x`` the
@@ -110,9 +110,7 @@ def _shares_weights(params: dict[str, Any], x: FloatArray) -> bool:
     exact data are thinned, which the samples decide) and a sparse-enough map
     (:data:`MAX_WEIGHT_ENTRIES`).
     """
-    if params["scheme"] != "corrected" or params["h"] == "auto" or params["degree"] == "auto":
-        return False
-    if len(x) > THIN_MIN_PARTICLES or len(x) < 2:
+    if not shares_weights(params, len(x)) or len(x) < 2:
         return False
     span = float(x.max() - x.min())
     width = min(len(x), 2 * TAPER * params["h"] / span * len(x)) if span > 0 else len(x)
@@ -122,8 +120,8 @@ def _shares_weights(params: dict[str, Any], x: FloatArray) -> bool:
 def _kept(positions: int) -> bool:
     """Whether the shared-x models of a call's ``positions`` distinct ``x`` are worth keeping.
 
-    :func:`~sph3learn.schemes.model.shared_model` keeps the last
-    :data:`~sph3learn.schemes.model.MODEL_MEMO_SIZE` models: beyond that a call's
+    :func:`~sph3learn.schemes.shared.shared_model` keeps the last
+    :data:`~sph3learn.schemes.shared.MODEL_MEMO_SIZE` models: beyond that a call's
     lone series (one per ``x``, such as trajectories each sampled at its own
     times) would only push each other out, and a repeated call would find none
     of them.  Those series are fitted as the estimator fits them
@@ -161,7 +159,7 @@ class _Unit:
     """How an error names each member (empty: a lone series, not named)."""
     keep: bool = True
     """On the shared-x path: the model of ``x`` alone and its map, kept for reuse
-    (:func:`~sph3learn.schemes.model.shared_model`); ``False`` for a lone series
+    (:func:`~sph3learn.schemes.shared.shared_model`); ``False`` for a lone series
     among more distinct ``x`` than are kept (:func:`_kept`): its own model, evaluated."""
 
 

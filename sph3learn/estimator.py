@@ -28,9 +28,6 @@ from .local.knn import third_order_indices
 from .parallel import resolve_n_jobs, single_blas_thread
 from .particles import ParticleSet
 from .schemes import Model, Scheme, fit_model
-from .schemes.checks import MIN_DISTINCT as MIN_DISTINCT  # re-exported for the faces
-from .schemes.checks import warn_duplicates as warn_duplicates
-from .schemes.model import default_order as _default_order  # noqa: F401  (faces import it)
 from .selection.exact import BandwidthChoice
 
 FloatArray = NDArray[np.float64]

@@ -9,7 +9,7 @@ warnings:
 
 * at a fixed ``h`` and degree every line shares one set of weights ``w_ij``:
   the model of the positions alone
-  (:func:`~sph3learn.schemes.model.shared_model`, memoised), whose
+  (:func:`~sph3learn.schemes.shared.shared_model`, memoised), whose
   :meth:`~sph3learn.schemes.model.Model.operator` is one sparse map per order,
   built once per grid and setting and applied to all lines, so
   ``d^r f / dx^r (x_i) = sum_j w_ij^(r) f_j`` costs what a finite-difference
@@ -326,7 +326,7 @@ def _derivative(
     **params: Any,
 ) -> FloatArray | FieldDerivative:
     """:func:`derivative`; ``memo``: the automatic choice memoised on the data
-    (:func:`~sph3learn.schemes.model.memoised_model`, for faces that ask several orders
+    (:func:`~sph3learn.schemes.shared.memoised_model`, for faces that ask several orders
     of one field in several calls); ``stacklevel`` of the model's warnings, from here."""
     from ._params import check_params
     from .exceptions import Sph3learnWarning
@@ -423,8 +423,8 @@ def _fit_lines(
     """
     from .estimator import ThirdDerivativeEstimator
     from .parallel import resolve_n_jobs
-    from .schemes.lines import shares_weights
-    from .schemes.model import fit_model, memoised_model, shared_model
+    from .schemes.model import fit_model
+    from .schemes.shared import memoised_model, shared_model, shares_weights
 
     if shares_weights(checked, len(coords)):
         return shared_model(coords, params), None, True

@@ -10,7 +10,7 @@ processes, with a progress display on a terminal (:mod:`sph3learn.progress`).
 With a fixed numeric ``h`` and ``degree`` (``scheme="corrected"``) the weights
 depend on ``x`` only: the series sampled at the same ``x`` share one fitted
 model of those positions and its linear map (kept for reuse,
-:func:`sph3learn.schemes.model.shared_model`), applied as one sparse product to
+:func:`sph3learn.schemes.shared.shared_model`), applied as one sparse product to
 all of them, which makes many trajectories on one grid cheap.  Every fit is
 the estimator's, with its checks and its warnings' words.
 """
@@ -33,9 +33,9 @@ from .batch import (
     series_derivatives,
     weight_matrix,
 )
-from .estimator import MIN_DISTINCT
 from .parallel import resolve_n_jobs
 from .progress import progress_bar
+from .schemes.checks import MIN_DISTINCT
 
 try:  # pandas >= 2.1
     from pandas.api.typing import DataFrameGroupBy, SeriesGroupBy

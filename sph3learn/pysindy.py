@@ -13,7 +13,7 @@ both places PySINDy differentiates:
   same fitted model (:func:`sph3learn.fields.derivative`): at a fixed setting
   the model of the grid, with one cached weight map per order; with
   ``h="auto"`` the model of the field, memoised on its bytes
-  (:func:`sph3learn.schemes.model.memoised_model`), so the library's three
+  (:func:`sph3learn.schemes.shared.memoised_model`), so the library's three
   calls cost one fit.  Each call evaluates its own order only, so ``d``'s
   numbers are those of ``fields.derivative(..., order=d)``.
 
@@ -61,7 +61,7 @@ import numpy as np
 from pysindy.differentiation import BaseDifferentiation
 
 from sph3learn.fields import _derivative
-from sph3learn.schemes.model import clear_models
+from sph3learn.schemes.shared import clear_models
 
 __all__ = ["SPHDerivative", "clear_cache", "drop_nan_rows"]
 
@@ -69,7 +69,7 @@ _ORDERS = (0, 1, 2, 3)
 
 
 def clear_cache() -> None:
-    """Forget the memoised fitted models (:func:`sph3learn.schemes.model.clear_models`):
+    """Forget the memoised fitted models (:func:`sph3learn.schemes.shared.clear_models`):
     the next call fits again."""
     clear_models()
 

@@ -23,21 +23,10 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
 from ._params import check_params
-from .local.window1d import THIN_MIN_PARTICLES
 from .schemes.checks import MIN_DISTINCT
-from .schemes.model import Model, memoised_model, shared_model
+from .schemes.shared import signals_model
 
 FloatArray = NDArray[np.float64]
-
-def _transformer_model(x: FloatArray, mean: FloatArray, params: dict[str, Any]) -> Model:
-    """The fitted model behind the weights: positions alone at a fixed setting, else the
-    automatic choice made on the mean training row (memoised: a GridSearchCV over a
-    pipeline's later steps refits the transformer on the same rows once per candidate)."""
-    fixed = params["scheme"] == "corrected" and "auto" not in (params["h"], params["degree"])
-    if fixed and len(x) <= THIN_MIN_PARTICLES:  # beyond, exact rows would be thinned
-        return shared_model(x, {**params, "nan_policy": "raise"})
-    return memoised_model(x, mean, {**params, "nan_policy": "raise"})
-
 
 ESTIMATOR_PARAMETERS = (
     "scheme", "h", "degree", "window", "boundary", "derivative_kernel", "rtol", "adapt",
@@ -300,7 +289,7 @@ class ThirdDerivativeTransformer(TransformerMixin, BaseEstimator):
         if not complete.any():
             raise ValueError("every row of X contains NaN: no complete row to fit h from")
         mean = X[complete].mean(axis=0)
-        model = _transformer_model(x, mean, params)
+        model = signals_model(x, mean, params)  # one choice, made on the mean row
         model.issue_warnings(stacklevel=2)
         self.model_ = model
         self.h_, self.degree_ = model.h_used(), model.scheme.degree

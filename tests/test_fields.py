@@ -9,6 +9,7 @@ from sph3learn import ThirdDerivativeEstimator
 from sph3learn.exceptions import Sph3learnWarning
 from sph3learn.fields import _sample_grid, coordinates, derivative, end_flags
 from sph3learn.schemes import model as model_module
+from sph3learn.schemes import shared as shared_module
 
 
 def cubic_field(x, shape_before=(3,), shape_after=(2,)):
@@ -252,7 +253,8 @@ def test_fields_on_one_grid_share_one_model_and_its_weight_maps(monkeypatch):
         return fit(*args, **kwargs)
 
     monkeypatch.setattr(model_module, "fit_model", counting)
-    model_module.clear_models()
+    monkeypatch.setattr(shared_module, "fit_model", counting)
+    shared_module.clear_models()
     rng = np.random.default_rng(9)
     first = derivative(rng.normal(size=(3, 101)), axis=1, x=x, h=0.1, degree=5, return_std=True)
     second = derivative(rng.normal(size=(101, 4)), axis=0, x=x, h=0.1, degree=5, return_std=True)
@@ -263,13 +265,15 @@ def test_fields_on_one_grid_share_one_model_and_its_weight_maps(monkeypatch):
 
 
 def test_beyond_the_thinning_threshold_the_model_is_fitted_on_the_lines():
-    # exact lines of more than THIN_MIN_PARTICLES nodes are thinned, which the samples
-    # decide: fields fits them as the estimator does and gives its numbers
+    # exact lines of more than THIN_MIN_PARTICLES scattered nodes are thinned, which the
+    # samples decide: fields fits them as the estimator does and gives its numbers (on a
+    # grid, windows up to MAX_FILTER_TAPS are not thinned: the filter serves them)
     from sph3learn.local.window1d import THIN_MIN_PARTICLES
 
-    x = np.linspace(0.0, 1.0, THIN_MIN_PARTICLES + 5001)
+    n = THIN_MIN_PARTICLES + 5001
+    x = np.sort(np.random.default_rng(4).uniform(0.0, 1.0, n))
     y = np.sin(2 * np.pi * x)
-    h = 20 * (x[1] - x[0])
+    h = 20 / n
     out = derivative(y, x=x, h=h, degree=5, return_std=True)
     assert out.model.report()["linear"] is not None  # thinned
     ref = ThirdDerivativeEstimator(h=h, degree=5).fit(x, y).predict(x)

@@ -60,11 +60,12 @@ def test_core_imports_no_face_and_no_sklearn_or_pandas(path):
     assert not faces, faces
 
 
-def test_the_many_series_engine_imports_no_pandas_and_no_face_but_the_estimator():
+def test_the_many_series_engine_imports_no_pandas_no_sklearn_and_no_face():
+    """It fits through the model (issue 25): a worker process imports neither."""
     names = imports(PACKAGE / f"{ENGINE}.py")
-    assert not {n for n in names if n.split(".")[0] == "pandas"}, names
+    assert not {n for n in names if n.split(".")[0] in ("pandas", "sklearn")}, names
     faces = {n.split(".")[1] for n in names if n.startswith("sph3learn.")} & FACES
-    assert faces == {"estimator"}, faces
+    assert not faces, faces
     for face in ("frames.py", "cli/run.py"):  # the pandas face and the CLI fit through it
         assert f"sph3learn.{ENGINE}" in imports(PACKAGE / face), face
 

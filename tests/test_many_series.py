@@ -340,7 +340,7 @@ def test_shared_x_path_equals_predict(data, groups):
 
 
 def test_the_shared_model_and_its_map_are_reused_across_calls():
-    from sph3learn.schemes.model import shared_model
+    from sph3learn.schemes.shared import shared_model
 
     x = np.linspace(0.0, 6.0, 120)
     first = third_derivative(pd.Series(np.sin(x), index=x), h=0.8, degree=5)

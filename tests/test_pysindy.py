@@ -11,6 +11,7 @@ ps = pytest.importorskip("pysindy")
 from sph3learn.fields import derivative  # noqa: E402
 from sph3learn.pysindy import SPHDerivative, clear_cache, drop_nan_rows  # noqa: E402
 from sph3learn.schemes import model as model_module  # noqa: E402
+from sph3learn.schemes import shared as shared_module  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "kdv_pysindy.py"
 
@@ -46,6 +47,7 @@ def _count_fits(monkeypatch):
         return fit(*args, **kwargs)
 
     monkeypatch.setattr(model_module, "fit_model", counting)
+    monkeypatch.setattr(shared_module, "fit_model", counting)
     return calls
 
 

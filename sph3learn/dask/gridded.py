@@ -125,7 +125,7 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
     """
     import dask.array as da
 
-    from ..transformer import _transformer_model
+    from ..schemes.shared import signals_model
 
     arr = array if isinstance(array, da.Array) else da.asarray(np.asarray(array))
     arr = arr.astype(np.float64)
@@ -150,7 +150,7 @@ def third_derivative_grid(array: Any, x: Any = None, axis: int = -1, **params: A
         signal = total / count
     else:
         signal = np.zeros(n)  # the stencils read only x
-    model = _transformer_model(coords, signal, settings)
+    model = signals_model(coords, signal, settings)
     model.issue_warnings(stacklevel=2)
     factors = model.operator(coords, chosen=True).factors  # one choice for every line
     first, last = _reach(factors)

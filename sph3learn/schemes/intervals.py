@@ -352,4 +352,3 @@ def confidence_interval(
         half[:, exact] = np.maximum(EXACT_SAFETY * gap, z * rounding)[:, exact]
         centre[:, exact] = point.values[:, 0, exact]
     return centre, half, se
-

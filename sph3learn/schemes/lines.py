@@ -8,11 +8,8 @@ serves each column (:func:`column_schemes`), the same setting on other samples
 (:func:`with_samples`) and the noise level at the nodes (:func:`noise_at`);
 the answers depend on the scheme's form (one setting, degrees blended along x,
 a choice per column), so they live here, beside those forms, and the faces
-never look at a concrete scheme class.
-
-:func:`shares_weights` says, before any fit, whether a setting's weights
-depend on the positions alone, so that every field on the same grid can
-share one :func:`~sph3learn.schemes.model.shared_model`.
+never look at a concrete scheme class.  Whether a setting's weights depend on
+the positions alone is :func:`sph3learn.schemes.shared.shares_weights`.
 """
 
 from __future__ import annotations
@@ -23,40 +20,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..local.window1d import THIN_MIN_PARTICLES
 from .columns import ColumnGroups, DegreeBlend
 
 FloatArray = NDArray[np.float64]
-
-
-def shares_weights(params: dict[str, Any], n: int) -> bool:
-    """Whether a fit of ``n`` distinct positions at ``params`` is one linear map of ``y``
-    that no sample decides: the corrected scheme at a fixed ``h`` and degree, with too
-    few particles for exact data to be thinned.
-
-    Parameters
-    ----------
-    params : dict
-        Estimator parameters (``scheme``, ``h``, ``degree``).
-    n : int
-        Number of positions.
-
-    Returns
-    -------
-    bool
-
-    Examples
-    --------
-    >>> shares_weights({"scheme": "corrected", "h": 0.1, "degree": 5}, 400)
-    True
-    >>> shares_weights({"scheme": "corrected", "h": 0.1, "degree": "auto"}, 400)
-    False
-    """
-    return (
-        params.get("scheme", "corrected") == "corrected"
-        and "auto" not in (params.get("h"), params.get("degree"))
-        and n <= THIN_MIN_PARTICLES
-    )
 
 
 def column_schemes(scheme: Any, k: int) -> list[Any]:
