@@ -60,7 +60,7 @@ def fixed_h(kdv, repeats: int) -> None:
     from findiff import Diff
 
     from sph3learn.fields import derivative
-    from sph3learn.schemes.model import clear_models
+    from sph3learn.schemes.shared import clear_models
 
     x, t = kdv.grid()
     dx = x[1] - x[0]
