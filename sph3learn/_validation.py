@@ -226,6 +226,45 @@ def time_to_units(times: NDArray[Any], origin: Any, unit: str | None = None) -> 
     return np.asarray(delta / time_step(unit), dtype=np.float64)
 
 
+def time_coordinates(X: Any, unit: str | None) -> tuple[Any, NDArray[Any] | None, Any]:
+    """Time ``X`` (datetimes, timedeltas, periods) as numbers in ``unit``; other ``X`` unchanged.
+
+    The one time convention of every face: datetimes are the time elapsed since
+    the earliest of them, timedeltas their length, both in ``unit`` (``None``:
+    seconds).
+
+    Returns
+    -------
+    positions : ndarray or the input
+        Float time (NaT as NaN), or ``X`` itself when it is not time.
+    times : ndarray or None
+        The datetime64 / timedelta64 values (``None`` when ``X`` is not time).
+    origin : numpy.datetime64 or None
+        The earliest datetime (``None`` for timedeltas and numbers).
+
+    Raises
+    ------
+    ValueError
+        For a ``unit`` with numeric ``X``.
+
+    Examples
+    --------
+    >>> t = np.array(["2024-01-01T00:00", "2024-01-01T00:02"], dtype="datetime64[s]")
+    >>> time_coordinates(t, "min")[0]
+    array([0., 2.])
+    """
+    times = time_array(X)
+    if times is None:
+        if unit is not None:
+            raise ValueError(
+                f"unit={unit!r} applies to time X (datetimes, timedeltas or periods); X is "
+                "numeric: leave unit=None"
+            )
+        return X, None, None
+    origin = time_origin(times)
+    return time_to_units(times, origin, unit), times, origin
+
+
 def resolve_h(h: Any, unit: str | None, is_time: bool, name: str = "h") -> Any:
     """``h`` in the coordinates' units: a time span (``np.timedelta64``) divided by ``unit``.
 

@@ -93,6 +93,9 @@ class FieldDerivative:
     model : Model or None
         The fitted model (:mod:`sph3learn.schemes.model`); at a fixed setting
         the model of the positions alone, shared by every field on the grid.
+    unit : str or None
+        The unit of a time coordinate (datetimes or timedeltas read as elapsed
+        time in it); ``None`` for numeric coordinates.
     """
 
     values: FloatArray
@@ -101,13 +104,15 @@ class FieldDerivative:
     scheme: Any
     estimator: Any
     model: Any = None
+    unit: str | None = None
 
     def report(self) -> dict[str, Any]:
         """The model's :meth:`~sph3learn.schemes.model.Model.report`, with the noise
-        level of the fitted lines (``noise_std`` per column of :attr:`scheme`)."""
+        level of the fitted lines (``noise_std`` per column of :attr:`scheme`) and
+        the time coordinate's ``unit``."""
         if self.model is None:
             raise ValueError("no model: this result was built without one")
-        return {**self.model.report(), "noise_std": self.scheme.noise_std().copy()}
+        return {**_report(self.model, self.unit), "noise_std": self.scheme.noise_std().copy()}
 
 
 def coordinates(x: ArrayLike | float | None, n: int) -> tuple[FloatArray, bool]:
@@ -241,13 +246,17 @@ def derivative(
         The axis to differentiate along.
     x : None, float or array-like of shape (values.shape[axis],), optional
         ``None``: unit spacing; a number: the spacing; a vector: the
-        coordinates (uniform or not, increasing or decreasing).
+        coordinates (uniform or not, increasing or decreasing).  Datetimes or
+        timedeltas are time: the elapsed time in ``unit`` (one of ``**params``;
+        default seconds), as on every face, and ``h`` may be a time span
+        (``"300ms"``).
     order : int or sequence of int, default=3
         Derivative order(s), 0 to 3, all from the same model (each order
         evaluated on its own).  Several orders stack on a new leading axis.
-    h : float or "auto", default="auto"
-        Half-width of the local fits, in the units of ``x``; ``"auto"``: each
-        line's own choice (noise level, ``h(x)`` and degree).
+    h : float, str or "auto", default="auto"
+        Half-width of the local fits, in the units of ``x`` (for time ``x``
+        also a time span such as ``"2s"``); ``"auto"``: each line's own choice
+        (noise level, ``h(x)`` and degree).
     degree : int or "auto", default="auto"
         Local polynomial degree (3 to 15).
     sample_lines : int or None, default=16
@@ -278,7 +287,8 @@ def derivative(
         estimates are the same.
     **params
         Other :class:`~sph3learn.estimator.ThirdDerivativeEstimator`
-        parameters (``window``, ``rtol``, ``adapt``, ``outliers``, ``n_jobs``).
+        parameters (``window``, ``rtol``, ``adapt``, ``outliers``, ``n_jobs``,
+        ``unit``).
 
     Returns
     -------
@@ -315,19 +325,23 @@ def _derivative(
     x: ArrayLike | float | None,
     order: int | Sequence[int],
     *,
-    h: float | str,
-    degree: int | str,
-    flag_ends: float | None,
-    return_std: bool,
-    sample_lines: int | None,
-    quiet: bool,
-    memo: bool,
-    stacklevel: int,
+    h: float | str = "auto",
+    degree: int | str = "auto",
+    flag_ends: float | None = None,
+    return_std: bool = False,
+    sample_lines: int | None = 16,
+    quiet: bool = False,
+    memo: bool = False,
+    stacklevel: int = 3,
+    reports: list[dict[str, Any]] | None = None,
     **params: Any,
 ) -> FloatArray | FieldDerivative:
     """:func:`derivative`; ``memo``: the automatic choice memoised on the data
     (:func:`~sph3learn.schemes.shared.memoised_model`, for faces that ask several orders
-    of one field in several calls); ``stacklevel`` of the model's warnings, from here."""
+    of one field in several calls); ``stacklevel`` of the model's warnings, from here;
+    ``reports``: a list the model's :meth:`~sph3learn.schemes.model.Model.report` is
+    appended to (for faces that return the values alone)."""
+    from . import _validation as V
     from ._params import check_params
     from .exceptions import Sph3learnWarning
 
@@ -355,7 +369,16 @@ def _derivative(
         raise ValueError(f"flag_ends must be a number > 1 (k x the median std), got {flag_ends!r}")
     given = {"h": h, "degree": degree, **params}
     checked = check_params(given, where="derivative")  # names and values, before any work
-    coords, flipped = coordinates(x, n)
+    unit = checked["unit"]
+    positions, times, _ = V.time_coordinates(x, unit)  # time x: elapsed time in unit
+    x_unit = None if times is None else unit or V.DEFAULT_TIME_UNIT
+    if times is not None:
+        h_in_x = V.resolve_h(checked["h"], unit, True)  # a time span in unit
+        given = {**{k: v for k, v in given.items() if k != "unit"}, "h": h_in_x}
+        checked = {**checked, "h": h_in_x, "unit": None}
+    elif isinstance(checked["h"], np.timedelta64):
+        V.resolve_h(checked["h"], None, False)  # a time span for numeric x: the shared error
+    coords, flipped = coordinates(positions, n)
     moved = np.moveaxis(arr, axis, 0)
     rest = moved.shape[1:]
     columns = moved.reshape(n, -1)
@@ -374,6 +397,8 @@ def _derivative(
         model, est, shared = _fit_lines(coords, fitted, given, checked, quiet, memo)
         if not quiet:
             model.issue_warnings(stacklevel=stacklevel)
+        if reports is not None:
+            reports.append(_report(model, x_unit))
         if not model.is_local_fit:
             raise ValueError(f"derivative needs scheme='corrected', got {params.get('scheme')!r}")
         if shared:
@@ -402,7 +427,14 @@ def _derivative(
     values_out = back(out)
     if not return_std:
         return values_out
-    return FieldDerivative(values_out, back(std), back(flagged), scheme, est, model)
+    return FieldDerivative(values_out, back(std), back(flagged), scheme, est, model, x_unit)
+
+
+def _report(model: Any, x_unit: str | None) -> dict[str, Any]:
+    """The model's report with the unit of the field's time coordinate (the model is
+    fitted on the elapsed time as numbers)."""
+    report = model.report()
+    return report if x_unit is None else {**report, "unit": x_unit}
 
 
 def _fit_lines(

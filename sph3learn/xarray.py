@@ -28,30 +28,73 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from sph3learn.fields import derivative as _field_derivative
+from sph3learn.fields import _derivative as _field_derivative
 
-__all__ = ["Sph3Accessor", "derivative", "third_derivative"]
+__all__ = ["Sph3Accessor", "derivative", "report_attrs", "third_derivative"]
 
 
-def _coordinate(da: xr.DataArray, dim: str) -> tuple[np.ndarray | None, str | None]:
-    """The numeric coordinate along ``dim`` (``None``: unit spacing) and its units."""
+def _coordinate(
+    da: xr.DataArray, dim: str, unit: str | None
+) -> tuple[np.ndarray | None, str | None]:
+    """The coordinate along ``dim`` (``None``: unit spacing) and its units.
+
+    Datetimes and timedeltas are passed on as they are: :func:`sph3learn.fields.derivative`
+    reads them as elapsed time in ``unit`` (seconds by default), the convention
+    of every face.
+    """
     if dim not in da.coords:
         return None, None
     coord = da.coords[dim]
     values = np.asarray(coord.values)
     units = coord.attrs.get("units")
-    if values.dtype.kind == "M":  # datetimes: seconds since the first sample
-        values = (values - values[0]) / np.timedelta64(1, "s")
-        units = "s"
-    elif values.dtype.kind == "m":
-        values = values / np.timedelta64(1, "s")
-        units = "s"
-    elif values.dtype.kind not in "fiu":
+    if values.dtype.kind in "Mm":
+        return values, unit or "s"
+    if values.dtype.kind not in "fiu":
         raise ValueError(
             f"the coordinate {dim!r} must be numeric or datetime to differentiate along it, "
             f"got dtype {values.dtype}"
         )
     return values.astype(np.float64), None if units is None else str(units)
+
+
+def report_attrs(report: dict[str, Any]) -> dict[str, Any]:
+    """The fit's report as netCDF-safe attrs (numbers, number pairs and strings).
+
+    ``sph3learn_scheme``; ``sph3learn_h`` and ``sph3learn_degree`` (one number, or a
+    ``[min, max]`` pair where they vary along the axis or between lines);
+    ``sph3learn_noise_std`` (the largest over the fitted lines);
+    ``sph3learn_end_zone`` (``[left, right]``, where there is one);
+    ``sph3learn_unit`` (a time coordinate's unit) and ``sph3learn_warnings`` (the
+    fit's messages, one per line), where there are any.
+
+    Examples
+    --------
+    >>> report_attrs({"scheme": "corrected", "h": 0.2, "degree": 5,
+    ...               "noise_std": np.zeros(3), "end_zone": None, "unit": None,
+    ...               "warnings": []})
+    {'sph3learn_scheme': 'corrected', 'sph3learn_h': 0.2, 'sph3learn_degree': 5, \
+'sph3learn_noise_std': 0.0}
+    """
+
+    def number_or_range(value: Any) -> Any:
+        arr = np.asarray(value, dtype=np.float64)
+        lo, hi = float(arr.min()), float(arr.max())
+        if lo == hi:
+            return int(lo) if np.asarray(value).dtype.kind in "iu" else lo
+        return np.array([lo, hi])
+
+    out: dict[str, Any] = {"sph3learn_scheme": str(report["scheme"])}
+    out["sph3learn_h"] = number_or_range(report["h"])
+    if report.get("degree") is not None:
+        out["sph3learn_degree"] = number_or_range(report["degree"])
+    out["sph3learn_noise_std"] = float(np.max(report["noise_std"], initial=0.0))
+    if report.get("end_zone") is not None:
+        out["sph3learn_end_zone"] = np.asarray(report["end_zone"], dtype=np.float64)
+    if report.get("unit") is not None:
+        out["sph3learn_unit"] = str(report["unit"])
+    if report.get("warnings"):
+        out["sph3learn_warnings"] = "\n".join(str(w) for w in report["warnings"])
+    return out
 
 
 def _power(units: str, order: int) -> str:
@@ -102,8 +145,9 @@ def derivative(da: xr.DataArray, dim: str, order: int = 3, **kwargs: Any) -> xr.
         all finite.
     dim : str
         The dimension to differentiate along.  Its coordinate (numeric, uniform
-        or not, or datetime: seconds) gives the positions; without one the
-        spacing is 1.
+        or not, or datetimes / timedeltas: elapsed time in ``unit``, default
+        seconds, with ``h`` a number in it or a time span such as ``"2s"``)
+        gives the positions; without one the spacing is 1.
     order : int, default=3
         0 (the local fit's smoothed f), 1, 2 or 3.
     **kwargs
@@ -114,7 +158,13 @@ def derivative(da: xr.DataArray, dim: str, order: int = 3, **kwargs: Any) -> xr.
     -------
     xarray.DataArray
         Same dims (same order), coords and name; attrs carried over with
-        ``units`` divided by the coordinate's units to the ``order``.
+        ``units`` divided by the coordinate's units to the ``order``, and, for a
+        NumPy-backed ``da``, the fit's report (:func:`report_attrs`:
+        ``sph3learn_h``, ``sph3learn_degree``, ``sph3learn_noise_std``, the end
+        zone, a time unit, the warnings).  A Dask-backed result is computed
+        lazily, chunk by chunk, and carries no report
+        (``sph3learn.fields.derivative(..., return_std=True).report()`` on one
+        chunk gives it).
 
     Raises
     ------
@@ -136,10 +186,11 @@ def derivative(da: xr.DataArray, dim: str, order: int = 3, **kwargs: Any) -> xr.
             f"dimension {dim!r} is split into {len(chunks)} dask chunks; the derivative needs "
             f"the whole line: rechunk with da.chunk({{{dim!r}: -1}})"
         )
-    x, x_units = _coordinate(da, dim)
+    x, x_units = _coordinate(da, dim, kwargs.get("unit"))
+    reports: list[dict[str, Any]] = []
 
     def apply(values: np.ndarray) -> np.ndarray:
-        return _field_derivative(values, axis=-1, x=x, order=int(order), **kwargs)
+        return _field_derivative(values, -1, x, int(order), reports=reports, **kwargs)
 
     out = xr.apply_ufunc(
         apply,
@@ -151,6 +202,8 @@ def derivative(da: xr.DataArray, dim: str, order: int = 3, **kwargs: Any) -> xr.
         keep_attrs=True,
     ).transpose(*da.dims)
     out.attrs = derivative_attrs(da.attrs, dim, x_units, int(order))
+    if len(reports) == 1:  # computed now (NumPy-backed); a Dask-backed one is lazy
+        out.attrs.update(report_attrs(reports[0]))
     out.name = da.name
     return out
 

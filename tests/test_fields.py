@@ -278,3 +278,25 @@ def test_beyond_the_thinning_threshold_the_model_is_fitted_on_the_lines():
     assert out.model.report()["linear"] is not None  # thinned
     ref = ThirdDerivativeEstimator(h=h, degree=5).fit(x, y).predict(x)
     np.testing.assert_array_equal(out.values, ref)
+
+
+def test_datetime_coordinates_read_as_elapsed_time_in_unit():
+    """fields.derivative takes datetimes as every face does: elapsed seconds (or ``unit``),
+    ``h`` a time span; the unit is in the report; spans for numeric x are refused."""
+    import pandas as pd
+
+    from sph3learn import third_derivative
+
+    t = pd.date_range("2026-01-01", periods=120, freq="250ms")
+    s = 0.25 * np.arange(120)
+    lines = np.stack([np.sin(0.3 * s), np.cos(0.2 * s)], axis=1)
+    ref = third_derivative(pd.DataFrame(lines, index=t), h="3s", degree=5).to_numpy()
+    out = derivative(lines, axis=0, x=t.to_numpy(), h="3s", degree=5, return_std=True)
+    np.testing.assert_allclose(out.values, ref, rtol=0, atol=1e-13)
+    assert out.report()["unit"] == "s" and out.report()["h"] == 3.0
+    minutes = derivative(lines, axis=0, x=t.to_numpy(), h="3s", degree=5, unit="min")
+    np.testing.assert_allclose(minutes, ref * 60.0**3, rtol=1e-11)
+    with pytest.raises(ValueError, match="h is a time span"):
+        derivative(lines, axis=0, x=s, h="3s")
+    with pytest.raises(ValueError, match="unit='min' applies to time"):
+        derivative(lines, axis=0, x=s, h=3.0, unit="min")

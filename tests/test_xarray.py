@@ -115,3 +115,49 @@ def test_a_line_equals_the_estimator_and_warns_with_its_words(params):
         assert any("reach across" in m for m in shown)
     # the fixed setting's weight map and predict sum in different orders: rounding apart
     np.testing.assert_allclose(out.values, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_time_span_h_and_unit_as_on_every_face():
+    """A datetime coordinate: h as a time span and ``unit=`` give the numbers of the
+    estimator on the same datetimes, the unit in the output's units and report."""
+    import pandas as pd
+
+    from sph3learn import third_derivative
+
+    t = pd.date_range("2026-01-01", periods=200, freq="100ms")
+    s = 0.1 * np.arange(200)
+    da = xr.DataArray(np.sin(s), dims="t", coords={"t": t}, attrs={"units": "m"})
+    ref = third_derivative(pd.Series(np.sin(s), index=t), h="2s", degree=5).to_numpy()
+    seconds = sx.third_derivative(da, "t", h="2s", degree=5)
+    np.testing.assert_allclose(seconds.values, ref, rtol=0, atol=1e-12)
+    ms = sx.third_derivative(da, "t", h="2000ms", degree=5, unit="ms")
+    np.testing.assert_allclose(ms.values * 1e9, ref, rtol=1e-12, atol=1e-12)
+    assert (seconds.attrs["units"], ms.attrs["units"]) == ("m / s^3", "m / ms^3")
+    assert (seconds.attrs["sph3learn_unit"], ms.attrs["sph3learn_unit"]) == ("s", "ms")
+    assert (seconds.attrs["sph3learn_h"], ms.attrs["sph3learn_h"]) == (2.0, 2000.0)
+    with pytest.raises(ValueError, match="h is a time span"):
+        sx.third_derivative(da.assign_coords(t=s), "t", h="2s")
+
+
+def test_the_report_is_in_the_attrs_and_survives_netcdf():
+    """The fit's report travels as netCDF-safe attrs: setting, noise, end zone and the
+    fit's warnings in the estimator's words."""
+    x = np.r_[np.arange(201) * 0.005, 1.3 + np.arange(201) * 0.005]  # a gap of 60 spacings
+    noisy = np.sin(3 * x) + 1e-3 * np.random.default_rng(1).standard_normal(x.size)
+    da = xr.DataArray(noisy, dims="x", coords={"x": x})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        fixed = sx.third_derivative(da, "x", h=0.25, degree=5)
+        auto = sx.third_derivative(da, "x")
+        est = ThirdDerivativeEstimator().fit(x, noisy)
+    assert (fixed.attrs["sph3learn_h"], fixed.attrs["sph3learn_degree"]) == (0.25, 5)
+    assert "reach across" in fixed.attrs["sph3learn_warnings"]
+    h_range = np.asarray(auto.attrs["sph3learn_h"])
+    np.testing.assert_allclose(h_range, [np.min(est.h_), np.max(est.h_)], rtol=1e-12)
+    np.testing.assert_allclose(auto.attrs["sph3learn_noise_std"], est.noise_std_, rtol=1e-12)
+    np.testing.assert_allclose(auto.attrs["sph3learn_end_zone"], est.end_zone_, rtol=1e-12)
+    back = xr.open_dataarray(auto.to_netcdf(engine="scipy"), engine="scipy")
+    np.testing.assert_allclose(back.attrs["sph3learn_h"], h_range)
+    assert back.attrs["sph3learn_scheme"] == "corrected"
+    lazy = sx.third_derivative(da.chunk({"x": -1}), "x", h=0.25, degree=5, quiet=True)
+    assert "sph3learn_h" not in lazy.attrs  # computed later: no report

@@ -131,20 +131,14 @@ def fit_model(
 
 def _fit(X: Any, y: Any, params: dict[str, Any], df: Any, d2f: Any, n_jobs: int) -> Model:
     params = check_params(params)
-    times = V.time_array(X)
-    origin = None if times is None else V.time_origin(times)
+    unit = params["unit"]
+    positions, times, origin = V.time_coordinates(X, unit)
     if times is not None and times.ndim != 1:
         raise ValueError(
             f"datetime or timedelta X must be one-dimensional, got shape {times.shape}"
         )
-    unit = params["unit"]
-    if times is None and unit is not None:
-        raise ValueError(
-            f"unit={unit!r} applies to time X (datetimes, timedeltas or periods); X is "
-            "numeric: leave unit=None"
-        )
     params["h"] = V.resolve_h(params["h"], unit, times is not None)
-    x = V.check_points(X if times is None else V.time_to_units(times, origin, unit), "X")
+    x = V.check_points(positions, "X")
     if len(x) == 1:
         raise ValueError("too few particles: n_samples=1; a third derivative needs several")
     x, y, df, d2f = V.apply_nan_policy(x, y, df, d2f, params["nan_policy"])
