@@ -203,13 +203,17 @@ def end_flags(std: FloatArray, k: float, axis: int = 0) -> BoolArray:
     return np.moveaxis(left | right, 0, axis)
 
 
+ALL_ORDERS = (0, 1, 2, 3)
+"""The derivative orders a field's fit gives: the fit itself and its first three."""
+
+
 def _orders(order: int | Sequence[int]) -> tuple[list[int], bool]:
     single = np.isscalar(order)
     items = [order] if single else list(order)  # type: ignore[list-item]
     if not items:
         raise ValueError("order is empty: pass one derivative order or several")
     for o in items:
-        if isinstance(o, bool) or not isinstance(o, (int, np.integer)) or not 0 <= o <= 3:
+        if isinstance(o, bool) or not isinstance(o, (int, np.integer)) or o not in ALL_ORDERS:
             raise ValueError(f"derivative orders are integers 0 to 3, got {order!r}")
     return [int(o) for o in items], single
 
@@ -336,11 +340,14 @@ def _derivative(
     reports: list[dict[str, Any]] | None = None,
     **params: Any,
 ) -> FloatArray | FieldDerivative:
-    """:func:`derivative`; ``memo``: the automatic choice memoised on the data
-    (:func:`~sph3learn.schemes.shared.memoised_model`, for faces that ask several orders
-    of one field in several calls); ``stacklevel`` of the model's warnings, from here;
-    ``reports``: a list the model's :meth:`~sph3learn.schemes.model.Model.report` is
-    appended to (for faces that return the values alone)."""
+    """:func:`derivative`; ``memo``: for faces that ask several orders of one field in
+    several calls, the automatic choice memoised on the data
+    (:func:`~sph3learn.schemes.shared.memoised_model`) and every order evaluated at
+    once and kept in the model (:meth:`~sph3learn.schemes.model.Model.remember`), to
+    rounding the numbers of each order evaluated alone; ``stacklevel`` of the model's
+    warnings, from here; ``reports``: a list the model's
+    :meth:`~sph3learn.schemes.model.Model.report` is appended to (for faces that
+    return the values alone)."""
     from . import _validation as V
     from ._params import check_params
     from .exceptions import Sph3learnWarning
@@ -403,14 +410,26 @@ def _derivative(
             raise ValueError(f"derivative needs scheme='corrected', got {params.get('scheme')!r}")
         if shared:
             out, std, scheme = _apply_shared(model, columns, orders, need)
-        elif sampled is None:
-            out, std = _evaluate(model, coords, alphas, need)
-            scheme = model.scheme
         else:
-            out, std = _evaluate_sampled(
-                model, columns, sampled[1], coords, alphas, need, return_std
-            )
             scheme = model.scheme
+
+            def evaluate(alphas: list[NDArray[np.intp]]) -> tuple[FloatArray, FloatArray]:
+                if sampled is None:
+                    return _evaluate(model, coords, alphas, need)
+                return _evaluate_sampled(
+                    model, columns, sampled[1], coords, alphas, need, return_std
+                )
+
+            if memo:  # every order in one evaluation, kept for the next calls' orders
+                from .schemes.shared import fingerprint
+
+                every = [np.array([[o]], dtype=np.intp) for o in ALL_ORDERS]
+                key = ("field", fingerprint(columns), need, return_std)
+                out, std = model.remember(key, lambda: evaluate(every))
+                pick = [ALL_ORDERS.index(o) for o in orders]
+                out, std = out[:, pick], std[:, pick]
+            else:
+                out, std = evaluate(alphas)
     flagged = np.zeros(out.shape, dtype=bool)
     if flag_ends is not None:
         flagged = end_flags(std, float(flag_ends), axis=0)

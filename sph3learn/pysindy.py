@@ -13,9 +13,11 @@ both places PySINDy differentiates:
   same fitted model (:func:`sph3learn.fields.derivative`): at a fixed setting
   the model of the grid, with one cached weight map per order; with
   ``h="auto"`` the model of the field, memoised on its bytes
-  (:func:`sph3learn.schemes.shared.memoised_model`), so the library's three
-  calls cost one fit.  Each call evaluates its own order only, so ``d``'s
-  numbers are those of ``fields.derivative(..., order=d)``.
+  (:func:`sph3learn.schemes.shared.memoised_model`), and every order evaluated
+  in the first call and kept in the model
+  (:meth:`sph3learn.schemes.model.Model.remember`), so the library's three
+  calls cost one fit and one evaluation; ``d``'s numbers are those of
+  ``fields.derivative(..., order=d)`` to rounding.
 
 Two silent bugs of PySINDy 2.1.0 this avoids: ``SINDyDerivative`` inside
 ``PDELibrary`` ignores the order ``d`` (its ``u_xxx`` is the first
@@ -60,12 +62,10 @@ from typing import Any
 import numpy as np
 from pysindy.differentiation import BaseDifferentiation
 
-from sph3learn.fields import _derivative
+from sph3learn.fields import ALL_ORDERS, _derivative
 from sph3learn.schemes.shared import clear_models
 
 __all__ = ["SPHDerivative", "clear_cache", "drop_nan_rows"]
-
-_ORDERS = (0, 1, 2, 3)
 
 
 def clear_cache() -> None:
@@ -160,7 +160,7 @@ class SPHDerivative(BaseDifferentiation):
         ndarray like ``x``
             NaN where ``flag_ends`` flags an estimate.
         """
-        if isinstance(self.d, bool) or self.d not in _ORDERS:
+        if isinstance(self.d, bool) or self.d not in ALL_ORDERS:
             raise ValueError(f"SPHDerivative: d must be 0, 1, 2 or 3, got {self.d!r}")
         arr = np.asarray(x, dtype=np.float64)
         if np.ndim(t) == 0 and not float(t) > 0:

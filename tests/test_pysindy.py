@@ -82,10 +82,19 @@ def test_each_order_equals_fields_and_the_model_is_fitted_once(monkeypatch, para
         ref = derivative(u, axis=0, x=x, order=(1, 2, 3), **params)
     clear_cache()
     calls = _count_fits(monkeypatch)
+    import sph3learn.fields as fields_module
+
+    evaluations = []
+    evaluate = fields_module._evaluate
+    monkeypatch.setattr(
+        fields_module, "_evaluate", lambda *a, **k: evaluations.append(1) or evaluate(*a, **k)
+    )
     for d in (1, 2, 3):  # one order alone against three together: rounding apart
         got = SPHDerivative(d=d, axis=0, **params)(u, x)
         assert np.max(np.abs(got - ref[d - 1])) <= 1e-12 * np.max(np.abs(ref[d - 1]))
     assert len(calls) == 1  # three calls, one model (of the grid, or memoised on the field)
+    # the automatic choice: one evaluation of every order, kept in the model for d = 2, 3
+    assert len(evaluations) == (0 if "h" in params else 1)
 
 
 @pytest.mark.skipif(ps.__version__ != "2.1.0", reason="documents a PySINDy 2.1.0 bug")

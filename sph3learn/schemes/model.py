@@ -30,6 +30,7 @@ from __future__ import annotations
 import threading
 import warnings
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -73,6 +74,9 @@ or a choice per column."""
 OPERATOR_CACHE_BYTES = 256 * 2**20
 """Bytes of weight maps one model keeps for reuse (least recently used dropped first)."""
 TIME_KINDS = {"M": "datetimes", "m": "timedeltas", None: "numbers"}
+
+EVALUATIONS_KEPT = 4
+"""Evaluations a model keeps for :meth:`Model.remember` (least recently used first out)."""
 
 
 @dataclass(frozen=True)
@@ -203,11 +207,13 @@ class Model:
     _lock: Any = field(default_factory=threading.RLock, repr=False)
     _operators: OrderedDict[Any, SparseWeights] = field(default_factory=OrderedDict, repr=False)
     _local: Any = field(default=None, repr=False)
+    _evaluations: OrderedDict[Any, Any] = field(default_factory=OrderedDict, repr=False)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_lock"] = None
         state["_operators"] = OrderedDict()
+        state["_evaluations"] = OrderedDict()
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -445,6 +451,38 @@ class Model:
             diag = frame.diagnostics
             if not frame.warned.get("ends") and warn_end_queries(diag, q, stacklevel + 1):
                 frame.warned["ends"] = True
+
+    def remember(self, key: Any, compute: Callable[[], Any]) -> Any:
+        """``compute()``, kept in this model under ``key`` (thread-safe).
+
+        For a face that asks one evaluation in several calls: PySINDy's
+        ``PDELibrary`` asks ``d = 1, 2, 3`` of one field one call at a time, and
+        one evaluation of every order serves them all (the anchors' fits are
+        shared by the orders).  The last :data:`EVALUATIONS_KEPT` are kept.
+
+        Parameters
+        ----------
+        key : hashable
+            What the evaluation depends on beyond the model (the samples' digest,
+            the queries, the orders).
+        compute : callable
+            Returns the evaluation; called once per key while it is kept.
+
+        Returns
+        -------
+        object
+            ``compute()``'s result (shared: do not modify it).
+        """
+        with self._lock:
+            if key in self._evaluations:
+                self._evaluations.move_to_end(key)
+                return self._evaluations[key]
+        value = compute()
+        with self._lock:
+            self._evaluations[key] = value
+            while len(self._evaluations) > EVALUATIONS_KEPT:
+                self._evaluations.popitem(last=False)
+        return value
 
     def local_scheme(self) -> Any:
         """The corrected fit behind ``score``, intervals and the lower derivatives.

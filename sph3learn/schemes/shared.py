@@ -35,12 +35,17 @@ _MEMO: OrderedDict[Any, Model] = OrderedDict()
 _MEMO_LOCK = threading.Lock()
 
 
-def _memo_key(arrays: tuple[FloatArray, ...], params: dict[str, Any]) -> Any:
+def fingerprint(*arrays: NDArray[Any]) -> str:
+    """A digest of the arrays' shapes, dtypes and bytes (keys of the memos)."""
     digest = hashlib.sha1()
     for arr in arrays:
-        digest.update(repr(arr.shape).encode())
+        digest.update(repr((arr.shape, arr.dtype.str)).encode())
         digest.update(np.ascontiguousarray(arr).tobytes())
-    return digest.hexdigest(), tuple(sorted((k, repr(v)) for k, v in params.items()))
+    return digest.hexdigest()
+
+
+def _memo_key(arrays: tuple[FloatArray, ...], params: dict[str, Any]) -> Any:
+    return fingerprint(*arrays), tuple(sorted((k, repr(v)) for k, v in params.items()))
 
 
 def _memoised(key: Any, build: Any) -> Model:
