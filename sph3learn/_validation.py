@@ -226,7 +226,13 @@ def time_to_units(times: NDArray[Any], origin: Any, unit: str | None = None) -> 
     return np.asarray(delta / time_step(unit), dtype=np.float64)
 
 
-def time_coordinates(X: Any, unit: str | None) -> tuple[Any, NDArray[Any] | None, Any]:
+TIME_KINDS = {"M": "datetimes", "m": "timedeltas", None: "numbers"}
+"""How a kind of coordinates is named in a message, on every face."""
+
+
+def time_coordinates(
+    X: Any, unit: str | None, name: str = "X"
+) -> tuple[Any, NDArray[Any] | None, Any]:
     """Time ``X`` (datetimes, timedeltas, periods) as numbers in ``unit``; other ``X`` unchanged.
 
     The one time convention of every face: datetimes are the time elapsed since
@@ -245,7 +251,7 @@ def time_coordinates(X: Any, unit: str | None) -> tuple[Any, NDArray[Any] | None
     Raises
     ------
     ValueError
-        For a ``unit`` with numeric ``X``.
+        For a ``unit`` with numeric ``X`` (called ``name`` in the message).
 
     Examples
     --------
@@ -257,8 +263,8 @@ def time_coordinates(X: Any, unit: str | None) -> tuple[Any, NDArray[Any] | None
     if times is None:
         if unit is not None:
             raise ValueError(
-                f"unit={unit!r} applies to time X (datetimes, timedeltas or periods); X is "
-                "numeric: leave unit=None"
+                f"unit={unit!r} applies to time {name} (datetimes, timedeltas or periods); "
+                f"{name} is numeric: leave unit=None"
             )
         return X, None, None
     origin = time_origin(times)

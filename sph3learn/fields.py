@@ -377,7 +377,7 @@ def _derivative(
     given = {"h": h, "degree": degree, **params}
     checked = check_params(given, where="derivative")  # names and values, before any work
     unit = checked["unit"]
-    positions, times, _ = V.time_coordinates(x, unit)  # time x: elapsed time in unit
+    positions, times, _ = V.time_coordinates(x, unit, "x")  # time x: elapsed time in unit
     x_unit = None if times is None else unit or V.DEFAULT_TIME_UNIT
     if times is not None:
         h_in_x = V.resolve_h(checked["h"], unit, True)  # a time span in unit

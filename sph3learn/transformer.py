@@ -48,10 +48,6 @@ def _as_coordinates(values: Any, name: str) -> FloatArray:
     return np.array(arr, copy=True)  # the fitted state owns its coordinates
 
 
-TIME_KINDS = {"M": "datetimes", "m": "timedeltas", None: "numbers"}
-"""How a kind of coordinates is named in a message (as the estimator names them)."""
-
-
 def _time_coordinates(
     x: Any, x_out: Any, unit: str | None
 ) -> tuple[FloatArray, FloatArray | None, str | None, Any]:
@@ -75,14 +71,10 @@ def _time_coordinates(
     times = None if x is None else V.time_array(x)
     times_out = None if x_out is None else V.time_array(x_out)
     if times is None:
-        if unit is not None:
-            raise ValueError(
-                f"unit={unit!r} applies to time x (datetimes, timedeltas or periods); x is "
-                "numeric: leave unit=None"
-            )
+        V.time_coordinates(x, unit, "x")  # a unit for numeric x: the shared error
         if times_out is not None:
             raise ValueError(
-                f"x_out holds {TIME_KINDS[times_out.dtype.kind]} but x is numeric; pass x_out "
+                f"x_out holds {V.TIME_KINDS[times_out.dtype.kind]} but x is numeric; pass x_out "
                 "of the same kind as x"
             )
         return (
@@ -107,8 +99,8 @@ def _time_coordinates(
         out = None if x_out is None else _as_coordinates(x_out, "x_out")  # numbers in unit
     elif times_out.dtype.kind != times.dtype.kind:
         raise ValueError(
-            f"x_out holds {TIME_KINDS[times_out.dtype.kind]} but x holds "
-            f"{TIME_KINDS[times.dtype.kind]}; pass x_out of the same kind as x"
+            f"x_out holds {V.TIME_KINDS[times_out.dtype.kind]} but x holds "
+            f"{V.TIME_KINDS[times.dtype.kind]}; pass x_out of the same kind as x"
         )
     else:
         out = _as_coordinates(V.time_to_units(times_out, origin, unit), "x_out")

@@ -73,7 +73,6 @@ LOCAL_FITS = (CorrectedScheme, DegreeBlend, ColumnGroups)
 or a choice per column."""
 OPERATOR_CACHE_BYTES = 256 * 2**20
 """Bytes of weight maps one model keeps for reuse (least recently used dropped first)."""
-TIME_KINDS = {"M": "datetimes", "m": "timedeltas", None: "numbers"}
 
 EVALUATIONS_KEPT = 4
 """Evaluations a model keeps for :meth:`Model.remember` (least recently used first out)."""
@@ -299,8 +298,8 @@ class Model:
         fitted = self.frame.time_kind
         if times.dtype.kind != fitted:
             raise ValueError(
-                f"X holds {TIME_KINDS[times.dtype.kind]} but the estimator was fitted on "
-                f"{TIME_KINDS[fitted]}; pass queries of the same kind"
+                f"X holds {V.TIME_KINDS[times.dtype.kind]} but the estimator was fitted on "
+                f"{V.TIME_KINDS[fitted]}; pass queries of the same kind"
             )
         return V.time_to_units(times, self.frame.time_origin, self.frame.time_unit)
 
