@@ -10,9 +10,12 @@ estimate of ``f^(beta)`` there is the correlation of ``f`` with one filter
     \\qquad \\beta = 0, \\dots, p.
 
 :func:`grid_filter` takes the filters once per fitted setting from the general
-engine at the grid's middle interior node and checks them against its first
-and last (:data:`FILTER_RTOL`): a :class:`GridFilter` is a property of the
-particles and ``h``, so an estimate never depends on the other queries.  The
+engine, fitted on the ideal grid's scaled offsets ``m dx / h``: a
+:class:`GridFilter` is a property of the grid and ``h``, so an estimate never
+depends on the other queries, and a translated grid (whose stored positions
+round differently) gets the same filter.  A node is served only where its own
+samples lie on ``x_0 + i dx`` to :data:`UNIFORM_RTOL` and the rounding of their
+magnitude; there the filter is its local fit to that rounding.  The
 window is symmetric about its node and so is its weight, so ``w^(beta)`` has
 the parity of ``beta``; imposing it (``(w_m + (-1)^beta w_{-m}) / 2``) removes
 the rounding component of the solve that would meet the even part of ``f``,
@@ -55,7 +58,8 @@ UNIFORM_RTOL = 1e-13
 """Largest deviation from ``x_0 + i dx``, per ``dx``, of a window the filter may serve."""
 
 FILTER_RTOL = 1e-9
-"""Largest relative difference of the filters at the first, middle and last interior nodes."""
+"""Largest relative difference of filters taken at different nodes (the noise pilots'
+filters, :mod:`sph3learn.local.convolve1d`)."""
 
 SPARSE_NODES = 8
 """Nodes are correlated over the span they read while it is at most this many times
@@ -304,11 +308,11 @@ def grid_filter(
     """The :class:`GridFilter` of a uniform grid at one ``h``, or ``None`` where none serves.
 
     ``None`` when the fit weighs counts or thins, no node has its window inside
-    the data, a probe's window is not uniform or had to be widened, an edge
-    particle sits on the support edge where the window weight does not vanish,
-    or the three probes' filters differ by more than :data:`FILTER_RTOL`.
-    Costs three local fits; a query is served only where its own window is
-    uniform to :data:`UNIFORM_RTOL` (:meth:`GridFilter.nodes`).
+    the data, the fit on the ideal window is not solvable or had to be widened,
+    an edge particle sits on the support edge where the window weight does not
+    vanish, or the first, middle and last interior nodes' windows are not
+    uniform.  Costs one local fit; a query is served only where its own window
+    is uniform to :data:`UNIFORM_RTOL` (:meth:`GridFilter.nodes`).
 
     Parameters
     ----------
@@ -351,32 +355,24 @@ def grid_filter(
         return None  # a window this narrow is widened: the general path fits it
     probe = np.array([first, (first + last) // 2, last])
     orders = tuple(range(fit.degree + 1))
-    rel, weights = [], []
-    for i in probe:  # each probe's fit in local scaled coordinates (x_j - x_i)/h
-        lo, hi = max(int(i) - reach - 1, 0), min(int(i) + reach + 2, n)
-        try:
-            ww = corrected_weights_1d((x[lo:hi] - x[i]) / h, np.zeros(1), 1.0, fit, orders)
-        except ValueError:  # not solvable on its own window: the general path widens it
-            return None
-        if np.any(ww.h > 1.0 + 1e-12):
-            return None  # widened: the fit there is not the plain window
-        live = np.any(ww.weights[0] != 0.0, axis=1)
-        rel.append(ww.index[0][live] + lo - int(i))
-        weights.append(ww.weights[0][live])  # filters of h^beta f^(beta)
-    low = min(int(r.min()) for r in rel)  # the union of the three windows, relative
-    top = max(int(r.max()) for r in rel)
-    filters = []
-    for q in range(3):  # windows may differ by an edge node whose weight is ~0
-        dense = np.zeros((top - low + 1, len(orders)))
-        dense[rel[q] - low] = weights[q]
-        filters.append(dense)
+    # the fit on the ideal grid, in local scaled coordinates m dx / h: the same at every
+    # node, so a translated grid (whose stored positions round differently) gets the
+    # same filter; a node is served where its own samples lie on the grid
+    # (:meth:`GridFilter.nodes`), and there the filter is its local fit
+    offsets = np.arange(-reach - 1, reach + 2)
+    try:
+        ww = corrected_weights_1d(offsets * (dx / h), np.zeros(1), 1.0, fit, orders)
+    except ValueError:  # not solvable on its own window: the general path widens it
+        return None
+    if np.any(ww.h > 1.0 + 1e-12):
+        return None  # widened: the fit there is not the plain window
+    live = np.any(ww.weights[0] != 0.0, axis=1)
+    rel = offsets[ww.index[0][live]]
+    low, top = int(rel.min()), int(rel.max())
+    middle = np.zeros((top - low + 1, len(orders)))
+    middle[rel - low] = ww.weights[0][live]  # filters of h^beta f^(beta)
     if first + low < 0 or last + top > n - 1:
         return None
-    middle = filters[1]
-    scale = np.abs(middle).max(axis=0)
-    for other in (filters[0], filters[2]):
-        if np.any(np.abs(other - middle).max(axis=0) > FILTER_RTOL * scale):
-            return None
     if low == -top:  # a symmetric window: the filter of f^(beta) has the parity of beta
         parity = (-1.0) ** np.arange(len(orders))
         middle = 0.5 * (middle + parity * middle[::-1])
