@@ -461,9 +461,6 @@ def _units(
     sorted ``x`` (one model, one map, one product for all of them); the others
     are a unit each.
     """
-    fixed = not bands and params["scheme"] == "corrected" and "auto" not in (
-        params["h"], params["degree"]
-    )  # fmt: skip
     units: list[_Unit] = []
     members: list[list[Member]] = []
     stacks: dict[bytes, tuple[int, FloatArray, list[FloatArray]]] = {}
@@ -475,7 +472,7 @@ def _units(
                 f"{name} has {distinct} distinct x value(s): a third derivative needs at least "
                 f"{min_distinct}; drop that group or merge it with another"
             )
-        if fixed and _shares_weights(params, xs):
+        if not bands and _shares_weights(params, xs):
             order = np.argsort(xs, kind="stable")
             xs, y, rows = xs[order], y[order], rows[order]
             key = xs.tobytes()

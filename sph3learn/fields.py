@@ -383,8 +383,6 @@ def _derivative(
         h_in_x = V.resolve_h(checked["h"], unit, True)  # a time span in unit
         given = {**{k: v for k, v in given.items() if k != "unit"}, "h": h_in_x}
         checked = {**checked, "h": h_in_x, "unit": None}
-    elif isinstance(checked["h"], np.timedelta64):
-        V.resolve_h(checked["h"], None, False)  # a time span for numeric x: the shared error
     coords, flipped = coordinates(positions, n)
     moved = np.moveaxis(arr, axis, 0)
     rest = moved.shape[1:]

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from ..kernels import window_weight
 from .estimate import FitSettings
-from .grid_filter import FILTER_RTOL, UNIFORM_RTOL
+from .grid_filter import UNIFORM_RTOL
 from .window1d import WindowWeights, corrected_weights_1d, nested_weights_1d
 from .windows import TAPER
 
@@ -28,6 +28,10 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 EPS = np.finfo(np.float64).eps
+
+FILTER_RTOL = 1e-9
+"""Largest relative difference of a pilot's filters taken at its first, middle and last
+interior nodes."""
 
 MIN_NODES = 64
 """Fewer interior queries than this are not worth the filter's set-up."""

@@ -57,10 +57,6 @@ EPS = np.finfo(np.float64).eps
 UNIFORM_RTOL = 1e-13
 """Largest deviation from ``x_0 + i dx``, per ``dx``, of a window the filter may serve."""
 
-FILTER_RTOL = 1e-9
-"""Largest relative difference of filters taken at different nodes (the noise pilots'
-filters, :mod:`sph3learn.local.convolve1d`)."""
-
 SPARSE_NODES = 8
 """Nodes are correlated over the span they read while it is at most this many times
 their number; sparser nodes are gathered one window at a time."""
