@@ -184,11 +184,33 @@ def test_float32_samples_are_read_as_rounding_noise():
     assert err <= 1e-4  # measured 2.4e-7
 
 
-def test_undersampled_oscillation_is_reported():
-    # 3 sin 2 pi x with 6 samples per period, sigma = 0.3: the pilots read the
-    # signal as noise (noise_std_ 3.7); this cannot be fixed from the data, so it is said
+def test_undersampled_oscillation_reads_its_noise_and_follows_the_signal():
+    # 3 sin 2 pi x with 6 samples per period, sigma = 0.3: the pilots read the signal as
+    # noise (3.7) and the fit returned f''' ~ 0 (error 1) with a warning; the differences
+    # of orders 6-8 read the noise (selection.differences), and the references that miss
+    # the data give way (selection.local.reference_levels)
     case = CASES["undersampled_periodic"]()
-    with pytest.warns(Sph3learnWarning, match="residuals of the noise estimate are correlated"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        est = ThirdDerivativeEstimator().fit(case.x, case.f)
+        value = est.predict(case.x)
+    assert abs(est.noise_std_ / 0.3 - 1) < 0.2  # measured 0.329
+    assert not [w for w in caught if "correlated" in str(w.message)]
+    error = np.mean(np.abs(value - case.truth)) / np.mean(np.abs(case.truth))
+    assert error < 0.3  # measured 0.22; the best fixed setting in hindsight 0.24
+
+
+def test_exact_samples_no_setting_resolves_are_reported():
+    # findiff's fine-then-coarse grid (spacing 0.05, then 1): exact data the choice cannot
+    # resolve with one h (errors 1.1 and 5.5 on the two parts); the measured error says so
+    case = CASES["fine_then_coarse_fine"]()
+    with pytest.warns(Sph3learnWarning, match="found no setting that resolves"):
+        est = ThirdDerivativeEstimator().fit(case.x, case.f)
+    assert est.noise_std_ == 0.0
+    # and a resolved exact fit stays silent: its measured error is ~1e-8 of |f'''|
+    case = CASES["oscillation"]()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Sph3learnWarning)
         ThirdDerivativeEstimator().fit(case.x, case.f)
 
 

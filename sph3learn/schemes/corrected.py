@@ -40,6 +40,7 @@ from ..local.window1d import exact_data_neighbours, min_particles
 from ..local.windows import TAPER
 from ..parallel import map_queries
 from ..particles import ParticleSet
+from ..selection.differences import cap_pilot_noise, difference_noise
 from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
 from ..selection.ladder import noisy_moment_degree
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
@@ -592,11 +593,14 @@ def fit_corrected(
     if h == "auto":
         p = _restore_rounded_positions(p, window)
         noise = estimate_noise(p, window)
+        # a barely resolved signal leaks into the pilots' residuals: the differences tell
+        noise, leaked = cap_pilot_noise(noise, difference_noise(p.x1, p.f, p.counts))
         profile = None
         cleaned = None
         quanta: list[FloatArray | None] = []
         if np.any(noise > 0):
-            _warn_unresolved(residual_correlation(p.x1, p.f, window, p.counts), noise)
+            correlation = residual_correlation(p.x1, p.f, window, p.counts)
+            _warn_unresolved(np.where(leaked, np.nan, correlation), noise)
             quanta = [lattice_quantum(col) for col in p.f.T]  # float32, counts, decimals
             noisy_all = noisy_moment_degree(noise, p.f) is not None  # every column far above eps
             cleaned = prefit_clip(
@@ -606,8 +610,10 @@ def fit_corrected(
             if cleaned.moved:  # outliers would collapse h
                 p = p.with_samples(cleaned.f)
                 _warn_clipped(cleaned.moved, p.f.size)
-            noise = noise * cleaned.tails  # heavy tails: the median-based sigma is too small
-            profile = cleaned.noise
+            # heavy tails: the median-based sigma is too small; the pilot's residuals of a
+            # column whose signal leaked into them tell neither tails nor sigma(x)
+            noise = noise * np.where(leaked, 1.0, cleaned.tails)
+            profile = None if np.any(leaked) else cleaned.noise
             if profile is not None:  # x or f written with few decimals or in float32
                 noise, profile, ratio = apply_position_floor(p.x1, p.f, noise, profile)
                 _warn_rounded_positions(ratio)

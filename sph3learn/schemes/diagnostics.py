@@ -142,8 +142,8 @@ def end_zone(x: FloatArray, variance: FloatArray) -> tuple[tuple[float, float], 
     return (float(x[ok[0]]), float(x[ok[-1]])), float(ratio.max())
 
 
-def exact_error(scheme: Any) -> float:
-    """``expected_error`` of an exact-data fit (module docstring).
+def exact_error(scheme: Any) -> tuple[float, float]:
+    """``expected_error`` of an exact-data fit (module docstring), and the typical ``|f'''|``.
 
     Parameters
     ----------
@@ -152,7 +152,10 @@ def exact_error(scheme: Any) -> float:
 
     Returns
     -------
-    float
+    error : float
+        The 90% quantile over the probes of the disagreement (or rounding).
+    scale : float
+        The mean ``|f'''|`` of the fit over the probes.
     """
     p = scheme.particles
     idx = probe_indices(p.n, ERROR_PROBES)
@@ -169,7 +172,33 @@ def exact_error(scheme: Any) -> float:
     norm = norm[:, 0, :] if norm.ndim == 3 else norm[:, 0][:, None]
     rounding = ROUNDING_STD * norm * p.f_scale[None, :]
     error = np.max(np.maximum(gap, rounding), axis=1)
-    return float(np.quantile(error, ERROR_QUANTILE, method="higher"))
+    scale = float(np.mean(np.abs(point.values[:, 0, :])))
+    return float(np.quantile(error, ERROR_QUANTILE, method="higher")), scale
+
+
+EXACT_DOUBT = 0.05
+"""Exact data: a measured error above this share of the typical ``|f'''|`` means no
+setting resolved the samples (:func:`warn_exact_doubt`)."""
+
+
+def warn_exact_doubt(error: float, scale: float, degree: int) -> None:
+    """Warn when the exact-data choice's measured error is a large share of ``|f'''|``.
+
+    On exact data the error is measured, not guessed (:func:`exact_error`): on
+    samples the automatic choice resolves it is 1e-5 of the typical ``|f'''|``
+    or less; above :data:`EXACT_DOUBT` the samples are too coarse, or too
+    uneven for one ``h`` (a spacing that jumps 20-fold), for any setting tried.
+    """
+    if not (scale > 0 and error > EXACT_DOUBT * scale):
+        return
+    warnings.warn(
+        f"h='auto' found no setting that resolves f''' on these exact samples: the fit and "
+        f"its degree-{degree + 2} correction differ by {error:.3g}, {error / scale:.0%} of the "
+        f"typical |f'''| ({scale:.3g}); the sampling is too coarse, or too uneven for one h. "
+        "Sample more densely, or fit the regions of different spacing separately",
+        Sph3learnWarning,
+        stacklevel=5,
+    )
 
 
 def short_windows(scheme: Any, queries: FloatArray) -> bool:

@@ -52,7 +52,7 @@ from .checks import (
 from .columns import ColumnGroups, DegreeBlend
 from .corrected import CorrectedScheme, fit_corrected
 from .cspm import CSPMScheme
-from .diagnostics import diagnose, exact_error, warn_end_queries, warn_fit
+from .diagnostics import diagnose, exact_error, warn_end_queries, warn_exact_doubt, warn_fit
 from .gridded import GriddedScheme
 from .intervals import (
     bias_corrected,
@@ -183,7 +183,11 @@ def _fit(X: Any, y: Any, params: dict[str, Any], df: Any, d2f: Any, n_jobs: int)
         warn_bridged_gaps(parts, scheme.particles.x1, gaps)
     kind = None if times is None else times.dtype.kind
     frame = QueryFrame(alpha, kind, origin, diag, time_unit=unit, gaps=gaps)
-    return Model(replace(scheme, frame=frame), params)
+    model = Model(replace(scheme, frame=frame), params)
+    measured = None if fixed_h else model.exact_error()
+    if measured is not None:
+        warn_exact_doubt(*measured, int(scheme.degree))
+    return model
 
 
 @dataclass(eq=False)
@@ -547,17 +551,18 @@ class Model:
     def bandwidth(self) -> Any:
         """Diagnostics of the automatic choice (``None`` for a fixed setting)."""
         scheme = self.scheme
-        measured = self._measured_error()
+        measured = self.exact_error()
         if measured is not None:
-            return replace(scheme.choice, expected_error=measured)
+            return replace(scheme.choice, expected_error=measured[0])
         if isinstance(scheme, DegreeBlend):
             return scheme.choice.as_bandwidth()
         if isinstance(scheme, ColumnGroups):
             return [c.as_bandwidth() if hasattr(c, "as_bandwidth") else c for c in scheme.choice]
         return scheme.choice if isinstance(scheme, CorrectedScheme) else None
 
-    def _measured_error(self) -> float | None:
-        """Exact 1-D data with ``h="auto"``: the measured error of ``bandwidth``, once."""
+    def exact_error(self) -> tuple[float, float] | None:
+        """Exact 1-D data with ``h="auto"``: the measured error of ``bandwidth`` and the
+        typical ``|f'''|`` (:func:`~sph3learn.schemes.diagnostics.exact_error`), once."""
         scheme = self.scheme
         if not (isinstance(scheme, CorrectedScheme) and scheme.choice is not None):
             return None

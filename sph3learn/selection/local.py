@@ -118,7 +118,11 @@ class ColumnChoice:
 
 
 def local_levels(
-    est: FloatArray, stoch: FloatArray, kappa: float, span: int | None = None, first: int = 0
+    est: FloatArray,
+    stoch: FloatArray,
+    kappa: float,
+    span: int | None = None,
+    first: int | IntArray = 0,
 ) -> IntArray:
     """Per probe and column, the last level that agrees with the narrower ones.
 
@@ -136,9 +140,10 @@ def local_levels(
         Agreement threshold in units of the stochastic error.
     span : int, optional
         Narrower levels each level is compared with (all when ``None``).
-    first : int
+    first : int or ndarray (P,) of int
         Levels below ``first`` are no reference (a window of a few particles
-        has noise excursions that persist over the next nested levels).
+        has noise excursions that persist over the next nested levels); per
+        probe where given as an array.
 
     Returns
     -------
@@ -149,16 +154,69 @@ def local_levels(
     >>> est = np.array([[0.0, 0.0], [0.1, 3.0], [0.2, 3.0], [5.0, 3.0]])[:, None, :]
     >>> local_levels(est, np.ones_like(est), kappa=1.0).tolist()
     [[2, 0]]
+    >>> local_levels(est, np.ones_like(est), kappa=1.0, first=np.array([1])).tolist()
+    [[2, 3]]
     """
-    levels = np.full(est.shape[1:], min(first, len(est) - 1), dtype=np.intp)
+    L = len(est)
+    start = np.minimum(np.broadcast_to(np.asarray(first, dtype=np.intp), est.shape[1:2]), L - 1)
+    levels = np.repeat(start[:, None], est.shape[2], axis=1)
     alive = np.ones(est.shape[1:], dtype=bool)
-    span = len(est) if span is None else span
-    for k in range(first + 1, len(est)):
-        j = max(first, k - span)
+    span = L if span is None else span
+    rungs = np.arange(L)[:, None]  # (L, 1) against each probe's first level
+    for k in range(int(start.min()) + 1, L):
+        j = max(0, k - span)
+        reference = (rungs[j:k] >= start[None, :])[:, :, None]  # (k - j, P, 1)
         with np.errstate(invalid="ignore"):  # a level without an estimate (NaN) ends it
-            alive &= np.all(np.abs(est[k][None] - est[j:k]) <= kappa * stoch[j:k], axis=0)
-        levels[alive] = k
+            agree = (np.abs(est[k][None] - est[j:k]) <= kappa * stoch[j:k]) | ~reference
+        active = (k > start)[:, None]
+        alive &= np.all(agree, axis=0) | ~active
+        levels[alive & active] = k
     return levels
+
+
+def reference_levels(
+    x: FloatArray,
+    f: FloatArray,
+    probes: FloatArray,
+    hs: FloatArray,
+    first: int,
+    sigma: FloatArray,
+    fit: FitSettings,
+) -> IntArray:
+    """Per probe, the first reference level: ``first``, or 0 where that window misses the data.
+
+    Lepskii's rule trusts its narrowest reference to be nearly unbiased.  Where
+    the sampling barely resolves the signal (about 10 samples per oscillation)
+    a window of :data:`REFERENCE_PARTICLES` particles per basis function is
+    already too wide: every wider level then agrees on a smoothed, wrong value,
+    and the widest wins.  Such a reference shows in its own misfit: the value
+    fit at the probe misses the sample by many noise levels,
+
+    .. math:: z_i = |f_i - \\hat f_{first}(x_i)| / \\sigma_i,
+
+    median-smoothed over :data:`LEVEL_SMOOTHING` probes; where ``z`` exceeds
+    :data:`REFERENCE_MISFIT` (white noise: below 1 nearly always) every level is
+    a reference.
+
+    Returns
+    -------
+    ndarray (P,) of int
+    """
+    P = len(probes)
+    if first == 0:
+        return np.zeros(P, dtype=np.intp)
+    value = corrected_1d(x, f, probes, hs[first], fit, (0,), need_norm=False, share_grid=True)
+    at = f[np.searchsorted(x, probes)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.abs(at - value.values[:, 0, :]) / sigma
+    z = np.nan_to_num(z, nan=0.0, posinf=np.inf).max(axis=1)
+    z = median_filter(z, size=LEVEL_SMOOTHING, mode="mirror")
+    return np.where(z > REFERENCE_MISFIT, 0, first).astype(np.intp)
+
+
+REFERENCE_MISFIT = 3.0
+"""Smoothed misfit of the reference window, in noise levels, above which every level is a
+reference (:func:`reference_levels`)."""
 
 
 def extend_end_levels(
@@ -276,8 +334,12 @@ def select_local_lepskii(
         # that several adjacent probes see
         windows = 2 * TAPER * hs / (float(x[-1] - x[0]) / (len(x) - 1))
         first = min(int(np.searchsorted(windows, REFERENCE_PARTICLES * (p + 1))), len(hs) - 1)
+        # where that reference already misses the data, every level is one
+        starts = reference_levels(
+            x, f, probes, hs, first, sig, FitSettings(p, window, counts=counts)
+        )
         levels = median_filter(
-            local_levels(est, stoch, kappa, LEPSKII_SPAN, first),
+            local_levels(est, stoch, kappa, LEPSKII_SPAN, starts),
             size=(LEVEL_SMOOTHING, 1),
             mode="mirror",
         )
