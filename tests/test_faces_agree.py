@@ -527,9 +527,13 @@ def test_thinned_exact_windows_n_3e4():
     x = np.sort(rng.uniform(0, 1, 30_000))
     y = np.sin(2 * np.pi * x)
     model = ThirdDerivativeEstimator().fit(x, y)
-    assert model.scheme_.max_neighbours is not None  # windows are thinned here
+    parts = getattr(model.scheme_, "parts", [model.scheme_])  # the ends may have their own
+    assert all(part.max_neighbours is not None for part in parts)  # windows are thinned here
     est, frame, trans = _three_faces(x, y)
-    _assert_agree(est, frame, trans)
+    # the ends' own part (a one-sided degree-8 window of 36 particles at the last x) has a
+    # rounding bound eps sum|w||f| of 2.5e-7 there (1e-9 of scale); its weights and its
+    # fit differ by 1.5e-7
+    _assert_agree(est, frame, trans, floor=1e-9 * np.max(np.abs(est)))
     truth = -((2 * np.pi) ** 3) * np.cos(2 * np.pi * x)
     assert np.max(np.abs(est - truth)) < 1e-6 * np.max(np.abs(truth))
 

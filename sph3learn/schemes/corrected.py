@@ -42,10 +42,10 @@ from ..parallel import map_queries
 from ..particles import ParticleSet
 from ..selection.differences import cap_pilot_noise, difference_noise
 from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
-from ..selection.ladder import noisy_moment_degree
+from ..selection.ladder import N_PROBES, noisy_moment_degree, probe_indices
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
-from ..selection.local import group_columns, select_local_lepskii
+from ..selection.local import ColumnChoice, group_columns, select_local_lepskii
 from ..selection.noise import (
     NoiseProfile,
     looks_exact,
@@ -624,8 +624,51 @@ def fit_corrected(
                 return local
         choice = _select_1d(p, noise, degree, window, rtol)
         h_used, degree_used = choice.h, choice.degree
+        if choice.ends is not None:
+            return _with_ends(p, choice, noise, window, n_jobs)
     else:
         h_used, degree_used = float(h), DEFAULT_DEGREE if degree == "auto" else int(degree)
+    return _part(p, h_used, degree_used, window, noise, n_jobs, choice, h != "auto")
+
+
+def _with_ends(
+    p: ParticleSet, choice: BandwidthChoice, noise: FloatArray, window: str, n_jobs: int
+) -> DegreeBlend:
+    """Exact data: the interior's setting, and the ends' own within ``TAPER h`` of an end.
+
+    A :class:`DegreeBlend` of two parts at constant ``h``; the probes of the
+    choice are its knots, each end knot (within ``TAPER h`` of an end at the
+    interior's ``h``) takes the ends' part, and between the last end knot and
+    the first interior knot the two estimates are blended linearly.
+    """
+    ends = choice.ends
+    assert ends is not None
+    knots = p.x1[probe_indices(p.n, N_PROBES)]
+    room = np.minimum(knots - p.x1[0], p.x1[-1] - knots)
+    at_end = (room < TAPER * choice.h).astype(np.intp)
+    parts = [
+        _part(p, h_part, degree_part, window, noise, n_jobs, None, False)
+        for h_part, degree_part in ((choice.h, choice.degree), (ends.h, ends.degree))
+    ]
+    profiles = tuple(
+        (part.degree, HProfile(knots, np.full(len(knots), part.h))) for part in parts
+    )
+    key = (2, *at_end.tolist())
+    blend = ColumnChoice(knots, profiles, at_end, choice.expected_error, key)
+    return DegreeBlend(p, parts, blend, noise)
+
+
+def _part(
+    p: ParticleSet,
+    h_used: float,
+    degree_used: int,
+    window: str,
+    noise: FloatArray | None,
+    n_jobs: int,
+    choice: BandwidthChoice | None,
+    user_h: bool,
+) -> CorrectedScheme:
+    """One corrected scheme at ``(h, degree)``, thinned where exact data allow it."""
     if p.n < min_particles(degree_used):
         raise ValueError(
             f"too few particles: a degree-{degree_used} corrected fit needs at least "
@@ -646,7 +689,7 @@ def fit_corrected(
             cap = None
     return CorrectedScheme(
         p, float(h_used), int(degree_used), window, max_neighbours=cap, choice=choice,
-        noise=noise, n_jobs=n_jobs, user_h=h != "auto",
+        noise=noise, n_jobs=n_jobs, user_h=user_h,
     )  # fmt: skip
 
 
@@ -739,8 +782,9 @@ def _select_1d(
     degrees = DEGREES if degree == "auto" else (int(degree),)
     try:
         return select_bandwidth(
-            p.x1, p.f, degrees, window=window, fixed_degree=degree != "auto", rtol=rtol
-        )
+            p.x1, p.f, degrees, window=window, fixed_degree=degree != "auto", rtol=rtol,
+            regions=True,
+        )  # fmt: skip
     except ValueError:
         if degree != "auto" or p.n < 4:
             raise

@@ -553,7 +553,10 @@ class Model:
         scheme = self.scheme
         measured = self.exact_error()
         if measured is not None:
-            return replace(scheme.choice, expected_error=measured[0])
+            choice = scheme.choice
+            if isinstance(scheme, DegreeBlend):  # exact data, the ends' own setting
+                choice = choice.as_bandwidth()
+            return replace(choice, expected_error=measured[0])
         if isinstance(scheme, DegreeBlend):
             return scheme.choice.as_bandwidth()
         if isinstance(scheme, ColumnGroups):
@@ -564,7 +567,7 @@ class Model:
         """Exact 1-D data with ``h="auto"``: the measured error of ``bandwidth`` and the
         typical ``|f'''|`` (:func:`~sph3learn.schemes.diagnostics.exact_error`), once."""
         scheme = self.scheme
-        if not (isinstance(scheme, CorrectedScheme) and scheme.choice is not None):
+        if not (isinstance(scheme, (CorrectedScheme, DegreeBlend)) and scheme.choice is not None):
             return None
         if scheme.particles.dim != 1 or scheme.noise is None or np.any(scheme.noise > 0):
             return None

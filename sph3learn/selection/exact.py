@@ -20,6 +20,8 @@ disagree early, so ``"auto"`` picks a smaller ``h`` and a lower degree there.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -59,7 +61,9 @@ RISE_FACTOR = 10.0
 
 
 def _degree_errors(
-    cache: dict[int, tuple[FloatArray, FloatArray]], degrees: list[int]
+    cache: dict[int, tuple[FloatArray, FloatArray]],
+    degrees: list[int],
+    mask: NDArray[np.bool_] | None = None,
 ) -> list[tuple[int, FloatArray]]:
     """Estimated max error over the probes, ``(L,)`` per ladder level, of each degree but the first.
 
@@ -78,13 +82,23 @@ def _degree_errors(
     score (with :data:`~sph3learn.selection.ladder.ROUNDING_RMS`,
     :data:`~sph3learn.selection.ladder.WIDENED_SHARE` and :func:`_refine`)
     lands closer to the best fixed ``h`` than the plain disagreement at the
-    90th percentile (measured: docs/measurements.md).
+    90th percentile (measured: docs/measurements.md).  With ``mask`` (``(L, P)``
+    or ``(1, P)``) the maxima run over the probes it selects (``inf`` at a
+    level that selects none): one region's score.
     """
+
+    def worst(a: FloatArray) -> FloatArray:  # (L, P) -> (L,)
+        a = np.where(np.isnan(a), np.inf, a)
+        if mask is None:
+            return a.max(axis=1)
+        m = np.broadcast_to(mask, a.shape)
+        return np.where(m.any(axis=1), np.where(m, a, -np.inf).max(axis=1), np.inf)
+
     diffs = []
     for lo, hi in zip(degrees[:-1], degrees[1:]):
         with np.errstate(invalid="ignore"):  # inf - inf where both windows widened
             d = np.abs(cache[lo][0] - cache[hi][0]).max(axis=2)
-        diffs.append(np.where(np.isnan(d), np.inf, d).max(axis=1))  # (L,)
+        diffs.append(worst(d))  # (L,)
     out = []
     for k, hi in enumerate(degrees[1:]):
         D = diffs[k]
@@ -93,8 +107,7 @@ def _degree_errors(
             prev = diffs[k - 1]
             usable = np.isfinite(prev) & (prev > 0) & np.isfinite(D)
             rho = np.where(usable, np.minimum(1.0, D / np.where(usable, prev, 1.0)), 1.0)
-        s = cache[hi][1].max(axis=2)
-        S = np.where(np.isnan(s), np.inf, s).max(axis=1)
+        S = worst(cache[hi][1].max(axis=2))
         out.append((hi, rho * D + KAPPA * S))
     return out
 
@@ -108,6 +121,7 @@ def _refine(
     spec: LadderSpec,
     cache: dict[int, tuple[FloatArray, FloatArray]],
     hs: FloatArray,
+    subset: NDArray[np.bool_] | None = None,
 ) -> BandwidthChoice:
     """``best`` moved to ``h r^(-1/2)`` or ``h r^(1/2)`` if its estimated error is lower there.
 
@@ -115,8 +129,12 @@ def _refine(
     step ``r = 1.3`` (the end windows' truncation; measured:
     docs/measurements.md), so half steps find the minimum of the error curve
     to within ``r^(1/4)``.  Only the (at most three) degrees that score
-    ``best.degree`` are evaluated, at the two new ``h``.
+    ``best.degree`` are evaluated, at the two new ``h``; with ``subset``, at
+    those probes only (one region's choice).
     """
+    if subset is not None:
+        probes = probes[subset]
+        cache = {d: (est[:, subset], stoch[:, subset]) for d, (est, stoch) in cache.items()}
     j = degrees.index(best.degree)
     used = degrees[max(0, j - 2) : j + 1]
     k = int(np.flatnonzero(hs == best.h)[0])
@@ -180,6 +198,7 @@ def select_bandwidth(
     n_probes: int = N_PROBES,
     fixed_degree: bool = False,
     rtol: float = 0.0,
+    regions: bool = False,
 ) -> BandwidthChoice:
     """Choose ``(h, degree)`` for the corrected scheme.
 
@@ -226,6 +245,12 @@ def select_bandwidth(
         Accuracy goal relative to the typical ``|f'''|``: the lowest degree
         whose estimated error is within ``max(2 * best, rtol * typical)`` is
         taken, since lower degrees are cheaper (``0``: the most accurate).
+    regions : bool
+        Choose the interior and the ends apart (not with ``fixed_degree``): the
+        interior's ``(h, p)`` is scored at each level on the probes whose window
+        ``TAPER h`` clears both ends, the ends' on the probes within ``TAPER h``
+        of an end at the interior's ``h``; the ends' setting is ``ends`` of the
+        result (``None`` where it equals the interior's).
 
     Returns
     -------
@@ -256,6 +281,8 @@ def select_bandwidth(
     # typical window size per level (all levels at once if the data have no span)
     particles = 2 * TAPER * ladder / spacing if spacing > 0 else np.zeros_like(ladder)
     count = max(1, int(np.searchsorted(particles, FIRST_STAGE_WINDOW, "right")))
+    room = np.minimum(probes - x[0], x[-1] - probes)
+    split = regions and not fixed_degree
     cache: dict[int, tuple[FloatArray, FloatArray]] = {}
     done = 0  # ladder levels already scored
     while True:  # climb the ladder in stages until every degree's error has clearly risen
@@ -266,29 +293,37 @@ def select_bandwidth(
             cache[d] = (np.concatenate([old[0], est]), np.concatenate([old[1], stoch]))
         done = count
         scored = _scores(cache, needed, degrees, fixed_degree)
-        if count == len(ladder) or _risen(scored):
+        centred = room[None, :] >= TAPER * hs[:, None]  # (L, P): windows clear of both ends
+        if count == len(ladder) or (
+            _risen(scored) and not (split and not _risen(_degree_errors(cache, needed, centred)))
+        ):
             break
         count = min(
             len(ladder),
             max(count + 1, int(np.searchsorted(particles, 4 * particles[count - 1], "right"))),
         )
-    ladders: dict[int, dict[str, FloatArray]] = {}
-    per_degree: list[BandwidthChoice] = []
-    with np.errstate(invalid="ignore", divide="ignore"):
-        for used, err in scored:
-            ladders[used] = {"h": hs, "error": err}
-            k = int(np.argmin(err))
-            if np.isfinite(err[k]):
-                per_degree.append(BandwidthChoice(float(hs[k]), used, float(err[k])))
-    best = min(per_degree, key=lambda c: c.expected_error) if per_degree else None
-    if best is not None and rtol > 0:
-        # the cheapest (lowest) degree that is good enough: within 2x of the best,
-        # or within rtol of the typical |f'''|
-        finite = np.where(np.isfinite(cache[best.degree][0]), cache[best.degree][0], np.nan)
-        typical = float(np.nanmedian(np.abs(finite))) if np.isfinite(finite).any() else 0.0
-        goal = max(2.0 * best.expected_error, rtol * typical)
-        best = min((c for c in per_degree if c.expected_error <= goal), key=lambda c: c.degree)
-    if best is not None and not fixed_degree:
+    ladders = {used: {"h": hs, "error": err} for used, err in scored}
+    best = _pick(scored, hs, cache, rtol)
+    ends = None
+    if best is not None and split:
+        # the interior scored on the windows clear of both ends, the ends on their own:
+        # one-sided end windows have the largest truncation, and their max over the
+        # probes would otherwise set the interior's h (measured: docs/measurements.md)
+        safe = {d: admissible(x, hs, d) for d in needed}
+        inner = _pick(_admitted(_degree_errors(cache, needed, centred), safe), hs, cache, rtol)
+        if inner is not None:
+            inner = _refine(x, f, probes, inner, needed, spec, cache, hs,
+                            room >= TAPER * inner.h)  # fmt: skip
+            at_end = room < TAPER * inner.h
+            end_scores = _admitted(_degree_errors(cache, needed, at_end[None, :]), safe)
+            end = _pick(end_scores, hs, cache, rtol)
+            if end is not None:
+                end = _refine(x, f, probes, end, needed, spec, cache, hs, at_end)
+                if (end.h, end.degree) != (inner.h, inner.degree):
+                    ends = end
+            best = replace(inner, expected_error=max(inner.expected_error,
+                           ends.expected_error if ends is not None else 0.0))  # fmt: skip
+    elif best is not None and not fixed_degree:
         best = _refine(x, f, probes, best, needed, spec, cache, hs)
     if best is None and fixed_degree and len(x) >= min_particles(degrees[0]):
         # too few particles to score against degree p + 2: use the widest window
@@ -300,4 +335,72 @@ def select_bandwidth(
             f"that scoring degree {needed[-1]} needs (clustered or too few points); pass a "
             "lower degree, a fixed h, or more particles"
         )
-    return BandwidthChoice(best.h, best.degree, best.expected_error, ladders)
+    return BandwidthChoice(best.h, best.degree, best.expected_error, ladders, ends=ends)
+
+
+SAFE_PARTICLES = 1.5
+"""The two-region choice admits a degree-``p`` level only where every window holds at least
+this many times ``p + 1`` particles (scattered data; :func:`admissible`)."""
+
+
+def admissible(x: FloatArray, hs: FloatArray, degree: int) -> NDArray[np.bool_]:
+    """Levels whose every window holds ``SAFE_PARTICLES (p + 1)`` particles, ``(L,)``.
+
+    Between evenly spread probes, scattered particles leave windows with far
+    fewer particles than the probes' (11 for a degree-10 fit where the probes
+    held 20), whose weights are 1e8 times larger.  Some window of width
+    ``2 TAPER h`` holds fewer than ``m`` particles exactly when a run of ``m + 1``
+    consecutive particles spans more than it, so one pass over ``x`` per degree
+    bounds every window.  Every level is admissible on a uniform grid, whose
+    windows all hold the same count.
+
+    Examples
+    --------
+    >>> x = np.array([0.0, 0.1, 0.2, 0.3, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7])
+    >>> admissible(x, np.array([0.1, 0.5]), 4).tolist()
+    [False, True]
+    """
+    m = int(np.ceil(SAFE_PARTICLES * (degree + 1)))
+    n = len(x)
+    if n <= m:
+        return np.zeros(len(hs), dtype=bool)
+    steps = np.diff(x)
+    if steps.max() <= steps.min() * (1 + 1e-6):
+        return np.ones(len(hs), dtype=bool)
+    widest = float(np.max(x[m:] - x[: n - m]))  # runs of m + 1 particles
+    return 2 * TAPER * hs >= widest
+
+
+def _admitted(
+    scored: list[tuple[int, FloatArray]], safe: dict[int, NDArray[np.bool_]]
+) -> list[tuple[int, FloatArray]]:
+    """Scores with the levels :func:`admissible` rules out set to ``inf``."""
+    return [(d, np.where(safe[d], err, np.inf)) for d, err in scored]
+
+
+def _pick(
+    scored: list[tuple[int, FloatArray]],
+    hs: FloatArray,
+    cache: dict[int, tuple[FloatArray, FloatArray]],
+    rtol: float,
+) -> BandwidthChoice | None:
+    """The ``(h, degree)`` of least score; with ``rtol``, the cheapest degree good enough.
+
+    Good enough: within 2x of the best, or within ``rtol`` of the typical
+    ``|f'''|``.  ``None`` where no level has a finite score.
+    """
+    per_degree: list[BandwidthChoice] = []
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for used, err in scored:
+            k = int(np.argmin(err))
+            if np.isfinite(err[k]):
+                per_degree.append(BandwidthChoice(float(hs[k]), used, float(err[k])))
+    if not per_degree:
+        return None
+    best = min(per_degree, key=lambda c: c.expected_error)
+    if rtol > 0:
+        finite = np.where(np.isfinite(cache[best.degree][0]), cache[best.degree][0], np.nan)
+        typical = float(np.nanmedian(np.abs(finite))) if np.isfinite(finite).any() else 0.0
+        goal = max(2.0 * best.expected_error, rtol * typical)
+        best = min((c for c in per_degree if c.expected_error <= goal), key=lambda c: c.degree)
+    return best

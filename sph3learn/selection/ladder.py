@@ -89,6 +89,9 @@ class BandwidthChoice:
     expected_error: float
     ladders: dict[int, dict[str, FloatArray]] = field(repr=False, default_factory=dict)
     profile: HProfile | None = field(repr=False, default=None)
+    ends: BandwidthChoice | None = field(repr=False, default=None)
+    """Exact data: the ends' own setting, for particles within ``TAPER h`` of an end
+    (``None`` where the interior's serves them)."""
 
 
 @dataclass(frozen=True)

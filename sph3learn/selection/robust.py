@@ -44,9 +44,12 @@ PILOT_DEGREE = 6
 ISOLATION = 2.0
 """A clipped residual exceeds the robust scale of its neighbourhood by this factor."""
 NEIGHBOURHOOD = 7
+"""Residuals (the one tested among them) in the running median of :data:`ISOLATION`."""
+STRUCTURE = 3.0
+"""A neighbourhood's robust residual scale above this many local ones is the pilot's bias:
+left out of the tails factor (white noise: 1e-4 of the samples)."""
 SCALE_WINDOW = 101
 """Residuals in the running median that gives the local noise scale ``sigma_i``."""
-"""Residuals (the one tested among them) in the running median of :data:`ISOLATION`."""
 
 
 @dataclass(frozen=True)
@@ -119,8 +122,12 @@ def clip_residuals(
     bound = level * local  # sigma(x): heteroscedastic noise is not an outlier
     clipped = np.clip(z, -bound, bound)
     ratio = np.where(local > 0, clipped / np.where(local > 0, local, 1.0), 0.0)
-    tails = np.maximum(np.sqrt(np.mean(ratio**2, axis=0)), 1.0)
     around = median_filter(size, size=(NEIGHBOURHOOD, 1), mode="mirror")
+    # the tails are the noise's: residuals that rise together over a neighbourhood are
+    # the pilot's bias at a feature it cannot follow (a pulse of a few samples), not noise
+    noise_like = MAD_TO_SIGMA * around <= STRUCTURE * local
+    kept = np.maximum(noise_like.sum(axis=0), 1)
+    tails = np.maximum(np.sqrt(np.where(noise_like, ratio**2, 0.0).sum(axis=0) / kept), 1.0)
     outside = (size > bound) & (size > ISOLATION * MAD_TO_SIGMA * around)
     if not outside.any():
         return Cleaned(f, 0, tails, local)
