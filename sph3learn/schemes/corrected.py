@@ -650,9 +650,7 @@ def _with_ends(
         _part(p, h_part, degree_part, window, noise, n_jobs, None, False)
         for h_part, degree_part in ((choice.h, choice.degree), (ends.h, ends.degree))
     ]
-    profiles = tuple(
-        (part.degree, HProfile(knots, np.full(len(knots), part.h))) for part in parts
-    )
+    profiles = tuple((part.degree, HProfile(knots, np.full(len(knots), part.h))) for part in parts)
     key = (2, *at_end.tolist())
     blend = ColumnChoice(knots, profiles, at_end, choice.expected_error, key)
     return DegreeBlend(p, parts, blend, noise)
