@@ -318,15 +318,23 @@ def test_face_agrees_with_the_estimator(outputs, setting, data, face):
     numbers (moments or explicit weights, another summation order) differ by up
     to that rounding, ``eps sum_j |w_j||f_j|``: 2.6e-9 of scale at the grid's
     ends, 8.8e-8 on scattered x (measured at 810b7c5; the faces' differences
-    were at most 0.49 of it).  Everywhere else the bound lies far below ``TARGET``.
+    were at most 0.49 of it; 1.03 since issue 26, :data:`ROUTES`).  Everywhere
+    else the bound lies far below ``TARGET``.
     """
     ref, values, rows, bound = outputs(setting, data, face)
     assert values.shape == ref[rows].shape
     _assert_within(ref, values, rows, bound)
 
 
+ROUTES = 2.0
+"""Routes that compute the weights apart (moments, explicit weights, another summation
+order) differ by their solves' rounding too: the bound ``eps sum_j |w_j||f_j|`` covers the
+sum's alone, so two routes may differ by a small multiple of it (measured up to 1.03, the
+PySINDy face on scattered defaults since issue 26's ends split)."""
+
+
 def _assert_within(ref: np.ndarray, values: np.ndarray, rows: Any, bound: np.ndarray) -> None:
-    allowed = np.maximum(TARGET * np.max(np.abs(ref)), bound[rows])
+    allowed = np.maximum(TARGET * np.max(np.abs(ref)), ROUTES * bound[rows])
     assert np.all(np.abs(values - ref[rows]) <= allowed), _relative(ref, values, rows)
 
 

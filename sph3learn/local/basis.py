@@ -53,9 +53,17 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-RCOND_MIN = 1e-10
-"""Smallest acceptable pivot ratio of the equilibrated Gram matrix: below it the
-weights' error bound ``eps * cond(G) >= eps / rcond`` exceeds 2e-6."""
+RCOND_MIN = 1e-6
+"""Smallest acceptable pivot ratio of the equilibrated Gram matrix; a fit below it is
+widened.  Windows of a uniform grid sit at 0.04 or above (degrees 4-12, the smallest
+windows); scattered windows of a few particles beyond ``p + 1`` fall below 1e-6, and there
+f''' was off by up to 9 times its size (degree 12) with no warning, while every window at
+or above 1e-6 stayed within 1e-3 of it (measured: docs/measurements.md).  Was 1e-10, the
+bound ``eps / rcond`` of the weights' own rounding."""
+
+RCOND_FLOOR = 1e-10
+"""Smallest pivot ratio a fit at its widest window is kept at (no wider one exists):
+the bound ``eps / rcond`` of the weights' own rounding is then 2e-6."""
 
 
 @lru_cache(maxsize=64)

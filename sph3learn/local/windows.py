@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .basis import RCOND_MIN
+from .basis import RCOND_FLOOR, RCOND_MIN
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -82,10 +82,14 @@ def widen_until_solvable(
     while len(todo):
         rcond[todo] = fit(todo)
         bad = todo[rcond[todo] < RCOND_MIN]
-        stuck = bad[reach[bad] >= cap]
+        at_cap = reach[bad] >= cap
+        # at the cap no wider window exists: a fit solvable to RCOND_FLOOR is kept
+        # (a polynomial through a few points), below it the point is an error
+        stuck = bad[at_cap & (rcond[bad] < RCOND_FLOOR)]
         if len(stuck):
             q = int(stuck[0])
             raise ValueError(describe(q, float(rcond[q])))
+        bad = bad[~at_cap]
         wider = reach[bad] * WIDEN_FACTOR
         reach[bad] = np.minimum(np.ceil(wider) if integer else wider, cap)
         todo = bad

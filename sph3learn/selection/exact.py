@@ -309,14 +309,12 @@ def select_bandwidth(
         # the interior scored on the windows clear of both ends, the ends on their own:
         # one-sided end windows have the largest truncation, and their max over the
         # probes would otherwise set the interior's h (measured: docs/measurements.md)
-        safe = {d: admissible(x, hs, d) for d in needed}
-        inner = _pick(_admitted(_degree_errors(cache, needed, centred), safe), hs, cache, rtol)
+        inner = _pick(_degree_errors(cache, needed, centred), hs, cache, rtol)
         if inner is not None:
             inner = _refine(x, f, probes, inner, needed, spec, cache, hs,
                             room >= TAPER * inner.h)  # fmt: skip
             at_end = room < TAPER * inner.h
-            end_scores = _admitted(_degree_errors(cache, needed, at_end[None, :]), safe)
-            end = _pick(end_scores, hs, cache, rtol)
+            end = _pick(_degree_errors(cache, needed, at_end[None, :]), hs, cache, rtol)
             if end is not None:
                 end = _refine(x, f, probes, end, needed, spec, cache, hs, at_end)
                 if (end.h, end.degree) != (inner.h, inner.degree):
@@ -336,46 +334,6 @@ def select_bandwidth(
             "lower degree, a fixed h, or more particles"
         )
     return BandwidthChoice(best.h, best.degree, best.expected_error, ladders, ends=ends)
-
-
-SAFE_PARTICLES = 1.5
-"""The two-region choice admits a degree-``p`` level only where every window holds at least
-this many times ``p + 1`` particles (scattered data; :func:`admissible`)."""
-
-
-def admissible(x: FloatArray, hs: FloatArray, degree: int) -> NDArray[np.bool_]:
-    """Levels whose every window holds ``SAFE_PARTICLES (p + 1)`` particles, ``(L,)``.
-
-    Between evenly spread probes, scattered particles leave windows with far
-    fewer particles than the probes' (11 for a degree-10 fit where the probes
-    held 20), whose weights are 1e8 times larger.  Some window of width
-    ``2 TAPER h`` holds fewer than ``m`` particles exactly when a run of ``m + 1``
-    consecutive particles spans more than it, so one pass over ``x`` per degree
-    bounds every window.  Every level is admissible on a uniform grid, whose
-    windows all hold the same count.
-
-    Examples
-    --------
-    >>> x = np.array([0.0, 0.1, 0.2, 0.3, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7])
-    >>> admissible(x, np.array([0.1, 0.5]), 4).tolist()
-    [False, True]
-    """
-    m = int(np.ceil(SAFE_PARTICLES * (degree + 1)))
-    n = len(x)
-    if n <= m:
-        return np.zeros(len(hs), dtype=bool)
-    steps = np.diff(x)
-    if steps.max() <= steps.min() * (1 + 1e-6):
-        return np.ones(len(hs), dtype=bool)
-    widest = float(np.max(x[m:] - x[: n - m]))  # runs of m + 1 particles
-    return 2 * TAPER * hs >= widest
-
-
-def _admitted(
-    scored: list[tuple[int, FloatArray]], safe: dict[int, NDArray[np.bool_]]
-) -> list[tuple[int, FloatArray]]:
-    """Scores with the levels :func:`admissible` rules out set to ``inf``."""
-    return [(d, np.where(safe[d], err, np.inf)) for d, err in scored]
 
 
 def _pick(
