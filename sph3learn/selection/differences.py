@@ -56,6 +56,9 @@ DECAY_RATIO = 1.5
 
 MAD_TO_SIGMA = 1.482602218505602
 
+COLUMN_BLOCK = 4_000_000
+"""Samples gathered at once (windows x particles x columns): 32 MB."""
+
 
 @dataclass(frozen=True)
 class DifferenceNoise:
@@ -125,8 +128,10 @@ def difference_sigmas(
         c = 1.0 / np.prod(gaps, axis=2)
         spread = c**2 if counts is None else c**2 / counts[index]
         c = c / np.sqrt(spread.sum(axis=1, keepdims=True))
-        e = np.einsum("wj,wjc->wc", c, f[index])
-        out[row] = MAD_TO_SIGMA * np.median(np.abs(e), axis=0)
+        step = max(1, COLUMN_BLOCK // (len(start) * (k + 1)))  # bounded (W, k + 1, cols)
+        for lo in range(0, f.shape[1], step):
+            e = np.einsum("wj,wjc->wc", c, f[index, lo : lo + step])
+            out[row, lo : lo + step] = MAD_TO_SIGMA * np.median(np.abs(e), axis=0)
     return out
 
 
