@@ -636,10 +636,12 @@ def _with_ends(
 ) -> DegreeBlend:
     """Exact data: the interior's setting, and the ends' own within ``TAPER h`` of an end.
 
-    A :class:`DegreeBlend` of two parts at constant ``h``; the probes of the
-    choice are its knots, each end knot (within ``TAPER h`` of an end at the
-    interior's ``h``) takes the ends' part, and between the last end knot and
-    the first interior knot the two estimates are blended linearly.
+    A :class:`DegreeBlend` of two parts at constant ``h``, ``parts[0]`` the
+    interior's and ``parts[1]`` the ends' (``Model.bandwidth`` reads them so);
+    the probes of the choice are its knots, each end knot (within ``TAPER h``
+    of an end at the interior's ``h``) takes the ends' part, and between the
+    last end knot and the first interior knot the two estimates are blended
+    linearly.
     """
     ends = choice.ends
     assert ends is not None

@@ -41,6 +41,7 @@ from .. import _validation as V
 from .._params import check_params
 from ..local.gaps import wide_gaps
 from ..particles import ParticleSet
+from ..selection.ladder import BandwidthChoice
 from .base import QueryFrame, SparseWeights
 from .checks import (
     MIN_DISTINCT,
@@ -553,10 +554,15 @@ class Model:
         scheme = self.scheme
         measured = self.exact_error()
         if measured is not None:
-            choice = scheme.choice
-            if isinstance(scheme, DegreeBlend):  # exact data, the ends' own setting
-                choice = choice.as_bandwidth()
-            return replace(choice, expected_error=measured[0])
+            if isinstance(
+                scheme, DegreeBlend
+            ):  # exact data: parts[0] the interior's, [1] the ends'
+                inner, ends = scheme.parts
+                return BandwidthChoice(
+                    float(inner.h), int(inner.degree), measured[0], profile=scheme.profile,
+                    ends=BandwidthChoice(float(ends.h), int(ends.degree), float("nan")),
+                )  # fmt: skip
+            return replace(scheme.choice, expected_error=measured[0])
         if isinstance(scheme, DegreeBlend):
             return scheme.choice.as_bandwidth()
         if isinstance(scheme, ColumnGroups):
