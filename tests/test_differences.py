@@ -81,3 +81,21 @@ def test_defaults_follow_an_oscillation_of_eleven_samples_per_period():
     # the best fixed setting of a 14 x 5 scan (h 3-40 spacings, degrees 4-12) gives 3.4e-3;
     # before, the defaults smoothed the oscillation away (error 1)
     assert np.mean(np.abs(value - truth)[inner]) / scale < 0.012  # measured 6.0e-3
+
+
+def test_a_reference_that_misses_the_data_gives_way():
+    from sph3learn.local.estimate import FitSettings
+    from sph3learn.selection.ladder import h_ladder, probe_indices
+    from sph3learn.selection.local import reference_levels
+
+    rng = np.random.default_rng(0)
+    x = np.arange(400.0)
+    probes = x[probe_indices(400, 48)]
+    hs = h_ladder(x, 8, ratio=1.2)
+    sigma = np.full((48, 1), 1e-3)
+    fast = np.sin(TWO_PI * x / 11) + 1e-3 * rng.standard_normal(400)  # 11 samples per period
+    slow = np.sin(TWO_PI * x / 400) + 1e-3 * rng.standard_normal(400)
+    first = 6  # h = 14.9 spacings: a window of 45 particles, 5 per basis function of degree 8
+    fit = FitSettings(8)
+    assert np.all(reference_levels(x, fast[:, None], probes, hs, first, sigma, fit) == 0)
+    assert np.all(reference_levels(x, slow[:, None], probes, hs, first, sigma, fit) == first)
