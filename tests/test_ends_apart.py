@@ -6,8 +6,10 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pytest
 
 from sph3learn import ThirdDerivativeEstimator
+from sph3learn.exceptions import Sph3learnWarning
 from sph3learn.local.estimate import FitSettings
 from sph3learn.local.window1d import corrected_1d
 from sph3learn.selection.exact import DEGREES, select_bandwidth
@@ -55,3 +57,14 @@ def test_a_window_of_a_few_scattered_particles_is_widened():
     r = corrected_1d(x, f[:, None], q, 0.0041191126404828415, FitSettings(10), (3,))
     assert r.reach[0] > 0.0041191126404828415  # widened
     assert abs(r.values[0, 0, 0] - truth[0]) < 1e-4 * abs(truth[0])
+
+
+def test_x_rounded_to_float32_is_not_silent():
+    # a grid stored in float32, y computed at the true x: the position errors are a
+    # sawtooth (piecewise linear in the index), which no noise estimate sees; the fit is
+    # off by up to 8.7x |f'''| at the wraps (mean 0.12), and its measured error says so
+    x = np.linspace(0.0, 1.0, 1000)
+    y = 2 * x**3 - x**2 + 0.5 * x
+    rounded = x.astype(np.float32).astype(np.float64)
+    with pytest.warns(Sph3learnWarning, match="pass x at full precision if it was rounded"):
+        ThirdDerivativeEstimator().fit(rounded, y)

@@ -195,7 +195,8 @@ def warn_exact_doubt(error: float, scale: float, degree: int) -> None:
         f"h='auto' found no setting that resolves f''' on these exact samples: the fit and "
         f"its degree-{degree + 2} correction differ by {error:.3g}, {error / scale:.0%} of the "
         f"typical |f'''| ({scale:.3g}); the sampling is too coarse, or too uneven for one h. "
-        "Sample more densely, or fit the regions of different spacing separately",
+        "Sample more densely, fit the regions of different spacing separately, or pass x at "
+        "full precision if it was rounded (float32)",
         Sph3learnWarning,
         stacklevel=5,
     )
