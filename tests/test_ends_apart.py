@@ -68,3 +68,19 @@ def test_x_rounded_to_float32_is_not_silent():
     rounded = x.astype(np.float32).astype(np.float64)
     with pytest.warns(Sph3learnWarning, match="pass x at full precision if it was rounded"):
         ThirdDerivativeEstimator().fit(rounded, y)
+
+
+@pytest.mark.parametrize("layout", ["grid", "iid"])
+def test_no_doubt_where_the_third_derivative_is_zero(layout):
+    # f''' = 0: the estimates and their degree p + 2 disagreement are rounding (1e-11),
+    # which a share of the mean |f'''| (itself rounding) must not read as doubt; before
+    # the rounding bound and the range floor, every one of these warned
+    x = (
+        np.linspace(0, 1, 500)
+        if layout == "grid"
+        else np.sort(np.random.default_rng(0).uniform(0, 1, 500))
+    )
+    for y in (0 * x + 2, 3 * x + 1, x**2, x**2 + 1e6):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Sph3learnWarning)
+            ThirdDerivativeEstimator().fit(x, y)

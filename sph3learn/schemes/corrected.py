@@ -41,7 +41,7 @@ from ..local.windows import TAPER
 from ..parallel import map_queries
 from ..particles import ParticleSet
 from ..selection.differences import cap_pilot_noise, difference_noise
-from ..selection.exact import DEGREES, BandwidthChoice, select_bandwidth
+from ..selection.exact import DEGREES, BandwidthChoice, near_ends, select_bandwidth
 from ..selection.ladder import N_PROBES, noisy_moment_degree, probe_indices
 from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
@@ -593,14 +593,16 @@ def fit_corrected(
     if h == "auto":
         p = _restore_rounded_positions(p, window)
         noise = estimate_noise(p, window)
-        # a barely resolved signal leaks into the pilots' residuals: the differences tell
-        noise, leaked = cap_pilot_noise(noise, difference_noise(p.x1, p.f, p.counts))
+        leaked = np.zeros(len(noise), dtype=bool)
+        if np.any(noise > 0):  # a barely resolved signal leaks into the pilots' residuals
+            noise, leaked = cap_pilot_noise(noise, difference_noise(p.x1, p.f, p.counts))
         profile = None
         cleaned = None
         quanta: list[FloatArray | None] = []
         if np.any(noise > 0):
-            correlation = residual_correlation(p.x1, p.f, window, p.counts)
-            _warn_unresolved(np.where(leaked, np.nan, correlation), noise)
+            if not np.all(leaked):  # a leaked column's residuals are read already
+                correlation = residual_correlation(p.x1, p.f, window, p.counts)
+                _warn_unresolved(np.where(leaked, np.nan, correlation), noise)
             quanta = [lattice_quantum(col) for col in p.f.T]  # float32, counts, decimals
             noisy_all = noisy_moment_degree(noise, p.f) is not None  # every column far above eps
             cleaned = prefit_clip(
@@ -645,9 +647,8 @@ def _with_ends(
     """
     ends = choice.ends
     assert ends is not None
-    knots = p.x1[probe_indices(p.n, N_PROBES)]
-    room = np.minimum(knots - p.x1[0], p.x1[-1] - knots)
-    at_end = (room < TAPER * choice.h).astype(np.intp)
+    knots = p.x1[probe_indices(p.n, N_PROBES)]  # select_bandwidth's probes
+    at_end = near_ends(p.x1, knots, choice.h).astype(np.intp)
     parts = [
         _part(p, h_part, degree_part, window, noise, n_jobs, None, False)
         for h_part, degree_part in ((choice.h, choice.degree), (ends.h, ends.degree))

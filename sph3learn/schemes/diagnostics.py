@@ -142,8 +142,8 @@ def end_zone(x: FloatArray, variance: FloatArray) -> tuple[tuple[float, float], 
     return (float(x[ok[0]]), float(x[ok[-1]])), float(ratio.max())
 
 
-def exact_error(scheme: Any) -> tuple[float, float]:
-    """``expected_error`` of an exact-data fit (module docstring), and the typical ``|f'''|``.
+def exact_error(scheme: Any) -> tuple[float, float, float]:
+    """``expected_error`` of an exact-data fit (module docstring), and what tells doubt.
 
     Parameters
     ----------
@@ -154,8 +154,12 @@ def exact_error(scheme: Any) -> tuple[float, float]:
     -------
     error : float
         The 90% quantile over the probes of the disagreement (or rounding).
+    unexplained : float
+        The same quantile of the disagreement beyond the sum's rounding bound
+        ``eps ||w||_2 sqrt(n) max|f|``: 0 at the rounding floor.
     scale : float
-        The mean ``|f'''|`` of the fit over the probes.
+        The typical ``|f'''|``: the fit's mean ``|f'''|`` over the probes, at least
+        the range of ``f`` over the span cubed (``f''' = 0`` has no size of its own).
     """
     p = scheme.particles
     idx = probe_indices(p.n, ERROR_PROBES)
@@ -172,8 +176,19 @@ def exact_error(scheme: Any) -> tuple[float, float]:
     norm = norm[:, 0, :] if norm.ndim == 3 else norm[:, 0][:, None]
     rounding = ROUNDING_STD * norm * p.f_scale[None, :]
     error = np.max(np.maximum(gap, rounding), axis=1)
-    scale = float(np.mean(np.abs(point.values[:, 0, :])))
-    return float(np.quantile(error, ERROR_QUANTILE, method="higher")), scale
+    # the sum's rounding bound eps ||w||_2 ||f_window||_2, with ||f_window||_2 <= sqrt(n) max|f|
+    bound = np.finfo(np.float64).eps * norm * p.f_scale[None, :] * np.sqrt(p.n)
+    beyond = np.max(np.maximum(gap - bound, 0.0), axis=1)
+    span = float(np.max(p.upper - p.lower))
+    floor = float(np.max(np.ptp(p.f, axis=0))) / span**3 if span > 0 else 0.0
+    scale = max(float(np.mean(np.abs(point.values[:, 0, :]))), floor)
+    if floor == 0:  # constant samples: f''' = 0 exactly; any disagreement is the solves' rounding
+        beyond = np.zeros_like(beyond)
+    return (
+        float(np.quantile(error, ERROR_QUANTILE, method="higher")),
+        float(np.quantile(beyond, ERROR_QUANTILE, method="higher")),
+        scale,
+    )
 
 
 EXACT_DOUBT = 0.05
@@ -181,15 +196,17 @@ EXACT_DOUBT = 0.05
 setting resolved the samples (:func:`warn_exact_doubt`)."""
 
 
-def warn_exact_doubt(error: float, scale: float, degree: int) -> None:
+def warn_exact_doubt(error: float, unexplained: float, scale: float, degree: int) -> None:
     """Warn when the exact-data choice's measured error is a large share of ``|f'''|``.
 
     On exact data the error is measured, not guessed (:func:`exact_error`): on
     samples the automatic choice resolves it is 1e-5 of the typical ``|f'''|``
-    or less; above :data:`EXACT_DOUBT` the samples are too coarse, or too
-    uneven for one ``h`` (a spacing that jumps 20-fold), for any setting tried.
+    or less; above :data:`EXACT_DOUBT`, and beyond rounding, the samples are too
+    coarse, or too uneven for one ``h`` (a spacing that jumps 20-fold), for any
+    setting tried.  Data whose ``f''' = 0`` (a quadratic) sit at the rounding
+    floor and stay silent.
     """
-    if not (scale > 0 and error > EXACT_DOUBT * scale):
+    if not (scale > 0 and unexplained > EXACT_DOUBT * scale):
         return
     warnings.warn(
         f"h='auto' found no setting that resolves f''' on these exact samples: the fit and "

@@ -554,10 +554,8 @@ class Model:
         scheme = self.scheme
         measured = self.exact_error()
         if measured is not None:
-            if isinstance(
-                scheme, DegreeBlend
-            ):  # exact data: parts[0] the interior's, [1] the ends'
-                inner, ends = scheme.parts
+            if isinstance(scheme, DegreeBlend):
+                inner, ends = scheme.parts  # exact data: the interior's, the ends' (_with_ends)
                 return BandwidthChoice(
                     float(inner.h), int(inner.degree), measured[0], profile=scheme.profile,
                     ends=BandwidthChoice(float(ends.h), int(ends.degree), float("nan")),
@@ -569,9 +567,10 @@ class Model:
             return [c.as_bandwidth() if hasattr(c, "as_bandwidth") else c for c in scheme.choice]
         return scheme.choice if isinstance(scheme, CorrectedScheme) else None
 
-    def exact_error(self) -> tuple[float, float] | None:
-        """Exact 1-D data with ``h="auto"``: the measured error of ``bandwidth`` and the
-        typical ``|f'''|`` (:func:`~sph3learn.schemes.diagnostics.exact_error`), once."""
+    def exact_error(self) -> tuple[float, float, float] | None:
+        """Exact 1-D data with ``h="auto"``: the measured error of ``bandwidth``, its part
+        beyond rounding and the typical ``|f'''|``
+        (:func:`~sph3learn.schemes.diagnostics.exact_error`), once."""
         scheme = self.scheme
         if not (isinstance(scheme, (CorrectedScheme, DegreeBlend)) and scheme.choice is not None):
             return None

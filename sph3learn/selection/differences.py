@@ -39,6 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .noise import MAD_TO_SIGMA
+
 FloatArray = NDArray[np.float64]
 
 ORDERS = tuple(range(1, 9))
@@ -53,8 +55,6 @@ TAIL = 3
 
 DECAY_RATIO = 1.5
 """Still falling by this factor from the second-highest order to the highest: no plateau."""
-
-MAD_TO_SIGMA = 1.482602218505602
 
 COLUMN_BLOCK = 4_000_000
 """Samples gathered at once (windows x particles x columns): 32 MB."""

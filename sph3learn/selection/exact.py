@@ -293,10 +293,10 @@ def select_bandwidth(
             cache[d] = (np.concatenate([old[0], est]), np.concatenate([old[1], stoch]))
         done = count
         scored = _scores(cache, needed, degrees, fixed_degree)
-        centred = room[None, :] >= TAPER * hs[:, None]  # (L, P): windows clear of both ends
-        if count == len(ladder) or (
-            _risen(scored) and not (split and not _risen(_degree_errors(cache, needed, centred)))
-        ):
+        # the interior's scores: the probes whose windows clear both ends, per level
+        centred = room[None, :] >= TAPER * hs[:, None]  # (L, P)
+        inner_scored = _degree_errors(cache, needed, centred) if split else []
+        if count == len(ladder) or (_risen(scored) and _risen(inner_scored)):
             break
         count = min(
             len(ladder),
@@ -309,11 +309,10 @@ def select_bandwidth(
         # the interior scored on the windows clear of both ends, the ends on their own:
         # one-sided end windows have the largest truncation, and their max over the
         # probes would otherwise set the interior's h (measured: docs/measurements.md)
-        inner = _pick(_degree_errors(cache, needed, centred), hs, cache, rtol)
+        inner = _pick(inner_scored, hs, cache, rtol)
         if inner is not None:
-            inner = _refine(x, f, probes, inner, needed, spec, cache, hs,
-                            room >= TAPER * inner.h)  # fmt: skip
-            at_end = room < TAPER * inner.h
+            at_end = near_ends(x, probes, inner.h)
+            inner = _refine(x, f, probes, inner, needed, spec, cache, hs, ~at_end)
             end = _pick(_degree_errors(cache, needed, at_end[None, :]), hs, cache, rtol)
             if end is not None:
                 end = _refine(x, f, probes, end, needed, spec, cache, hs, at_end)
@@ -334,6 +333,18 @@ def select_bandwidth(
             "lower degree, a fixed h, or more particles"
         )
     return BandwidthChoice(best.h, best.degree, best.expected_error, ladders, ends=ends)
+
+
+def near_ends(x: FloatArray, points: FloatArray, h: float) -> NDArray[np.bool_]:
+    """Whether each point lies within ``TAPER h`` of an end of sorted ``x``: its window is
+    one-sided there (the ends' region of :func:`select_bandwidth` with ``regions``).
+
+    Examples
+    --------
+    >>> near_ends(np.linspace(0, 1, 11), np.array([0.1, 0.5, 0.95]), 0.1).tolist()
+    [True, False, True]
+    """
+    return np.minimum(points - x[0], x[-1] - points) < TAPER * h
 
 
 def _pick(
