@@ -120,12 +120,38 @@ def exact_data_neighbours(degree: int, n: int | None = None) -> int | None:
     return max(24, 4 * (degree + 1))
 
 
+def window_bounds(
+    x: FloatArray, queries: FloatArray, h: float | FloatArray
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """Index ranges ``[lo, hi)`` of the fits' windows and their centres.
+
+    A window's centre is the query clipped ``h`` inside the ends, and its
+    support ``TAPER h`` around that centre.
+
+    Parameters
+    ----------
+    x : ndarray (n,)
+        Sorted positions.
+    queries : ndarray (Q,)
+        Query positions.
+    h : float or ndarray (Q,)
+        Half-widths (after any widening).
+
+    Returns
+    -------
+    lo, hi : ndarray (Q,) of int
+    centre : ndarray (Q,)
+    """
+    centre = np.clip(queries, x[0] + h, x[-1] - h)
+    lo, hi = interval_bounds(x, centre - TAPER * h, centre + TAPER * h)
+    return lo, hi, centre
+
+
 def _ranges(x: FloatArray, queries: FloatArray, h: FloatArray, fit: FitSettings) -> WindowRanges:
     """The block's windows as index ranges: centres clipped ``h`` inside the ends, support
     ``TAPER h``, every ``stride``-th particle when thinned."""
-    centre = np.clip(queries, x[0] + h, x[-1] - h)
+    lo, hi, centre = window_bounds(x, queries, h)
     scale = TAPER * h
-    lo, hi = interval_bounds(x, centre - scale, centre + scale)
     if fit.max_neighbours is not None:
         stride = np.maximum(1, -(-(hi - lo) // fit.max_neighbours))
     else:

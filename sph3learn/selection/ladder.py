@@ -16,10 +16,12 @@ module holds what they share:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..local.binning import BinnedLadder
 from ..local.estimate import FitSettings, LocalEstimate
 from ..local.knn import default_neighbours
 from ..local.profile import HProfile
@@ -121,6 +123,10 @@ class LadderSpec:
         (:func:`residual_error`), so a window too wide to follow ``f`` (an
         oscillation, a narrow bump, a gap) cannot look accurate because every
         degree agrees on a wrong, smooth value.
+    binned : BinnedLadder or None
+        Noisy ladders: the particles' binned levels (shared by a selector's
+        degrees); wide windows are fitted on them
+        (:mod:`sph3learn.local.binning`).  ``None``: one is built when needed.
     """
 
     sigma: FloatArray
@@ -129,6 +135,7 @@ class LadderSpec:
     as_predicted: bool = False
     counts: FloatArray | None = field(default=None, repr=False)
     check_residual: bool = False
+    binned: BinnedLadder | None = field(default=None, repr=False)
 
 
 def stochastic_error(
@@ -313,15 +320,21 @@ def ladder_estimates(
     P = len(probes)
     h_all = np.repeat(hs[levels], P)
     fit = FitSettings(degree, window, cap, spec.counts, moment_degree=noisy_moment_degree(sigma, f))
-    share = SHARE_GRID and fit.moment_degree is not None  # noisy
+    noisy = fit.moment_degree is not None
+    share = SHARE_GRID and noisy
     orders = (3, 0) if spec.check_residual else (3,)
     at = f[np.searchsorted(x, probes)] if spec.check_residual else None  # probes are particles
+    if noisy:  # wide windows on binned pseudo-particles (their noise, not their digits, counts)
+        binned = spec.binned if spec.binned is not None else BinnedLadder(x, f, spec.counts)
+        run = partial(binned.fit, fit=fit, orders=orders, share_grid=share)
+    else:
+        run = partial(corrected_1d, x, f, fit=fit, orders=orders, share_grid=share)
     try:  # every (level, probe) pair in one batched call
-        r = corrected_1d(x, f, np.tile(probes, len(levels)), h_all, fit, orders, share_grid=share)
+        r = run(np.tile(probes, len(levels)), h_all)
     except ValueError:  # some level is singular even when widened: score level by level
         for i in levels:
             try:
-                one = corrected_1d(x, f, probes, hs[i], fit, orders, share_grid=share)
+                one = run(probes, hs[i])
             except ValueError:
                 continue
             shrink = (

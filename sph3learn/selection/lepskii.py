@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ..local.binning import BinnedLadder
 from ..local.estimate import FitSettings
 from ..local.window1d import corrected_1d, min_particles
 from .exact import select_bandwidth
@@ -134,8 +135,10 @@ def select_bandwidth_lepskii(
     sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (f.shape[1],))
     best: BandwidthChoice | None = None
     ladders: dict[int, dict[str, FloatArray]] = {}
+    binned = BinnedLadder(x, f, counts)  # the binned levels, shared by every degree
+    spec = LadderSpec(sig, window, counts=counts, binned=binned)
     for p in degrees:
-        ladder = noisy_ladder(x, f, probes, p, LadderSpec(sig, window, counts=counts))
+        ladder = noisy_ladder(x, f, probes, p, spec)
         if ladder is None:
             continue
         hs, est, stoch = ladder

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import median_filter
 
+from ..local.binning import BinnedLadder
 from ..local.estimate import FitSettings
 from ..local.profile import HProfile
 from ..local.window1d import corrected_1d, min_particles
@@ -182,6 +183,7 @@ def reference_levels(
     first: int,
     sigma: FloatArray,
     fit: FitSettings,
+    binned: BinnedLadder | None = None,
 ) -> IntArray:
     """Per probe, the first reference level: ``first``, or 0 where that window misses the data.
 
@@ -205,7 +207,11 @@ def reference_levels(
     P = len(probes)
     if first == 0:
         return np.zeros(P, dtype=np.intp)
-    value = corrected_1d(x, f, probes, hs[first], fit, (0,), need_norm=False, share_grid=True)
+    if noisy_moment_degree(sigma, f) is not None:  # noisy: wide windows on the binned levels
+        binned = binned if binned is not None else BinnedLadder(x, f, fit.counts)
+        value = binned.fit(probes, hs[first], fit, (0,), need_norm=False, share_grid=True)
+    else:
+        value = corrected_1d(x, f, probes, hs[first], fit, (0,), need_norm=False, share_grid=True)
     at = f[np.searchsorted(x, probes)]
     with np.errstate(divide="ignore", invalid="ignore"):
         z = np.abs(at - value.values[:, 0, :]) / sigma
@@ -324,8 +330,10 @@ def select_local_lepskii(
         sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (len(probes), k))
     # per candidate degree: (final degree, h per knot, error per knot) for every column
     candidates: list[list[tuple[int, FloatArray, FloatArray]]] = [[] for _ in range(k)]
+    binned = BinnedLadder(x, f, counts)  # the binned levels, shared by every degree
+    spec = LadderSpec(sig, window, counts=counts, binned=binned)
     for p in degrees:
-        ladder = noisy_ladder(x, f, probes, p, LadderSpec(sig, window, counts=counts))
+        ladder = noisy_ladder(x, f, probes, p, spec)
         if ladder is None:
             continue
         hs, est, stoch = ladder
@@ -336,7 +344,7 @@ def select_local_lepskii(
         first = min(int(np.searchsorted(windows, REFERENCE_PARTICLES * (p + 1))), len(hs) - 1)
         # where that reference already misses the data, every level is one
         starts = reference_levels(
-            x, f, probes, hs, first, sig, FitSettings(p, window, counts=counts)
+            x, f, probes, hs, first, sig, FitSettings(p, window, counts=counts), binned
         )
         levels = median_filter(
             local_levels(est, stoch, kappa, LEPSKII_SPAN, starts),
@@ -351,7 +359,7 @@ def select_local_lepskii(
             fit = FitSettings(
                 p + degree_shift, window, counts=counts, moment_degree=noisy_moment_degree(sig, f)
             )
-            lifted = lifted_estimates(x, f, probes, hs, levels, sig, fit)
+            lifted = lifted_estimates(x, f, probes, hs, levels, sig, fit, binned)
         for c in range(k):
             candidates[c] += _candidates(
                 x, probes, hs, levels[:, c], est[:, :, c], stoch[:, :, c], p,
@@ -371,6 +379,7 @@ def lifted_estimates(
     levels: IntArray,
     sigma: FloatArray,
     fit: FitSettings,
+    binned: BinnedLadder | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Estimates and stochastic errors ``(P, k)`` at each knot's own level, every column at once.
 
@@ -394,6 +403,8 @@ def lifted_estimates(
         Noise level at the knots.
     fit : FitSettings
         The lifted fit (degree, window, counts).
+    binned : BinnedLadder, optional
+        The binned levels of ``x, f`` (noisy fits only; built when needed).
 
     Returns
     -------
@@ -403,7 +414,11 @@ def lifted_estimates(
     keys = np.arange(P)[:, None] * len(hs) + levels  # (P, k)
     pairs, where = np.unique(keys, return_inverse=True)
     where = where.reshape(P, k)
-    r = corrected_1d(x, f, probes[pairs // len(hs)], hs[pairs % len(hs)], fit)
+    if fit.moment_degree is not None:  # noisy: wide windows on the binned levels
+        binned = binned if binned is not None else BinnedLadder(x, f, fit.counts)
+        r = binned.fit(probes[pairs // len(hs)], hs[pairs % len(hs)], fit)
+    else:
+        r = corrected_1d(x, f, probes[pairs // len(hs)], hs[pairs % len(hs)], fit)
     assert r.weight_norm is not None and r.rounding is not None
     cols = np.arange(k)[None, :]
     values = r.values[where, 0, cols]

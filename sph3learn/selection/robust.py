@@ -31,10 +31,11 @@ from numpy.typing import NDArray
 from scipy.ndimage import median_filter
 
 from ..local.estimate import FitSettings
-from ..local.window1d import corrected_1d
+from ..local.window1d import corrected_1d, window_bounds
 from .noise import MAD_TO_SIGMA, NoiseProfile
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 CLIP = 3.5
 """Clip level of the default pre-fit clip, in robust standard deviations."""
@@ -170,14 +171,19 @@ def prefit_clip(
         return None
     h = 0.5 * PILOT_PARTICLES * float(x[-1] - x[0]) / (n - 1)
     fit = FitSettings(PILOT_DEGREE, window, counts=counts)
-    out = f
-    for _ in range(2):
-        pilot = corrected_1d(x, out, x, h, fit, (0,), need_norm=False, share_grid=share_grid)
-        pilot = pilot.values[:, 0, :]
+    first = corrected_1d(x, f, x, h, fit, (0,), need_norm=False, share_grid=share_grid)
+    pilot = first.values[:, 0, :]
+    cleaned = clip_residuals(f, pilot, CLIP, counts)
+    if cleaned.moved:  # the second pass refits only the windows that hold a replaced sample
+        assert first.reach is not None
+        rows = _windows_holding(x, first.reach, np.any(cleaned.f != f, axis=1))
+        again = corrected_1d(
+            x, cleaned.f, x[rows], first.reach[rows], fit, (0,), need_norm=False,
+            share_grid=share_grid,
+        )  # fmt: skip
+        pilot = pilot.copy()
+        pilot[rows] = again.values[:, 0, :]
         cleaned = clip_residuals(f, pilot, CLIP, counts)
-        if cleaned.moved == 0:
-            break
-        out = cleaned.f
     if not clip:  # the samples as given: the tails of the unclipped residuals
         z = (f - pilot) * (1.0 if counts is None else np.sqrt(counts)[:, None])
         local = np.where(cleaned.scale > 0, cleaned.scale, 1.0)
@@ -185,3 +191,15 @@ def prefit_clip(
         cleaned = Cleaned(f, 0, tails, cleaned.scale)
     profile = NoiseProfile.from_residuals(x, cleaned.f, h, fit, cleaned.tails)
     return replace(cleaned, noise=profile)
+
+
+def _windows_holding(x: FloatArray, reach: FloatArray, changed: NDArray[np.bool_]) -> IntArray:
+    """The particles whose fit's window (:func:`~sph3learn.local.window1d.window_bounds`)
+    holds a changed sample.
+
+    Every other particle's fit sees the same samples as before: refitting only
+    these equals refitting all (to the rounding of a grid's shared filter).
+    """
+    lo, hi, _ = window_bounds(x, x, reach)
+    before = np.r_[0, np.cumsum(changed)]
+    return np.flatnonzero(before[hi] > before[lo])
