@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import numbers
 import re
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -111,7 +112,7 @@ def _time_span(h: Any, name: str) -> Any:
 
 
 def check_h(h: Any, name: str = "h") -> Any:
-    """``"auto"``, a positive finite number (a float), or a positive time span.
+    """``"auto"``, a positive finite number (a float), a positive time span, or a Plan.
 
     A time span (``pandas.Timedelta``, ``datetime.timedelta``,
     ``numpy.timedelta64`` or a string such as ``"300ms"``) is kept as a
@@ -119,6 +120,9 @@ def check_h(h: Any, name: str = "h") -> Any:
     """
     if isinstance(h, str) and h == "auto":
         return "auto"
+    plans = sys.modules.get("sph3learn.selection.plan")  # a Plan exists only once it is imported
+    if plans is not None and isinstance(h, plans.Plan):  # an earlier h="auto" fit's choice
+        return h
     span = _time_span(h, name)
     if span is not None:
         return span

@@ -486,7 +486,7 @@ stay in float64's range; rescale X (f''' scales as 1 / scale**3)
             f"kernel powers stay in float64's range; rescale {name} (f''' scales as "
             "1 / scale**3)"
         )
-    if not isinstance(h, str) and float(h) < lo:
+    if isinstance(h, float) and h < lo:
         raise ValueError(
             f"h={h!r} is below {lo:g}, the smallest smoothing length whose kernel powers "
             f"(h**-3 and beyond) stay in float64's range; rescale {name} (f''' scales as "

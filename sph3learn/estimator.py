@@ -44,12 +44,13 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         (the stencil nodes must be fitted particles); ``"cspm"`` is eq. (15);
         ``"corrected"`` enforces the paper's moment conditions discretely
         (exact for polynomials of degree ``degree``, accurate at the ends).
-    h : float or "auto", default="auto"
-        Smoothing length.  For the paper's schemes it is the kernel support
-        radius (``psi`` lives on ``[-h, h]``); ``"auto"`` is ``2 dx``
-        (trapezoid), ``4 dx`` (Simpson) on a uniform grid and five mean
-        spacings for CSPM.  For ``"corrected"`` it is the window half-width,
-        and ``"auto"`` balances truncation and rounding, see
+    h : float, "auto" or Plan, default="auto"
+        Smoothing length, or (1-D, ``"corrected"``) the ``plan_`` of an earlier
+        ``h="auto"`` fit, to fit another series on the same x span the same way.
+        For the paper's schemes it is the kernel support radius (``psi`` lives
+        on ``[-h, h]``); ``"auto"`` is ``2 dx`` (trapezoid), ``4 dx`` (Simpson)
+        on a uniform grid and five mean spacings for CSPM.  For ``"corrected"``
+        it is the window half-width, and ``"auto"`` balances truncation and rounding, see
         :func:`sph3learn.selection.exact.select_bandwidth`, or on noisy data truncation
         and noise, see :func:`sph3learn.selection.lepskii.select_bandwidth_lepskii`.
         In N-D (``X`` with ``d > 1`` columns) a float ``h`` is a ball radius:
@@ -307,6 +308,14 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         model = self._model()
         sigma = model.noise_std()
         return float(sigma[0]) if model.particles.single_output else sigma.copy()
+
+    @property
+    def plan_(self) -> Any:
+        """The choice of ``h="auto"`` in 1-D (:class:`sph3learn.selection.plan.Plan`):
+        ``h(x)``, degrees, the ends' setting, ``sigma(x)`` and the reasons; ``None``
+        otherwise.  Pass it as ``h`` to fit another series on the same x span the
+        same way (its own noise is read, the choice is reused)."""
+        return self._model().plan()
 
     @property
     def report_(self) -> dict[str, Any]:

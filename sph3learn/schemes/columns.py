@@ -27,6 +27,7 @@ from .base import Estimate, QueryFrame, SparseWeights
 if TYPE_CHECKING:
     from ..selection.local import ColumnChoice
     from ..selection.noise import NoiseProfile
+    from ..selection.plan import Plan
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -87,6 +88,8 @@ class ColumnGroups:
         How the estimator reads queries (set by the estimator).
     noise_profile : NoiseProfile or None
         ``sigma(x)`` per column, used by ``return_std``.
+    plan : Plan or None
+        ``h="auto"``: the choice this fit applies (:mod:`sph3learn.selection.plan`).
     """
 
     particles: ParticleSet
@@ -95,6 +98,7 @@ class ColumnGroups:
     frame: QueryFrame | None = field(default=None, repr=False)
     neighbours: None = None
     noise_profile: NoiseProfile | None = field(default=None, repr=False)
+    plan: Plan | None = field(default=None, repr=False, compare=False)
 
     def _per_column(self, attribute: str) -> FloatArray:
         out = np.empty(self.particles.f.shape[1])
@@ -202,6 +206,8 @@ class DegreeBlend:
         How the estimator reads queries (set by the estimator).
     noise_profile : NoiseProfile or None
         ``sigma(x)`` per column, used by ``return_std``.
+    plan : Plan or None
+        ``h="auto"``: the choice this fit applies (:mod:`sph3learn.selection.plan`).
     """
 
     particles: ParticleSet
@@ -211,6 +217,7 @@ class DegreeBlend:
     frame: QueryFrame | None = field(default=None, repr=False)
     neighbours: None = None
     noise_profile: NoiseProfile | None = field(default=None, repr=False)
+    plan: Plan | None = field(default=None, repr=False, compare=False)
 
     @property
     def h(self) -> float:

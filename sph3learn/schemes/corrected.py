@@ -21,13 +21,12 @@ Meaning of ``h`` (one per dimension, reported as ``h``):
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
-from scipy.stats import norm
 
 from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights, direct_weights
@@ -40,28 +39,10 @@ from ..local.window1d import exact_data_neighbours, min_particles
 from ..local.windows import TAPER
 from ..parallel import map_queries
 from ..particles import ParticleSet
-from ..selection.differences import cap_pilot_noise, difference_noise
-from ..selection.exact import DEGREES, BandwidthChoice, near_ends, select_bandwidth
-from ..selection.ladder import N_PROBES, noisy_moment_degree, probe_indices
-from ..selection.lepskii import NOISY_DEGREES, select_bandwidth_lepskii
+from ..selection.exact import DEGREES, BandwidthChoice
 from ..selection.lepskii_nd import NOISY_DEGREES_ND, NeighbourChoice, select_neighbours_lepskii
-from ..selection.local import ColumnChoice, group_columns, select_local_lepskii
-from ..selection.noise import (
-    NoiseProfile,
-    looks_exact,
-    noise_std,
-    noise_std_nd,
-    residual_correlation,
-)
-from ..selection.robust import CLIP, prefit_clip
-from ..selection.rounding import (
-    FLOOR_MATTERS,
-    apply_position_floor,
-    apply_sample_floor,
-    lattice_quantum,
-    position_quantum,
-    restore_positions,
-)
+from ..selection.noise import NoiseProfile, looks_exact, noise_std, noise_std_nd
+from ..selection.plan import Plan, choose, few_points_plan, read_samples
 from .base import Estimate, QueryFrame, SparseWeights
 from .columns import ColumnGroups, DegreeBlend
 
@@ -69,24 +50,16 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 DEFAULT_DEGREE = 6
+"""Degree of a fixed ``h`` with ``degree="auto"`` in 1-D."""
 FEW_POINTS = 13
 """With at most this many distinct x, ``h="auto"`` (1-D) fits the polynomial of degree
 ``n - 1`` through all points (:func:`_fit_few_points`): too few to choose an h from."""
 MAX_AUTO_DEGREE = max(DEGREES)
 """The highest degree the few-points fit uses (the top of the automatic choice's degrees)."""
-"""Degree of a fixed ``h`` with ``degree="auto"`` in 1-D."""
 
 QUERY_FLOPS = 2e8
 """``degree="auto"`` in N-D is lowered while one fit costs more than this (about 0.1 s):
 in 10-D degree 4 needs 2022 neighbours and 1001 basis functions (2e9 flops a query)."""
-
-CLIP_WARN_COUNT = 5
-"""Clipped samples that always pass without a warning (more are warned about when they
-are also over 4x what Gaussian noise puts beyond the clip level)."""
-
-UNRESOLVED_CORRELATION = 0.0
-"""Lag-1 correlation of pilot residuals above which the noise estimate is warned about
-(:func:`sph3learn.selection.noise.residual_correlation`; white noise: about -0.3)."""
 
 MAX_ND_COLUMNS = 16
 """Noisy N-D data: columns up to which each column chooses its own ``(K, degree)``
@@ -191,6 +164,9 @@ class CorrectedScheme:
         (:class:`~sph3learn.local.estimate.FitSettings`; ``None``: the default).
         The fit's probes on noisy data raise it, whose noise lies far above the
         digits the monomial moments lose; ``predict`` keeps the default.
+    plan : Plan or None
+        ``h="auto"`` in 1-D: the choice this scheme applies
+        (:mod:`sph3learn.selection.plan`).
     """
 
     particles: ParticleSet
@@ -209,6 +185,7 @@ class CorrectedScheme:
     profile: HProfile | None = field(default=None, repr=False)
     noise_profile: NoiseProfile | None = field(default=None, repr=False)
     moment_degree: int | None = None
+    plan: Plan | None = field(default=None, repr=False, compare=False)
     _filters: dict[None, GridFilter | None] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
@@ -436,84 +413,6 @@ def _warn_widened(reach: FloatArray, h: float, dim: int) -> None:
         )
 
 
-def _restore_rounded_positions(p: ParticleSet, window: str) -> ParticleSet:
-    """``p`` at its design's positions when x is a rounded regular design and ``f`` fits them.
-
-    :func:`~sph3learn.selection.rounding.restore_positions` proposes the
-    design; it is used when the samples look exact there but not at the
-    rounded x (``f`` was computed before x was rounded), or, with noise either
-    way, when the residual noise level at least halves.  Otherwise ``p`` is
-    returned (``f`` computed at the rounded x is exact as given).
-    """
-    quantum = position_quantum(p.x1)
-    if quantum is None:
-        return p
-    restored = restore_positions(p.x1, quantum)
-    if restored is None or np.all(looks_exact(p.x1, p.f, window, p.counts)):
-        return p
-    moved = p.with_positions(restored)
-    if not np.all(looks_exact(moved.x1, moved.f, window, p.counts)):
-        before = noise_std(p.x1, p.f, window=window, counts=p.counts)
-        after = noise_std(moved.x1, moved.f, window=window, counts=p.counts)
-        if not np.all(after <= 0.5 * before):
-            return p
-    warnings.warn(
-        f"x is a regular design rounded to {float(np.median(quantum)):.3g}: the samples fit "
-        f"the unrounded design (moved by up to {float(np.abs(restored - p.x1).max()):.3g}) "
-        "far better than the rounded x, so h was chosen and the fit made there. Pass x at "
-        "full precision to silence this",
-        Sph3learnWarning,
-        stacklevel=5,
-    )
-    return moved
-
-
-def _warn_rounded_positions(ratio: FloatArray) -> None:
-    """Warn when the rounding of x dominates the noise (:mod:`sph3learn.selection.rounding`)."""
-    raised = ratio > FLOOR_MATTERS
-    if not np.any(raised):
-        return
-    warnings.warn(
-        f"x is rounded (a few decimals, or float32): the rounding of x acts as noise "
-        f"|f'| q / sqrt(12) in f, {float(np.max(ratio[raised])):.3g}x the noise the residuals "
-        f"show, in {int(raised.sum())} of {len(ratio)} column(s); h was chosen for it. Pass x "
-        "at full precision for a more accurate third derivative",
-        Sph3learnWarning,
-        stacklevel=5,
-    )
-
-
-def _warn_unresolved(correlation: FloatArray, noise: FloatArray) -> None:
-    """Warn when the noise pilots' residuals follow each other (signal read as noise)."""
-    bad = np.flatnonzero((correlation > UNRESOLVED_CORRELATION) & (noise > 0))
-    if len(bad):
-        c = int(bad[0])
-        which = "" if len(noise) == 1 else f" in {len(bad)} of {len(noise)} columns"
-        warnings.warn(
-            f"the residuals of the noise estimate are correlated{which} (lag-1 correlation "
-            f"{correlation[c]:.2f}; white noise gives about -0.3): the data vary faster than a "
-            "local fit resolves (fewer than about 10 samples per oscillation) or carry a "
-            f"structured error such as rounded x, so noise_std_ = {noise[c]:.3g} reads signal "
-            "as noise and the third derivative may be smoothed away; sample more densely, "
-            "or pass a fixed h",
-            Sph3learnWarning,
-            stacklevel=5,
-        )
-
-
-def _warn_clipped(moved: int, samples: int) -> None:
-    """Warn when more samples were clipped than Gaussian noise puts beyond :data:`CLIP`."""
-    expected = samples * 2 * norm.sf(CLIP)
-    if moved > max(CLIP_WARN_COUNT, 4 * expected):
-        warnings.warn(
-            f"{moved} of {samples} samples lay beyond {CLIP} robust standard deviations of a "
-            f"local fit (Gaussian noise puts about {expected:.1f} there) and were clipped as "
-            "outliers before h was chosen; pass outliers='keep' if they are signal",
-            Sph3learnWarning,
-            stacklevel=5,
-        )
-
-
 def estimate_noise(particles: ParticleSet, window: str) -> FloatArray:
     """Noise standard deviation per column (:mod:`sph3learn.selection.noise`).
 
@@ -584,79 +483,86 @@ def fit_corrected(
         With too few (distinct) particles for the degree.
     """
     if particles.dim > 1:
+        if isinstance(h, Plan):
+            raise ValueError(f"h=Plan is for 1-D data; got {particles.dim}-D X")
         return _fit_nd(particles, h, degree, window, n_jobs)
     p = particles
-    noise = None
-    choice: BandwidthChoice | None = None
+    if isinstance(h, Plan):  # another series fitted the same way: its own noise, the choice
+        if degree != "auto":
+            raise ValueError(f"h=Plan carries its degrees: leave degree='auto', got {degree!r}")
+        if h.groups[0].kind == "few":
+            return _fit_few_points(p, h.groups[0].choice.parts[0][0], window, n_jobs)
+        reading = read_samples(p, window, outliers)
+        return apply_plan(reading.particles, h.for_data(p, reading), window, n_jobs)
     if h == "auto" and p.n <= FEW_POINTS:
         return _fit_few_points(p, degree, window, n_jobs)
     if h == "auto":
-        p = _restore_rounded_positions(p, window)
-        noise = estimate_noise(p, window)
-        leaked = np.zeros(len(noise), dtype=bool)
-        if np.any(noise > 0):  # a barely resolved signal leaks into the pilots' residuals
-            noise, leaked = cap_pilot_noise(noise, difference_noise(p.x1, p.f, p.counts))
-        profile = None
-        cleaned = None
-        quanta: list[FloatArray | None] = []
-        if np.any(noise > 0):
-            if not np.all(leaked):  # a leaked column's residuals are read already
-                correlation = residual_correlation(p.x1, p.f, window, p.counts)
-                _warn_unresolved(np.where(leaked, np.nan, correlation), noise)
-            quanta = [lattice_quantum(col) for col in p.f.T]  # float32, counts, decimals
-            noisy_all = noisy_moment_degree(noise, p.f) is not None  # every column far above eps
-            cleaned = prefit_clip(
-                p.x1, p.f, window, p.counts, clip=outliers == "clip", share_grid=noisy_all
-            )
-        if cleaned is not None:
-            if cleaned.moved:  # outliers would collapse h
-                p = p.with_samples(cleaned.f)
-                _warn_clipped(cleaned.moved, p.f.size)
-            # heavy tails: the median-based sigma is too small; the pilot's residuals of a
-            # column whose signal leaked into them tell neither tails nor sigma(x)
-            noise = noise * np.where(leaked, 1.0, cleaned.tails)
-            profile = None if np.any(leaked) else cleaned.noise
-            if profile is not None:  # x or f written with few decimals or in float32
-                noise, profile, ratio = apply_position_floor(p.x1, p.f, noise, profile)
-                _warn_rounded_positions(ratio)
-                noise, profile = apply_sample_floor(quanta, noise, profile, p.x1)
-        if adapt == "local" and np.any(noise > 0):
-            local = _fit_local_1d(p, noise, profile, degree, window, n_jobs)
-            if local is not None:
-                return local
-        choice = _select_1d(p, noise, degree, window, rtol)
-        h_used, degree_used = choice.h, choice.degree
-        if choice.ends is not None:
-            return _with_ends(p, choice, noise, window, n_jobs)
-    else:
-        h_used, degree_used = float(h), DEFAULT_DEGREE if degree == "auto" else int(degree)
-    return _part(p, h_used, degree_used, window, noise, n_jobs, choice, h != "auto")
+        reading = read_samples(p, window, outliers)
+        plan = choose(reading, degree, window, rtol, adapt)
+        return apply_plan(reading.particles, plan, window, n_jobs)
+    degree_used = DEFAULT_DEGREE if degree == "auto" else int(degree)
+    return _part(p, float(h), degree_used, window, None, n_jobs, None, True)
 
 
-def _with_ends(
-    p: ParticleSet, choice: BandwidthChoice, noise: FloatArray, window: str, n_jobs: int
-) -> DegreeBlend:
-    """Exact data: the interior's setting, and the ends' own within ``TAPER h`` of an end.
+def apply_plan(
+    p: ParticleSet, plan: Plan, window: str, n_jobs: int
+) -> CorrectedScheme | DegreeBlend | ColumnGroups:
+    """The fitted model of a :class:`~sph3learn.selection.plan.Plan` on ``p``.
 
-    A :class:`DegreeBlend` of two parts at constant ``h``, ``parts[0]`` the
-    interior's and ``parts[1]`` the ends' (``Model.bandwidth`` reads them so);
-    the probes of the choice are its knots, each end knot (within ``TAPER h``
-    of an end at the interior's ``h``) takes the ends' part, and between the
-    last end knot and the first interior knot the two estimates are blended
-    linearly.
+    Per group: one scheme per part (degree, ``h(x)``), blended by the group's
+    knots where there are several (:class:`DegreeBlend`); groups of columns that
+    chose differently in a :class:`ColumnGroups`.  Exact data's parts at one ``h``
+    are thinned where that pays (:func:`_part`).
+
+    Parameters
+    ----------
+    p : ParticleSet
+        The particles as read (:func:`~sph3learn.selection.plan.read_samples`).
+    plan : Plan
+        The choice.
+    window : str
+        Window of the fits.
+    n_jobs : int
+        Threads for evaluations.
+
+    Returns
+    -------
+    CorrectedScheme, DegreeBlend or ColumnGroups
     """
-    ends = choice.ends
-    assert ends is not None
-    knots = p.x1[probe_indices(p.n, N_PROBES)]  # select_bandwidth's probes
-    at_end = near_ends(p.x1, knots, choice.h).astype(np.intp)
-    parts = [
-        _part(p, h_part, degree_part, window, noise, n_jobs, None, False)
-        for h_part, degree_part in ((choice.h, choice.degree), (ends.h, ends.degree))
-    ]
-    profiles = tuple((part.degree, HProfile(knots, np.full(len(knots), part.h))) for part in parts)
-    key = (2, *at_end.tolist())
-    blend = ColumnChoice(knots, profiles, at_end, choice.expected_error, key)
-    return DegreeBlend(p, parts, blend, noise)
+    noise, profile = plan.noise, plan.noise_profile
+    schemes: list[tuple[IntArray, CorrectedScheme | DegreeBlend]] = []
+    for g in plan.groups:
+        cols, choice = g.columns, g.choice
+        whole = len(plan.groups) == 1
+        sub = p if whole else p.with_columns(cols)
+        sub_noise = None if profile is None else (profile if whole else profile.columns(cols))
+        one: CorrectedScheme | DegreeBlend
+        if g.kind == "local":
+            parts = [
+                CorrectedScheme(
+                    sub, prof.typical, deg, window, choice=choice.as_bandwidth(),
+                    noise=noise[cols], n_jobs=n_jobs, profile=None if prof.constant else prof,
+                    noise_profile=sub_noise,
+                )
+                for deg, prof in choice.parts
+            ]  # fmt: skip
+            one = (
+                parts[0] if len(parts) == 1
+                else DegreeBlend(sub, parts, choice, noise[cols], noise_profile=sub_noise)
+            )  # fmt: skip
+        elif g.kind == "regions":  # exact data: parts[0] the interior's, parts[1] the ends'
+            parts = [
+                _part(sub, prof.typical, deg, window, noise[cols], n_jobs, None, False)
+                for deg, prof in choice.parts
+            ]
+            one = DegreeBlend(sub, parts, choice, noise[cols])
+        else:
+            ((deg, prof),) = choice.parts
+            one = _part(sub, prof.typical, deg, window, noise[cols], n_jobs, g.bandwidth, False)
+        schemes.append((cols, one))
+    if len(schemes) == 1:
+        return replace(schemes[0][1], plan=plan)
+    return ColumnGroups(p, schemes, noise, noise_profile=profile, plan=plan)
 
 
 def _part(
@@ -734,65 +640,7 @@ def _fit_few_points(p: ParticleSet, degree: int | str, window: str, n_jobs: int)
             Sph3learnWarning,
             stacklevel=4,
         )
-        return scheme
-
-
-def _fit_local_1d(
-    p: ParticleSet,
-    noise: FloatArray,
-    profile: NoiseProfile | None,
-    degree: int | str,
-    window: str,
-    n_jobs: int,
-) -> CorrectedScheme | DegreeBlend | ColumnGroups | None:
-    """Noisy 1-D ``h="auto"``: ``h(x)`` and degree per column; ``None`` with too few particles."""
-    degrees = NOISY_DEGREES if degree == "auto" else (int(degree),)
-    sigma = noise if profile is None else profile
-    choices = select_local_lepskii(p.x1, p.f, sigma, degrees, window, counts=p.counts)
-    if choices is None:
-        return None
-    groups = group_columns(choices)
-    schemes: list[tuple[IntArray, CorrectedScheme | DegreeBlend]] = []
-    for cols, choice in groups:
-        sub = p if len(groups) == 1 else p.with_columns(cols)
-        sub_noise = None if profile is None else profile.columns(cols)
-        parts = [
-            CorrectedScheme(
-                sub, prof.typical, deg, window, choice=choice.as_bandwidth(), noise=noise[cols],
-                n_jobs=n_jobs, profile=None if prof.constant else prof, noise_profile=sub_noise,
-            )
-            for deg, prof in choice.parts
-        ]  # fmt: skip
-        one = (
-            parts[0] if len(parts) == 1
-            else DegreeBlend(sub, parts, choice, noise[cols], noise_profile=sub_noise)
-        )  # fmt: skip
-        schemes.append((cols, one))
-    if len(schemes) == 1:
-        return schemes[0][1]
-    return ColumnGroups(p, schemes, noise, noise_profile=profile)
-
-
-def _select_1d(
-    p: ParticleSet, noise: FloatArray, degree: int | str, window: str, rtol: float
-) -> BandwidthChoice:
-    """``h="auto"`` in 1-D: Lepskii on noisy data, truncation against rounding on exact data."""
-    if np.any(noise > 0):
-        degrees = NOISY_DEGREES if degree == "auto" else (int(degree),)
-        return select_bandwidth_lepskii(p.x1, p.f, noise, degrees, window=window, counts=p.counts)
-    degrees = DEGREES if degree == "auto" else (int(degree),)
-    try:
-        return select_bandwidth(
-            p.x1, p.f, degrees, window=window, fixed_degree=degree != "auto", rtol=rtol,
-            regions=True,
-        )  # fmt: skip
-    except ValueError:
-        if degree != "auto" or p.n < 4:
-            raise
-        # too few (or too clustered) particles to compare degrees: the lowest
-        # candidate degree that fits, on the widest window
-        fallback = (max(3, min(DEGREES[0], p.n - 1)),)
-        return select_bandwidth(p.x1, p.f, fallback, window=window, fixed_degree=True)
+        return replace(scheme, plan=few_points_plan(p, h_used, degree_used))
 
 
 def _check_enough(n: int, dim: int, degree: int) -> None:

@@ -169,7 +169,7 @@ def _fit(X: Any, y: Any, params: dict[str, Any], df: Any, d2f: Any, n_jobs: int)
         warn_merged(particles)
     bounds = np.stack([particles.lower, particles.upper])  # the span without a pass over x
     V.check_scales(bounds, particles.f, params["h"], params["degree"])
-    fixed_h = params["h"] != "auto"
+    fixed_h = isinstance(params["h"], float)  # not "auto", not a Plan
     if dim == 1 and fixed_h and params["scheme"] == "corrected":
         warn_span(float(params["h"]), particles, None if times is None else unit or "s")
     scheme = fit_scheme(particles, params, n_jobs)
@@ -258,7 +258,7 @@ class Model:
         scheme, params = self.scheme, self.params
         if isinstance(scheme, CSPMScheme):
             return "CSPM's weights depend on the samples (its f' and f'' are read from them)"
-        if params["h"] == "auto" or (
+        if not isinstance(params["h"], float) or (
             params["scheme"] == "corrected" and params["degree"] == "auto"
         ):
             return "the automatic choice of h and degree reads the samples"
@@ -605,8 +605,9 @@ class Model:
 
         Keys: ``scheme``, ``h``, ``degree``, ``neighbours``, ``noise_std``,
         ``end_zone``, ``unit`` (of x; ``None`` for numbers), ``linear``
-        (``None``, or why the fit is not one linear map of ``y``) and
-        ``warnings`` (the fit's messages, in order).
+        (``None``, or why the fit is not one linear map of ``y``), ``plan``
+        (``h="auto"`` in 1-D: :meth:`~sph3learn.selection.plan.Plan.summary`, else
+        ``None``) and ``warnings`` (the fit's messages, in order).
         """
         frame = self.frame
         unit = None if frame.time_kind is None else frame.time_unit or V.DEFAULT_TIME_UNIT
@@ -620,8 +621,14 @@ class Model:
             "end_zone": self.end_zone(),
             "unit": unit,
             "linear": self.linear_reason(),
+            "plan": None if self.plan() is None else self.plan().summary(),
             "warnings": [w.message for w in self.warnings],
         }
+
+    def plan(self) -> Any:
+        """The :class:`~sph3learn.selection.plan.Plan` the fit applies (``h="auto"`` in 1-D
+        with the corrected scheme, or a plan passed as ``h``), else ``None``."""
+        return getattr(self.scheme, "plan", None)
 
 
 def _bytes(cache: OrderedDict[Any, SparseWeights]) -> int:

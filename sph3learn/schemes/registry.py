@@ -10,6 +10,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..particles import ParticleSet
+from ..selection.plan import Plan
 from .base import Scheme
 from .corrected import fit_corrected
 from .cspm import fit_cspm
@@ -23,7 +24,16 @@ def _corrected(particles: ParticleSet, params: dict[str, Any], n_jobs: int) -> S
     )  # fmt: skip
 
 
+def _no_plan(params: dict[str, Any]) -> None:
+    if isinstance(params["h"], Plan):
+        raise ValueError(
+            f"h=Plan is for scheme='corrected' (its h='auto' fits make plans); "
+            f"scheme={params['scheme']!r} takes a number or 'auto'"
+        )
+
+
 def _cspm(particles: ParticleSet, params: dict[str, Any], n_jobs: int) -> Scheme:
+    _no_plan(params)
     return fit_cspm(
         particles, params["h"], params["derivative_kernel"], degree=params["degree"],
         window=params["window"], rtol=params["rtol"], n_jobs=n_jobs,
@@ -31,6 +41,7 @@ def _cspm(particles: ParticleSet, params: dict[str, Any], n_jobs: int) -> Scheme
 
 
 def _gridded(particles: ParticleSet, params: dict[str, Any], n_jobs: int) -> Scheme:
+    _no_plan(params)
     return fit_gridded(
         particles, params["scheme"], params["h"], params["boundary"], degree=params["degree"],
         window=params["window"], rtol=params["rtol"], n_jobs=n_jobs,
