@@ -356,9 +356,11 @@ def _derivative(
     arr = np.asarray(values, dtype=np.float64)
     if arr.ndim == 0:
         raise ValueError("values must have at least one axis, got a scalar")
+    if isinstance(axis, (bool, np.bool_)) or not isinstance(axis, (int, np.integer)):
+        raise ValueError(f"axis must be an integer, got {axis!r} ({type(axis).__name__})")
     if not -arr.ndim <= axis < arr.ndim:
         raise ValueError(f"axis {axis} is out of range for an array of {arr.ndim} dimensions")
-    axis = axis % arr.ndim
+    axis = int(axis) % arr.ndim
     n = arr.shape[axis]
     if n < 4:
         raise ValueError(

@@ -32,7 +32,7 @@ import pandas as pd
 import pytest
 from sklearn.exceptions import NotFittedError
 
-from sph3learn import ThirdDerivativeEstimator, ThirdDerivativeTransformer, third_derivative
+from sph3learn import ThirdDerivativeEstimator, ThirdDerivativeTransformer, fields, third_derivative
 from sph3learn.cli import main
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "bad_input.md"
@@ -106,7 +106,11 @@ CASES: list[tuple[str, str, str, str, str]] = [
     ("estimator predict", "query outside [min x, max x]", "fitted.predict([1.5])", "ValueError", r"1 query point\(s\) lie outside the fitted data range.*does not extrapolate"),  # noqa: E501
     ("estimator predict", "1-D X after a 2-D fit", "fitted2.predict([0.5, 0.5])", "ValueError", r"X is 1-D \(shape \(2,\)\) but the estimator was fitted with 2 features. Reshape your data"),  # noqa: E501
     ("estimator predict", "2-D query outside the bounding box", "fitted2.predict([[0.5, 1.5]])", "ValueError", r"outside the fitted data range"),  # noqa: E501
-    ("estimator predict", "2-D query in a hole of the cloud", "E(h=0.2, degree=3).fit(np.c_[np.cos(np.arange(200) / 32), np.sin(np.arange(200) / 32)], np.zeros(200)).predict([[0.0, 0.0]])", "ValueError", r"1 query point\(s\) lie farther from every fitted particle than the neighbourhood radius 0.2; first is X\[0\], 1 from the nearest particle. sph3learn does not extrapolate"),  # noqa: E501
+    ("estimator fit", "2-D X on a circle", "E().fit(np.c_[np.cos(np.arange(300) / 7), np.sin(np.arange(300) / 7)], np.zeros(300))", "ValueError", r"the 300 distinct particles in 2-D lie on a curve or surface: a cubic in the 2 coordinates vanishes on them"),  # noqa: E501
+    ("estimator fit", "3-D X on a plane", "E().fit(np.c_[np.random.default_rng(0).uniform(size=(200, 2)), np.zeros(200)], np.zeros(200))", "ValueError", r"the 200 distinct particles in 3-D all have the same coordinate 2"),  # noqa: E501
+    ("fields", "axis not an integer", "fields.derivative(np.zeros((20, 20)), axis=1.0)", "ValueError", r"axis must be an integer, got 1.0 \(float\)"),  # noqa: E501
+    ("CLI", "--level without --std", "cli('good.csv', '--x', 't', '--y', 'f', '--level', '0.9')", "exit 1", r"--level 0.9 sets the confidence level of --std's interval; pass --std as well"),  # noqa: E501
+    ("estimator predict", "2-D query in a hole of the cloud", "E(h=0.2, degree=3).fit(np.c_[np.cos(np.arange(200) / 32), np.sin(np.arange(200) / 32)] * (1 + 0.05 * (np.arange(200) % 5))[:, None], np.zeros(200)).predict([[0.0, 0.0]])", "ValueError", r"1 query point\(s\) lie farther from every fitted particle than the neighbourhood radius 0.2; first is X\[0\], 1 from the nearest particle. sph3learn does not extrapolate"),  # noqa: E501
     ("estimator predict", "datetime query after a numeric fit", "fitted.predict(pd.date_range('2024', periods=2))", "ValueError", r"X holds datetimes but the estimator was fitted on numbers; pass queries of the same kind"),  # noqa: E501
     ("estimator fit", "2-D X, derivative not a third partial", "E(derivative=(2, 2)).fit(np.random.default_rng(0).uniform(size=(50, 2)), np.zeros(50))", "ValueError", r"derivative must be 2 non-negative integers summing to 3"),  # noqa: E501
     ("estimator predict", "query NaN", "fitted.predict([np.nan])", "ValueError", r"X contains NaN \(first at row 0\)"),  # noqa: E501
@@ -263,7 +267,7 @@ def make_namespace(data_dir: Path) -> dict[str, object]:
     fitted2 = ThirdDerivativeEstimator().fit(grid, grid[:, 0] ** 3)
     E, T = ThirdDerivativeEstimator, ThirdDerivativeTransformer
     return dict(np=np, pd=pd, E=E, T=T, third_derivative=third_derivative, x=x, y=x**3,
-                fitted=fitted, fitted2=fitted2, cli=cli)  # fmt: skip
+                fitted=fitted, fitted2=fitted2, cli=cli, fields=fields)  # fmt: skip
 
 
 @pytest.fixture(scope="module")

@@ -97,3 +97,29 @@ def test_second_clip_pass_refits_only_the_windows_it_changed(layout: str) -> Non
     np.testing.assert_allclose(out.f, twice.f, rtol=0, atol=1e-13)
     np.testing.assert_allclose(out.scale, twice.scale, rtol=1e-10)
     np.testing.assert_allclose(out.tails, twice.tails, rtol=1e-10)
+
+
+def test_end_windows_factored_once_give_the_same_weights_alone_or_together() -> None:
+    """Queries within h of an end share one window; each one's weights are the same bits
+    whichever queries come with it, and equal the per-query fit's to rounding."""
+    from sph3learn.local.basis import local_polynomial_weights, shared_window_weights
+    from sph3learn.local.window1d import corrected_weights_1d
+
+    x = np.linspace(0.0, 2.0, 4000)
+    fit = FitSettings(8)
+    together = corrected_weights_1d(x, x[:60], 0.15, fit, (3,))
+    for i in (0, 5, 59):
+        alone = corrected_weights_1d(x, x[[i]], 0.15, fit, (3,))
+        width = alone.weights.shape[1]
+        np.testing.assert_array_equal(alone.weights[0], together.weights[i, :width])
+    rng = np.random.default_rng(2)
+    U = np.sort(rng.uniform(-1, 1, 700))[:, None]
+    W = (1 - U[:, 0] ** 2) ** 3
+    u0 = rng.uniform(-1, -0.4, (9, 1))
+    orders = np.array([[3], [0]])
+    shared = shared_window_weights(U, W, u0, 10, orders).weights
+    each = local_polynomial_weights(
+        np.repeat(U[None], 9, 0), np.repeat(W[None], 9, 0), u0, 10, orders
+    )
+    scale = np.abs(each.weights).max()
+    np.testing.assert_allclose(shared, each.weights, rtol=0, atol=1e-12 * scale)

@@ -113,8 +113,8 @@ def test_nd_bad_input():
     with pytest.raises(ValueError, match="X has 3 features, but the estimator was fitted with 2"):
         est.predict(np.ones((2, 3)) * 0.5)
     line = np.column_stack([np.linspace(0, 1, 100), np.linspace(0, 1, 100)])
-    with pytest.raises(ValueError, match="singular even with all 100 particles"):
-        ThirdDerivativeEstimator(degree=3).fit(line, line[:, 0] ** 3).predict(line[:3])
+    with pytest.raises(ValueError, match="lie on a curve or surface"):  # refused at fit
+        ThirdDerivativeEstimator(degree=3).fit(line, line[:, 0] ** 3)
 
 
 def test_nd_std_and_noise(rng):

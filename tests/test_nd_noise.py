@@ -50,8 +50,8 @@ def test_fixed_radius_widens_then_refuses_a_line():
     est = ThirdDerivativeEstimator(h=1e-3).fit(X, f)  # every ball is empty: widened
     assert np.allclose(est.predict(X[:20]), 6.0, atol=1e-6)
     line = np.column_stack([np.linspace(0, 1, 100)] * 2)
-    with pytest.raises(ValueError, match="singular even with a radius as wide as the data"):
-        ThirdDerivativeEstimator(h=0.1, degree=3).fit(line, line[:, 0] ** 3).predict(line[:3])
+    with pytest.raises(ValueError, match="lie on a curve or surface"):  # refused at fit
+        ThirdDerivativeEstimator(h=0.1, degree=3).fit(line, line[:, 0] ** 3)
 
 
 @pytest.mark.parametrize("dim", [2, 3])

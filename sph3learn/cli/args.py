@@ -123,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
         "then draws the interval",
     )
     p.add_argument(
-        "--level", type=float, default=0.95, help="confidence level of --std (default: 0.95)"
+        "--level", type=float, default=None, help="confidence level of --std (default: 0.95)"
     )
     p.add_argument(
         "--jobs",

@@ -105,7 +105,7 @@ def _peek(path: str, sep: str | None) -> Head:
         raise ValueError(f"cannot read {path!r}: No columns to parse from file")
     delimiter = _delimiter(sample, sep)
     rows = csv.reader(io.StringIO(sample, newline=""), delimiter=delimiter)
-    header = next((row for row in rows if row), [])
+    header = [name.strip() for name in next((row for row in rows if row), [])]  # "t, f": f
     terminator = "\r\n" if "\r\n" in sample else "\n"
     return Head(header, delimiter, terminator, text)
 
@@ -141,7 +141,7 @@ def _load(path: str, head: Head) -> Table:
         )
     except (OSError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise _cannot_read(path, exc) from None
-    header = [str(c) for c in raw.iloc[0]]
+    header = [str(c).strip() for c in raw.iloc[0]]  # names without surrounding blanks
     cells = raw.iloc[1:].reset_index(drop=True)
     cells.columns = range(len(header))
     return Table(header, cells, head.sep, head.lineterminator)

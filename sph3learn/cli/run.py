@@ -113,6 +113,12 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
     if args.y:
         _new_columns(args, head.header, ys)
     _check_targets(args)
+    if args.level is not None and not args.std:
+        raise ValueError(
+            f"--level {args.level:g} sets the confidence level of --std's interval; pass --std "
+            "as well, or drop --level"
+        )
+    args.level = 0.95 if args.level is None else args.level
     if not 0.0 < args.level < 1.0:
         raise ValueError(f"--level must lie strictly between 0 and 1, got {args.level}")
 

@@ -32,11 +32,13 @@ from ..kernels import window_weight
 from . import moments1d
 from .basis import (
     RCOND_MIN,
+    LocalWeights,
     basis_derivatives,
     basis_matrix,
     batched_cholesky,
     cholesky_solve,
     local_polynomial_weights,
+    shared_window_weights,
 )
 from .estimate import FitSettings, LocalEstimate
 from .windows import (
@@ -193,11 +195,50 @@ def _block_weights(
     order_idx = np.array(orders, dtype=np.intp)[:, None]
     xi = (xn - fr.mid[:, None]) / fr.rad[:, None]
     xi0 = ((queries - fr.mid) / fr.rad)[:, None]
-    lw = local_polynomial_weights(xi[:, :, None], W, xi0, fit.degree, order_idx)
+    lw = _weights_by_window(x, queries, h, fit, xi, W, xi0, order_idx)
     length = fr.rad if fit.unit is None else fr.rad / fit.unit
     per_x = length[:, None] ** -order_idx[:, 0][None, :].astype(float)  # (Q, T)
     ok = _usable(fr, np.count_nonzero(W > 0, axis=1), fit.degree)
     return fr.index, lw.weights * per_x[:, None, :], np.where(ok, lw.rcond, 0.0)
+
+
+def _weights_by_window(
+    x: FloatArray,
+    queries: FloatArray,
+    h: FloatArray,
+    fit: FitSettings,
+    xi: FloatArray,
+    W: FloatArray,
+    xi0: FloatArray,
+    order_idx: IntArray,
+) -> LocalWeights:
+    """:func:`~sph3learn.local.basis.local_polynomial_weights` of a block, each end window
+    factored once.
+
+    Queries within ``h`` of an end share the window of the clipped centre
+    ``x_0 + h`` (``x_{n-1} - h``); they always take
+    :func:`~sph3learn.local.basis.shared_window_weights` (one factor for all of
+    them), whose weights per query do not depend on the others, so a query's
+    estimate is the same whichever queries come with it.
+    """
+    rg = _ranges(x, queries, h, fit)
+    shared = rg.centre != queries  # the centre clipped: an end window
+    if not shared.any():
+        return local_polynomial_weights(xi[:, :, None], W, xi0, fit.degree, order_idx)
+    rep, inverse = moments1d.unique_windows(rg)
+    weights = np.empty(xi.shape + (len(order_idx),))
+    rcond = np.empty(len(queries))
+    rest = np.flatnonzero(~shared)
+    if len(rest):
+        lw = local_polynomial_weights(xi[rest, :, None], W[rest], xi0[rest], fit.degree, order_idx)
+        weights[rest], rcond[rest] = lw.weights, lw.rcond
+    for u in np.unique(inverse[shared]):
+        rows = np.flatnonzero(inverse == u)
+        one, m = rows[0], int(rg.count[rows[0]])  # the window without the block's padding
+        lw = shared_window_weights(xi[one, :m, None], W[one, :m], xi0[rows], fit.degree, order_idx)
+        weights[rows, :m], rcond[rows] = lw.weights, lw.rcond
+        weights[rows, m:] = 0.0
+    return LocalWeights(weights, rcond)
 
 
 def _fit_block(

@@ -30,6 +30,7 @@ from scipy import sparse
 
 from ..exceptions import Sph3learnWarning
 from ..local.anchored import Lattice, anchored_estimate, anchored_weights, direct_weights
+from ..local.basis import RCOND_FLOOR, basis_matrix, batched_cholesky
 from ..local.estimate import FitSettings
 from ..local.grid_filter import MAX_FILTER_TAPS, GridFilter, grid_filter
 from ..local.knn import basis_size, default_neighbours
@@ -661,6 +662,8 @@ def _fit_nd(
     (up to :data:`MAX_ND_COLUMNS` columns; beyond, one joint choice and a warning).
     """
     dim = p.dim
+    if p.n >= basis_size(dim, 3):  # fewer: the count checks below say so
+        _check_full_dimension(p)
     noise = estimate_noise(p, window) if h == "auto" else None
     choice: NeighbourChoice | None = None
     if noise is not None and np.any(noise > 0):
@@ -693,6 +696,52 @@ def _fit_nd(
             user_h=True,
         )  # fmt: skip
     return _knn_scheme(p, degree_used, neighbours, choice, noise, window, n_jobs)
+
+
+FULL_DIMENSION_SAMPLE = 20_000
+"""Particles (every k-th beyond) on which :func:`_check_full_dimension` tests the set."""
+
+
+def _check_full_dimension(p: ParticleSet) -> None:
+    """Refuse N-D particles that lie on a curve or surface (a lower-dimensional set).
+
+    A local fit of degree ``p >= 3`` in ``d`` dimensions is determined only if
+    no polynomial of degree ``p`` vanishes on the particles in its window.  On a
+    set that some cubic vanishes on (a line or a plane, a circle or sphere,
+    ``y = x^3``) every window is such a set, so the third partials across it
+    cannot be identified at any degree.  The test: the Gram matrix of the
+    degree-3 Legendre basis over the particles (scaled to their box,
+    equilibrated) has a pivot ratio below
+    :data:`~sph3learn.local.basis.RCOND_FLOOR`.
+
+    Raises
+    ------
+    ValueError
+        Naming the defect and the remedy.
+    """
+    x = p.x if p.n <= FULL_DIMENSION_SAMPLE else p.x[:: -(-p.n // FULL_DIMENSION_SAMPLE)]
+    lower, upper = p.lower, p.upper
+    half = 0.5 * (upper - lower)
+    rcond = 0.0
+    if np.all(half > 0):
+        phi = basis_matrix((x - 0.5 * (lower + upper)) / half, 3)
+        G = phi.T @ phi
+        scale = 1.0 / np.sqrt(np.diag(G))
+        _, ratio = batched_cholesky((G * scale[:, None] * scale[None, :])[None])
+        rcond = float(ratio[0])
+    if rcond >= RCOND_FLOOR:
+        return
+    flat = np.flatnonzero(half <= 0)
+    where = (
+        f"all have the same coordinate {int(flat[0])}" if len(flat)
+        else f"lie on a curve or surface: a cubic in the {p.dim} coordinates vanishes on "
+        f"them (the degree-3 moment matrix has rcond {rcond:.1e})"
+    )  # fmt: skip
+    raise ValueError(
+        f"the {p.n} distinct particles in {p.dim}-D {where}, so a third partial across that "
+        "set cannot be identified at any degree; fit the coordinate along the set in fewer "
+        "dimensions (e.g. the angle on a circle), or sample the full region"
+    )
 
 
 def _knn_scheme(

@@ -182,6 +182,74 @@ def bias_corrected(scheme: LocalFit, raise_by: int = RAISE) -> LocalFit:
     return map_parts(scheme, raise_degree)
 
 
+def can_raise(scheme: LocalFit, raise_by: int = RAISE) -> bool:
+    """Whether every corrected fit of ``scheme`` can take ``raise_by`` more degrees: a 1-D
+    fit of degree ``q`` needs ``q + 1`` distinct x (N-D fits grow their ``K``)."""
+    ok = True
+
+    def check(part: CorrectedScheme) -> CorrectedScheme:
+        nonlocal ok
+        if part.particles.dim == 1 and part.particles.n < part.degree + raise_by + 1:
+            ok = False
+        return part
+
+    map_parts(scheme, check)
+    return ok
+
+
+def lowest_degree(scheme: LocalFit) -> int:
+    """The lowest degree among the corrected fits of ``scheme``."""
+    degrees: list[int] = []
+
+    def note(part: CorrectedScheme) -> CorrectedScheme:
+        degrees.append(int(part.degree))
+        return part
+
+    map_parts(scheme, note)
+    return min(degrees)
+
+
+def lowered_interval(
+    point: Estimate,
+    lowered: Estimate | None,
+    sigma: FloatArray,
+    level: float,
+    f_scale: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """``(centre, half-width)`` where the points cannot carry degree ``p + 2``.
+
+    Too few distinct x for the bias-corrected fit (a few points, whose fit is
+    the polynomial through them): the band is centred on ``theta_p`` and holds
+    ``EXACT_SAFETY |theta_p - theta_{p-2}|`` (``theta_{p-2} = 0`` where
+    ``p - 2 < 3``: no information) plus ``z sigma ||w^(p)||`` and the rounding.
+    It is wide where the data cannot say more, and never centred on a fit they
+    cannot support.
+
+    Parameters
+    ----------
+    point : Estimate
+        ``theta_p`` with its weight norms.
+    lowered : Estimate or None
+        ``theta_{p-2}`` (``None``: degree ``p - 2 < 3``).
+    sigma : ndarray (Q, k)
+        Noise level at the queries.
+    level : float
+        Confidence level.
+    f_scale : ndarray (k,)
+        ``max_j |f_j|`` per column.
+
+    Returns
+    -------
+    centre, half : ndarray (Q, k)
+    """
+    z = float(norm.ppf(0.5 + 0.5 * level))
+    centre = point.values[:, 0, :]
+    other = 0.0 if lowered is None else lowered.values[:, 0, :]
+    rounding = standard_error(point, ROUNDING_STD * f_scale[None, :])
+    half = EXACT_SAFETY * np.abs(centre - other) + z * (standard_error(point, sigma) + rounding)
+    return centre.copy(), half
+
+
 def noise_at(scheme: Any, queries: FloatArray) -> FloatArray:
     """``sigma`` at the queries ``(Q, k)``: the noise profile, else the global level."""
     profile = getattr(scheme, "noise_profile", None)

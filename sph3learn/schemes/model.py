@@ -56,10 +56,15 @@ from .cspm import CSPMScheme
 from .diagnostics import diagnose, exact_error, warn_end_queries, warn_exact_doubt, warn_fit
 from .gridded import GriddedScheme
 from .intervals import (
+    EXACT_SAFETY,
+    RAISE,
     bias_corrected,
+    can_raise,
     confidence_interval,
     exact_columns,
     heteroscedastic_scaled,
+    lowered_interval,
+    lowest_degree,
     noise_at,
     standard_error,
     varies,
@@ -360,6 +365,14 @@ class Model:
         orders = self.frame.derivative[None, :]
         local = self.local_scheme()
         sigma = noise_at(local, queries)
+        if not can_raise(local):  # too few distinct x for degree p + 2: compare with p - 2
+            point = local.evaluate(queries, orders, need_norm=True)
+            lowered = None
+            if lowest_degree(local) - RAISE >= 3:
+                lowered = bias_corrected(local, -RAISE).evaluate(queries, orders, need_norm=False)
+            f_scale = self.scheme.particles.f_scale
+            centre, half = lowered_interval(point, lowered, sigma, level, f_scale)
+            return centre - half, centre + half
         point = f_scale = None
         if bool(np.any(exact_columns(sigma))):  # a bound centred on predict's estimate
             point = self.scheme.evaluate(queries, orders, need_norm=self.has_weight_norms)
@@ -371,6 +384,10 @@ class Model:
             base = standard_error(corrected, sigma)
             se = heteroscedastic_scaled(raised, queries, orders[0], base)
         centre, half, _ = confidence_interval(point, corrected, sigma, level, f_scale, se)
+        exact = exact_columns(sigma)
+        measured = self.exact_error() if bool(np.any(exact)) else None
+        if measured is not None:  # where theta_p and theta_q cross, the gap says nothing
+            half[:, exact] = np.maximum(half[:, exact], EXACT_SAFETY * measured[0])
         return centre - half, centre + half
 
     def weights(self, queries: FloatArray, order: IntArray | None = None) -> SparseWeights:

@@ -1,0 +1,123 @@
+"""Reliability round 3 (issue 28): small and odd inputs get an honest outcome."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from sph3learn import ThirdDerivativeEstimator, fields
+from sph3learn.exceptions import Sph3learnWarning
+
+
+@pytest.mark.parametrize("n", [4, 5, 6, 10, 13])
+def test_intervals_of_a_few_points_hold_the_truth_everywhere(n: int) -> None:
+    """Too few distinct x for degree p + 2: the band compares p with p - 2, wide, never wrong."""
+    for seed in range(3):
+        x = np.sort(np.random.default_rng([n, seed]).uniform(0.0, 1.0, n))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Sph3learnWarning)  # the few-points warning
+            est = ThirdDerivativeEstimator().fit(x, np.exp(x))
+        q = np.linspace(x[0], x[-1], 200)
+        lo, hi = est.predict_interval(q)
+        truth = np.exp(q)
+        assert np.all((lo <= truth) & (truth <= hi))
+        np.testing.assert_allclose((lo + hi) / 2, est.predict(q), rtol=1e-12)
+        if n <= 5:  # degree p - 2 < 3 says nothing: the band holds zero
+            assert np.all(lo <= 0.0)
+
+
+def test_a_few_noisy_points_get_a_band_that_widens_with_the_disagreement() -> None:
+    rng = np.random.default_rng(4)
+    x = np.sort(rng.uniform(0.0, 1.0, 9))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        est = ThirdDerivativeEstimator().fit(x, np.exp(x) + rng.normal(0, 1e-3, 9))
+    lo, hi = est.predict_interval(x)
+    error = np.abs(est.predict(x) - np.exp(x))
+    assert np.all(np.isfinite(lo) & np.isfinite(hi))
+    assert np.all(hi - lo >= 2 * error)  # the band holds the truth
+
+
+@pytest.mark.parametrize(
+    "name, points",
+    [
+        ("circle", lambda t: np.column_stack([np.cos(t), np.sin(t)])),
+        ("line", lambda t: np.column_stack([t, 2 * t + 1])),
+        ("cubic curve", lambda t: np.column_stack([t, t**3])),
+        ("curve on a sphere", lambda t: np.column_stack([np.cos(t) * np.sin(3 * t),
+                                               np.sin(t) * np.sin(3 * t), np.cos(3 * t)])),
+        ("curve in a tilted plane", lambda t: np.column_stack([t, np.sin(7 * t),
+                                                              t + np.sin(7 * t)])),
+    ],
+)  # fmt: skip
+def test_particles_on_a_curve_or_surface_are_refused_at_fit(name: str, points) -> None:
+    t = np.random.default_rng(0).uniform(0.0, 2 * np.pi, 500)
+    X = points(t)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # and no NumPy warning leaks
+        with pytest.raises(ValueError, match="cannot be identified at any degree"):
+            ThirdDerivativeEstimator().fit(X, X[:, 0] ** 3)
+        with pytest.raises(ValueError, match="cannot be identified at any degree"):
+            ThirdDerivativeEstimator(h=0.5, degree=4).fit(X, X[:, 0] ** 3)
+
+
+def test_an_annulus_and_a_flat_set_are_told_apart() -> None:
+    rng = np.random.default_rng(0)
+    t = rng.uniform(0.0, 2 * np.pi, 800)
+    r = rng.uniform(0.5, 1.0, 800)
+    X = np.column_stack([r * np.cos(t), r * np.sin(t)])
+    est = ThirdDerivativeEstimator().fit(X, X[:, 0] ** 3 + X[:, 1])
+    np.testing.assert_allclose(est.predict(X[:20]), 6.0, rtol=1e-6)
+    flat = np.column_stack([rng.uniform(size=300), rng.uniform(size=300), np.zeros(300)])
+    with pytest.raises(ValueError, match="all have the same coordinate 2"):
+        ThirdDerivativeEstimator().fit(flat, flat[:, 0] ** 3)
+
+
+@pytest.mark.parametrize("axis", [1.0, True, "1"])
+def test_fields_axis_must_be_an_integer(axis: object) -> None:
+    with pytest.raises(ValueError, match="axis must be an integer, got"):
+        fields.derivative(np.zeros((20, 20)), axis=axis)  # type: ignore[arg-type]
+
+
+def test_cli_strips_blanks_around_header_names(tmp_path, capsys) -> None:
+    from sph3learn.cli import main
+
+    x = np.linspace(0.0, 1.0, 60)
+    src = tmp_path / "spaced.csv"
+    src.write_text("t, f\n" + "".join(f"{a!r}, {a**3!r}\n" for a in x.tolist()))
+    assert main([str(src), "--x", "t", "--y", "f", "-q"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "t,f,f_d3"
+    np.testing.assert_allclose([float(r.split(",")[-1]) for r in out[1:]], 6.0, rtol=1e-8)
+
+
+def test_cli_refuses_level_without_std(tmp_path, capsys) -> None:
+    from sph3learn.cli import main
+
+    src = tmp_path / "a.csv"
+    src.write_text("t,f\n" + "".join(f"{a!r},{a**3!r}\n" for a in np.linspace(0, 1, 30).tolist()))
+    assert main([str(src), "--x", "t", "--level", "0.9", "-q"]) != 0
+    assert "--level 0.9 sets the confidence level of --std's interval" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "f, f3",
+    [
+        (np.exp, np.exp),
+        (lambda x: np.sin(3 * x) + x, lambda x: -27 * np.cos(3 * x)),
+        (lambda x: 1 / (1 + x), lambda x: -6 / (1 + x) ** 4),
+    ],
+    ids=["exp", "sin3x+x", "1/(1+x)"],
+)
+@pytest.mark.parametrize("n", [300, 2000])
+def test_exact_data_bands_hold_the_truth_at_95_percent_of_points(f, f3, n: int) -> None:
+    """The exact-data bound never falls below twice the fit's measured error: where
+    theta_p and theta_{p+2} cross, their gap alone (it missed 5-18%) says nothing."""
+    x = np.sort(np.random.default_rng([n, 1]).uniform(0.0, 1.0, n))
+    est = ThirdDerivativeEstimator().fit(x, f(x))
+    lo, hi = est.predict_interval(x)
+    truth = f3(x)
+    assert np.mean((lo <= truth) & (truth <= hi)) >= 0.95
+    assert np.median(hi - lo) < 1e-7 * np.mean(np.abs(truth))  # still a tight bound
