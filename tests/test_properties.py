@@ -31,9 +31,10 @@ from hypothesis import strategies as st
 
 from sph3learn import ThirdDerivativeEstimator, ThirdDerivativeTransformer
 
-settings.register_profile(
-    "ci", max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow]
-)
+settings.register_profile(  # derandomized: the same draws every run (CI stays reproducible)
+    "ci", max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow],
+    derandomize=True,
+)  # fmt: skip
 settings.register_profile(
     "slow", max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )

@@ -121,3 +121,23 @@ def test_exact_data_bands_hold_the_truth_at_95_percent_of_points(f, f3, n: int) 
     truth = f3(x)
     assert np.mean((lo <= truth) & (truth <= hi)) >= 0.95
     assert np.median(hi - lo) < 1e-7 * np.mean(np.abs(truth))  # still a tight bound
+
+
+def test_cspm_weights_with_a_blended_derivative_fit_in_bounded_memory() -> None:
+    """CSPM's weights() applies its f', f'' fit to the identity: every part of that fit
+    (a blend of the interior's and the ends' on exact data) reads it, in chunks whose
+    columns count (a 25 GB array once killed the test run)."""
+    import tracemalloc
+
+    x = np.sort(np.random.default_rng(0).uniform(0.0, 1.0, 3000))
+    f = np.column_stack([np.sin(7 * x), np.ones_like(x)])
+    est = ThirdDerivativeEstimator(scheme="cspm", h=0.3).fit(x, f)
+    queries = x[[100, 2000]][:, None]
+    tracemalloc.start()
+    try:
+        W = est.model_.weights(queries)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 300e6
+    np.testing.assert_allclose(W.apply(f), est.predict(queries), rtol=0, atol=1e-9)

@@ -42,6 +42,7 @@ from ..local.windows import (
 from ..particles import GRID_RTOL, ParticleSet
 from .base import Estimate, QueryFrame, SparseWeights
 from .corrected import CorrectedScheme, estimate_noise, fit_corrected
+from .parts import rebuild
 
 FloatArray = NDArray[np.float64]
 
@@ -96,17 +97,22 @@ def cspm_derivative(
     radius = kernel.support * h
     lo, hi = interval_bounds(x, queries - radius, queries + radius)
     out = np.empty((len(queries), f.shape[1]))
-    width = int((hi - lo).max()) if len(lo) else 1
-    for part in chunks(len(queries), max(width, 1) * (order + 2), block):
+    width = max(int((hi - lo).max()) if len(lo) else 1, 1)
+    # a chunk's (rows, width, columns) arrays stay within the block, columns included
+    # (weights() passes the identity: as many columns as particles)
+    columns = max(1, block // (width * (order + 2)))
+    for part in chunks(len(queries), width * (order + 2 + min(f.shape[1], columns)), block):
         index, valid = padded_windows(lo[part], hi[part], len(x))
         q = queries[part]
         r = x[index] - q[:, None]
         kw = kernel(-r, h) * volumes[index] * valid  # K(x_i - x_j) dx_j
         u = r / h
-        taylor = np.zeros(index.shape + (f.shape[1],))
-        for m, fm in enumerate(lower):
-            taylor += (fm[part][:, None, :] * h**m / factorial(m)) * (u**m)[:, :, None]
-        num = np.einsum("qj,qjc->qc", kw, f[index] - taylor)
+        num = np.empty((len(q), f.shape[1]))
+        for cols in chunks(f.shape[1], 1, columns):
+            taylor = np.zeros(index.shape + (cols.stop - cols.start,))
+            for m, fm in enumerate(lower):
+                taylor += (fm[part, cols][:, None, :] * h**m / factorial(m)) * (u**m)[:, :, None]
+            num[:, cols] = np.einsum("qj,qjc->qc", kw, f[index, cols] - taylor)
         moment = np.einsum("qj,qj->q", kw, u**order)
         scale = np.einsum("qj,qj->q", np.abs(kw), np.abs(u) ** order)
         bad = ~(np.abs(moment) > MOMENT_RTOL * scale)
@@ -270,7 +276,10 @@ class CSPMScheme:
             raise ValueError("weights of scheme='cspm' with supplied df/d2f are not linear in f")
         unit = copy.copy(p)  # the same positions (and cached grid, volumes, tree)
         unit.f = np.eye(p.n)
-        local = None if self.local is None else replace(self.local, particles=unit, noise=None)
+        local = None
+        if self.local is not None:  # every part of the f', f'' fit reads the unit samples
+            local = rebuild(self.local, lambda fit, q: replace(fit, particles=q, noise=None), unit)
+            local = replace(local, noise=None)
         est = replace(self, particles=unit, local=local).evaluate(queries, order[None, :], False)
         W = sparse.csr_array(est.values[:, 0, :])
         W.eliminate_zeros()
