@@ -141,3 +141,27 @@ def test_cspm_weights_with_a_blended_derivative_fit_in_bounded_memory() -> None:
         tracemalloc.stop()
     assert peak < 300e6
     np.testing.assert_allclose(W.apply(f), est.predict(queries), rtol=0, atol=1e-9)
+
+
+def _small_odd_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "small_odd.py"
+    spec = importlib.util.spec_from_file_location("small_odd", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize(
+    "seed", [99, 110, 113, 121, 126, 177, 203, 232, 254, 313, 364, 445, 462, 467]
+)
+def test_small_noisy_and_heavy_tailed_sets_are_never_confidently_wrong(seed: int) -> None:
+    """The generated inputs of benchmarks/small_odd.py that were confidently wrong (error
+    over 20% of the mean |f'''|, the 95% band holding the truth at under 80% of the points,
+    no warning but the ends'): few noisy points, a grid plus 3 random points, Student-t(2)
+    noise under 128 points, a gap.  15 of 600 were; seed 226 (noisy exp, x scaled by 1e6:
+    error 0.51, band holding 77%) still is."""
+    module = _small_odd_module()
+    assert module.run_case(module.make_case(seed))["outcome"] != "confidently wrong"

@@ -63,9 +63,9 @@ from ..selection.robust import (
     CLIP,
     NEIGHBOURHOOD,
     PILOT_DEGREE,
-    PILOT_PARTICLES,
     SCALE_WINDOW,
     clip_residuals,
+    pilot_particles,
 )
 from ._partition import (
     Coverage,
@@ -444,7 +444,10 @@ def _clip_plan(params: dict[str, Any], model: Model, n: int, frame: Frame) -> Cl
     if not np.any(noise > 0):
         return None
     span = float(frame.upper[0] - frame.lower[0])
-    h = 0.5 * PILOT_PARTICLES * span / (n - 1)
+    count = pilot_particles(n)
+    if count is None:
+        return None
+    h = 0.5 * count * span / (n - 1)
     share = noisy_moment_degree(noise, model.particles.f) is not None
     return ClipPlan(h, params.get("window", "triweight"), share)
 

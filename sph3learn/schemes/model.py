@@ -83,6 +83,11 @@ OPERATOR_CACHE_BYTES = 256 * 2**20
 EVALUATIONS_KEPT = 4
 """Evaluations a model keeps for :meth:`Model.remember` (least recently used first out)."""
 
+SMALL_SET = 100
+"""Noisy data with fewer distinct x: the interval also holds ``EXACT_SAFETY`` times the gap
+between ``predict`` and the bias-corrected fit (their windows hold a few particles per basis
+function, where the bias-corrected fit's own bias is not negligible)."""
+
 
 @dataclass(frozen=True)
 class CollectedWarning:
@@ -388,6 +393,14 @@ class Model:
         measured = self.exact_error() if bool(np.any(exact)) else None
         if measured is not None:  # where theta_p and theta_q cross, the gap says nothing
             half[:, exact] = np.maximum(half[:, exact], EXACT_SAFETY * measured[0])
+        noisy = ~exact
+        if self.particles.n < SMALL_SET and bool(np.any(noisy)):
+            # a small noisy set: the windows hold a few particles per basis function, where
+            # theta_q's own bias is not negligible; the band holds theta_p as well
+            if point is None:
+                point = self.scheme.evaluate(queries, orders, need_norm=False)
+            gap = np.abs(point.values[:, 0, :] - centre)
+            half[:, noisy] += EXACT_SAFETY * gap[:, noisy]
         return centre - half, centre + half
 
     def weights(self, queries: FloatArray, order: IntArray | None = None) -> SparseWeights:

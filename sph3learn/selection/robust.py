@@ -41,6 +41,10 @@ CLIP = 3.5
 """Clip level of the default pre-fit clip, in robust standard deviations."""
 
 PILOT_PARTICLES = 32
+SMALL_PILOT = 2
+"""Below ``4 PILOT_PARTICLES`` particles the pilot window holds a quarter of them, down to
+``SMALL_PILOT (PILOT_DEGREE + 1)``: small sets need the clip most (one heavy-tailed sample
+in a window of a few particles sets the third derivative there)."""
 PILOT_DEGREE = 6
 ISOLATION = 2.0
 """A clipped residual exceeds the robust scale of its neighbourhood by this factor."""
@@ -135,6 +139,16 @@ def clip_residuals(
     return Cleaned(np.where(outside, fitted, f), int(outside.sum()), tails, local)
 
 
+def pilot_particles(n: int) -> int | None:
+    """Particles in the clip's pilot window for ``n`` particles; ``None``: too few to clip.
+
+    :data:`PILOT_PARTICLES` from ``4 PILOT_PARTICLES`` particles on, else ``n // 4``
+    down to ``SMALL_PILOT (PILOT_DEGREE + 1)``.
+    """
+    count = min(PILOT_PARTICLES, n // 4)
+    return count if count >= SMALL_PILOT * (PILOT_DEGREE + 1) else None
+
+
 def prefit_clip(
     x: FloatArray,
     f: FloatArray,
@@ -164,12 +178,13 @@ def prefit_clip(
     Returns
     -------
     Cleaned or None
-        ``None`` with fewer than ``4 PILOT_PARTICLES`` particles (nothing clipped).
+        ``None`` with too few particles for a pilot (:func:`pilot_particles`).
     """
     n = len(x)
-    if n < 4 * PILOT_PARTICLES:
+    count = pilot_particles(n)
+    if count is None:
         return None
-    h = 0.5 * PILOT_PARTICLES * float(x[-1] - x[0]) / (n - 1)
+    h = 0.5 * count * float(x[-1] - x[0]) / (n - 1)
     fit = FitSettings(PILOT_DEGREE, window, counts=counts)
     first = corrected_1d(x, f, x, h, fit, (0,), need_norm=False, share_grid=share_grid)
     pilot = first.values[:, 0, :]
