@@ -62,9 +62,10 @@ def quick_specs() -> list[Spec]:
     """
     s = [_sm(k, level=e) for k in cases.SMOOTH for e in (0, 1e-6, 1e-4, 1e-3, 1e-2)]
     s += [_sm(k, layout="iid", level=e) for k in cases.SMOOTH for e in (0, 1e-3)]
-    s += [_sm(k, layout=g, level=1e-3, tails="t3") for k, g in (("sinpoly", "grid"),
-                                                                ("runge", "grid"),
-                                                                ("sinpoly", "iid"))]
+    s += [
+        _sm(k, layout=g, level=1e-3, tails="t3")
+        for k, g in (("sinpoly", "grid"), ("runge", "grid"), ("sinpoly", "iid"))
+    ]
     s += [_sm("sinpoly", n, level=e) for n in (300, 3000) for e in (0, 1e-3)]
     s += [_sm("runge", 3000, "iid", 1e-3)] + [("oscillation", {"level": e}) for e in (0, 1e-3)]
     s += [("kuramoto", {"modes": m, "level": e}) for m, e in ((128, 0), (256, 0), (128, 1e-3))]
@@ -82,18 +83,34 @@ def full_specs() -> list[Spec]:
     for seed in range(3):
         for k in cases.SMOOTH:
             for g in ("grid", "iid"):
-                s += [_sm(k, n, g, e, seed=seed) for n in (300, 1000, 10_000)
-                      for e in (0, 1e-6, 1e-4, 1e-3, 1e-2)]
+                s += [
+                    _sm(k, n, g, e, seed=seed)
+                    for n in (300, 1000, 10_000)
+                    for e in (0, 1e-6, 1e-4, 1e-3, 1e-2)
+                ]
                 s.append(_sm(k, 1000, g, 1e-3, tails="t3", seed=seed))
         for g in ("grid", "iid"):
-            s += [(name, {"layout": g, "level": e, "seed": seed})
-                  for name in ("oscillation", "pulses") for e in (0, 1e-3)]
-        s += [("kuramoto", {"modes": m, "level": e, "seed": seed})
-              for m in (128, 256) for e in (0, 1e-3)]
-    s += [_sm(k, 100_000, g, e) for k in ("sinpoly", "runge") for g in ("grid", "iid")
-          for e in (0, 1e-3)]
-    s += [_sm("sinpoly", 1_000_000, g, e, timing_only=True) for g in ("grid", "iid")
-          for e in (0, 1e-3)]
+            s += [
+                (name, {"layout": g, "level": e, "seed": seed})
+                for name in ("oscillation", "pulses")
+                for e in (0, 1e-3)
+            ]
+        s += [
+            ("kuramoto", {"modes": m, "level": e, "seed": seed})
+            for m in (128, 256)
+            for e in (0, 1e-3)
+        ]
+    s += [
+        _sm(k, 100_000, g, e)
+        for k in ("sinpoly", "runge")
+        for g in ("grid", "iid")
+        for e in (0, 1e-3)
+    ]
+    s += [
+        _sm("sinpoly", 1_000_000, g, e, timing_only=True)
+        for g in ("grid", "iid")
+        for e in (0, 1e-3)
+    ]
     return s + [("sunspots", {})]
 
 
@@ -113,16 +130,27 @@ def _np_positions(case: cases.Case, idx: np.ndarray) -> np.ndarray:
     """Positions (into ``idx``) of nprobust's 60 points: 36 interior, 12 per end, extremes in."""
     mid, x = case.x[0] + 0.5 * (case.x[-1] - case.x[0]), case.x[idx]
     parts = []
-    for mask, k in ((case.interior[idx], 36), (case.ends[idx] & (x < mid), 12),
-                    (case.ends[idx] & (x > mid), 12)):
+    for mask, k in (
+        (case.interior[idx], 36),
+        (case.ends[idx] & (x < mid), 12),
+        (case.ends[idx] & (x > mid), 12),
+    ):
         where = np.flatnonzero(mask)
         parts.append(where[np.round(np.linspace(0, len(where) - 1, k)).astype(int)])
     return np.unique(np.concatenate(parts))
 
 
 def _defaults_record(run: peers.DefaultsRun) -> Result:
-    keys = ("seconds", "fixed_seconds", "fixed_extrapolated", "h", "degree", "noise_std",
-            "end_zone", "warnings")
+    keys = (
+        "seconds",
+        "fixed_seconds",
+        "fixed_extrapolated",
+        "h",
+        "degree",
+        "noise_std",
+        "end_zone",
+        "warnings",
+    )
     return {"time_ratio": run.seconds / run.fixed_seconds, **{k: getattr(run, k) for k in keys}}
 
 
@@ -134,14 +162,16 @@ def _ladders(case: cases.Case, idx: np.ndarray, truth: np.ndarray, scale: float)
         ladders["savgol"] = ((k, d[idx]) for k, d in peers.savgol_ladder(x, f))
     preds, settings, grid = {}, {}, {}
     for name, ladder in ladders.items():
-        rows = [(k, d, _err(d, truth, inner, scale), _err(d, truth, outer, scale))
-                for k, d in ladder]
+        rows = [
+            (k, d, _err(d, truth, inner, scale), _err(d, truth, outer, scale)) for k, d in ladder
+        ]
         grid[name] = [[*k, ei, ee] for k, _, ei, ee in rows]
         for region, col in (("interior", 2), ("ends", 3)):
             (a, b), d = min(rows, key=lambda r, c=col: np.inf if np.isnan(r[c]) else r[c])[:2]
             preds[f"{name} best {region}"] = d
-            settings[f"{name} best {region}"] = (f"h={a:.3g}, p={b}" if name == "sph"
-                                                 else f"window={a}, order={b}")
+            settings[f"{name} best {region}"] = (
+                f"h={a:.3g}, p={b}" if name == "sph" else f"window={a}, order={b}"
+            )
     return preds, settings, grid
 
 
@@ -164,8 +194,13 @@ def run_case(spec: Spec) -> Result:
     timing_only = bool(kwargs.pop("timing_only", False))
     case = cases.build((spec[0], kwargs))
     x, f, n = case.x, case.f, len(case.x)
-    record: Result = {"name": case.name, "family": case.family, "layout": case.layout, "n": n,
-                      "sigma": case.sigma}
+    record: Result = {
+        "name": case.name,
+        "family": case.family,
+        "layout": case.layout,
+        "n": n,
+        "sigma": case.sigma,
+    }
     if timing_only:
         return {**record, "defaults": _defaults_record(peers.run_defaults(x, f))}
     run = peers.run_defaults(x, f, repeats=3 if n <= 3000 else 1)
@@ -176,8 +211,10 @@ def run_case(spec: Spec) -> Result:
     pos = _np_positions(case, idx)
     fit = peers.pspline_fit(x, f)
     preds = {"defaults": run.d3[idx], "P-spline GCV": fit.d3[idx]}
-    settings = {"defaults": f"h={run.h:.3g}, p={run.degree:g}",
-                "P-spline GCV": f"{fit.segments} segs, edf={fit.edf:.1f}"}
+    settings = {
+        "defaults": f"h={run.h:.3g}, p={run.degree:g}",
+        "P-spline GCV": f"{fit.segments} segs, edf={fit.edf:.1f}",
+    }
     np60: dict[str, np.ndarray] = {}
     if n <= NP_MAX_N:
         try:
@@ -189,8 +226,13 @@ def run_case(spec: Spec) -> Result:
         base = peers.savgol_d3(x, f, 9, 4)
         rms = {k: _rms(v) for k, v in {**preds, **np60}.items()}
         rms.update({"savgol(9,4)": _rms(base), "savgol(9,4)@60": _rms(base[idx][pos])})
-        return {**record, "rms": rms, "rms_ratio": rms["defaults"] / rms["savgol(9,4)"],
-                "settings": settings, "seconds": time.perf_counter() - start}
+        return {
+            **record,
+            "rms": rms,
+            "rms_ratio": rms["defaults"] / rms["savgol(9,4)"],
+            "settings": settings,
+            "seconds": time.perf_counter() - start,
+        }
     truth, inner, outer = case.truth[idx], case.interior[idx], case.ends[idx]
     scale = float(np.mean(np.abs(case.truth[case.interior])))
     more, more_settings, grid = _ladders(case, idx, truth, scale)
@@ -199,16 +241,24 @@ def run_case(spec: Spec) -> Result:
     methods: Result = {}
     for name, d in {**preds, **np60}.items():
         full = name not in np60
-        methods[name] = {"interior": _err(d, truth, inner, scale) if full else np.nan,
-                         "ends": _err(d, truth, outer, scale) if full else np.nan,
-                         "interior60": _err(d[pos] if full else d, truth[pos], inner[pos], scale),
-                         "ends60": _err(d[pos] if full else d, truth[pos], outer[pos], scale),
-                         "setting": settings.get(name, "60 points")}
+        methods[name] = {
+            "interior": _err(d, truth, inner, scale) if full else np.nan,
+            "ends": _err(d, truth, outer, scale) if full else np.nan,
+            "interior60": _err(d[pos] if full else d, truth[pos], inner[pos], scale),
+            "ends60": _err(d[pos] if full else d, truth[pos], outer[pos], scale),
+            "setting": settings.get(name, "60 points"),
+        }
     dm, bi, be = methods["defaults"], methods["sph best interior"], methods["sph best ends"]
-    return {**record, "scale": scale, "methods": methods, "ladder": grid,
-            "ratio_interior": _ratio(dm["interior"], bi["interior"]),
-            "ratio_ends": _ratio(dm["ends"], be["ends"]), "note": settings.get("nprobust"),
-            "seconds": time.perf_counter() - start}
+    return {
+        **record,
+        "scale": scale,
+        "methods": methods,
+        "ladder": grid,
+        "ratio_interior": _ratio(dm["interior"], bi["interior"]),
+        "ratio_ends": _ratio(dm["ends"], be["ends"]),
+        "note": settings.get("nprobust"),
+        "seconds": time.perf_counter() - start,
+    }
 
 
 def _warm_up() -> None:
@@ -220,9 +270,13 @@ def _warm_up() -> None:
 def _pr(warned: list[bool], bad: list[bool], good: list[bool]) -> Result:
     tp = sum(w and b for w, b in zip(warned, bad))
     fp = sum(w and g for w, g in zip(warned, good))
-    return {"warned": sum(warned), "tp": tp, "fp": fp,
-            "precision": tp / (tp + fp) if tp + fp else np.nan,
-            "recall": tp / sum(bad) if sum(bad) else np.nan}
+    return {
+        "warned": sum(warned),
+        "tp": tp,
+        "fp": fp,
+        "precision": tp / (tp + fp) if tp + fp else np.nan,
+        "recall": tp / sum(bad) if sum(bad) else np.nan,
+    }
 
 
 def precision_recall(scored: list[Result]) -> dict[str, Result]:
@@ -266,25 +320,34 @@ def summarise(results: list[Result]) -> Result:
     with_np = [x for x in m if "nprobust" in x]
     np_ok = [x["defaults"]["ends60"] <= x["nprobust"]["ends60"] for x in with_np]
     sp_ok = [x["defaults"]["ends"] <= x["P-spline GCV"]["ends"] for x in m]
-    both = [a and x["defaults"]["ends"] <= x["P-spline GCV"]["ends"]
-            for a, x in zip(np_ok, with_np)]
+    both = [
+        a and x["defaults"]["ends"] <= x["P-spline GCV"]["ends"] for a, x in zip(np_ok, with_np)
+    ]
     ri, re_ = (np.array([r[k] for r in scored]) for k in ("ratio_interior", "ratio_ends"))
     times = [r["defaults"]["time_ratio"] for r in results]
-    worst = {k: sorted(scored, key=lambda r, k=k: -r[k])[:6] for k in ("ratio_interior",
-                                                                      "ratio_ends")}
-    mean = (lambda v: float(np.mean(v)) if v else np.nan)  # noqa: E731
-    stat = (lambda fn, v: float(fn(v)) if len(v) else np.nan)  # noqa: E731
+    worst = {
+        k: sorted(scored, key=lambda r, k=k: -r[k])[:6] for k in ("ratio_interior", "ratio_ends")
+    }
+    mean = lambda v: float(np.mean(v)) if v else np.nan  # noqa: E731
+    stat = lambda fn, v: float(fn(v)) if len(v) else np.nan  # noqa: E731
     return {
-        "cases": len(results), "scored": len(scored), "bad": int(np.sum(np.maximum(ri, re_) > 3)),
-        "good": int(np.sum(np.maximum(ri, re_) <= 1.5)), "a_count_np": len(with_np),
-        "a_ends_le_nprobust": mean(np_ok), "a_ends_le_spline": mean(sp_ok),
+        "cases": len(results),
+        "scored": len(scored),
+        "bad": int(np.sum(np.maximum(ri, re_) > 3)),
+        "good": int(np.sum(np.maximum(ri, re_) <= 1.5)),
+        "a_count_np": len(with_np),
+        "a_ends_le_nprobust": mean(np_ok),
+        "a_ends_le_spline": mean(sp_ok),
         "a_ends_le_both": mean(both),
-        "b_ends_ratio_median": stat(np.median, re_), "b_ends_ratio_worst": stat(np.max, re_),
-        "c_interior_ratio_median": stat(np.median, ri), "c_interior_ratio_worst": stat(np.max, ri),
+        "b_ends_ratio_median": stat(np.median, re_),
+        "b_ends_ratio_worst": stat(np.max, re_),
+        "c_interior_ratio_median": stat(np.median, ri),
+        "c_interior_ratio_worst": stat(np.max, ri),
         "d_warnings": precision_recall(scored),
         "worst_interior": [(r["name"], r["ratio_interior"]) for r in worst["ratio_interior"]],
         "worst_ends": [(r["name"], r["ratio_ends"]) for r in worst["ratio_ends"]],
-        "time_ratio_median": float(np.median(times)), "time_ratio_min": float(np.min(times)),
+        "time_ratio_median": float(np.median(times)),
+        "time_ratio_min": float(np.min(times)),
         "time_ratio_max": float(np.max(times)),
         "real": [(r["name"], r["rms_ratio"]) for r in results if "rms_ratio" in r],
     }
@@ -295,25 +358,32 @@ def _g(v: float | None) -> str:
 
 
 def _summary_lines(s: Result) -> list[str]:
-    out = [f"- (a) defaults' ends error <= nprobust's (both at its 60 points): "
-           f"{_g(s['a_ends_le_nprobust'])} of {s['a_count_np']} cases; <= the P-spline's: "
-           f"{_g(s['a_ends_le_spline'])}; <= both: {_g(s['a_ends_le_both'])}",
-           f"- (b) defaults' ends / best end setting: median {_g(s['b_ends_ratio_median'])}, "
-           f"worst {_g(s['b_ends_ratio_worst'])}",
-           f"- (c) defaults' interior / best fixed: median {_g(s['c_interior_ratio_median'])}, "
-           f"worst {_g(s['c_interior_ratio_worst'])}",
-           f"- time defaults / one fixed fit at their setting: median {_g(s['time_ratio_median'])}"
-           f" (range {_g(s['time_ratio_min'])} .. {_g(s['time_ratio_max'])})",
-           "- worst interior: " + ", ".join(f"{a} {_g(b)}x" for a, b in s["worst_interior"]),
-           "- worst ends: " + ", ".join(f"{a} {_g(b)}x" for a, b in s["worst_ends"]),
-           "- real records, rms f''' defaults / savgol(9,4) (target 1/3 .. 3): "
-           + ", ".join(f"{a} {_g(b)}" for a, b in s["real"]), "",
-           f"(d) warnings: {s['bad']} bad cases (interior or ends > 3x best fixed), {s['good']} "
-           f"good (both <= 1.5x), {s['scored'] - s['bad'] - s['good']} in between (left out)", "",
-           "| warning | cases warned | bad warned (tp) | good warned (fp) | precision | recall |",
-           "|---|---|---|---|---|---|"]
-    return out + [f"| {k} | {v['warned']} | {v['tp']} | {v['fp']} | {_g(v['precision'])} | "
-                  f"{_g(v['recall'])} |" for k, v in s["d_warnings"].items()]
+    out = [
+        f"- (a) defaults' ends error <= nprobust's (both at its 60 points): "
+        f"{_g(s['a_ends_le_nprobust'])} of {s['a_count_np']} cases; <= the P-spline's: "
+        f"{_g(s['a_ends_le_spline'])}; <= both: {_g(s['a_ends_le_both'])}",
+        f"- (b) defaults' ends / best end setting: median {_g(s['b_ends_ratio_median'])}, "
+        f"worst {_g(s['b_ends_ratio_worst'])}",
+        f"- (c) defaults' interior / best fixed: median {_g(s['c_interior_ratio_median'])}, "
+        f"worst {_g(s['c_interior_ratio_worst'])}",
+        f"- time defaults / one fixed fit at their setting: median {_g(s['time_ratio_median'])}"
+        f" (range {_g(s['time_ratio_min'])} .. {_g(s['time_ratio_max'])})",
+        "- worst interior: " + ", ".join(f"{a} {_g(b)}x" for a, b in s["worst_interior"]),
+        "- worst ends: " + ", ".join(f"{a} {_g(b)}x" for a, b in s["worst_ends"]),
+        "- real records, rms f''' defaults / savgol(9,4) (target 1/3 .. 3): "
+        + ", ".join(f"{a} {_g(b)}" for a, b in s["real"]),
+        "",
+        f"(d) warnings: {s['bad']} bad cases (interior or ends > 3x best fixed), {s['good']} "
+        f"good (both <= 1.5x), {s['scored'] - s['bad'] - s['good']} in between (left out)",
+        "",
+        "| warning | cases warned | bad warned (tp) | good warned (fp) | precision | recall |",
+        "|---|---|---|---|---|---|",
+    ]
+    return out + [
+        f"| {k} | {v['warned']} | {v['tp']} | {v['fp']} | {_g(v['precision'])} | "
+        f"{_g(v['recall'])} |"
+        for k, v in s["d_warnings"].items()
+    ]
 
 
 def _overview_row(r: Result) -> str:
@@ -328,10 +398,14 @@ def _overview_row(r: Result) -> str:
     def two(a: str, b: str, ka: str = "interior", kb: str = "ends") -> str:
         return "-" if a not in m else f"{_g(m[a][ka])} / {_g(m[b][kb])}"
 
-    cells = [two("defaults", "defaults"), two("sph best interior", "sph best ends"),
-             f"{_g(r['ratio_interior'])} / {_g(r['ratio_ends'])}",
-             two("nprobust", "defaults", "ends60", "ends60"), two("P-spline GCV", "P-spline GCV"),
-             two("savgol best interior", "savgol best ends")]
+    cells = [
+        two("defaults", "defaults"),
+        two("sph best interior", "sph best ends"),
+        f"{_g(r['ratio_interior'])} / {_g(r['ratio_ends'])}",
+        two("nprobust", "defaults", "ends60", "ends60"),
+        two("P-spline GCV", "P-spline GCV"),
+        two("savgol best interior", "savgol best ends"),
+    ]
     return f"| {r['name']} | {' | '.join(cells)} | {tail} |"
 
 
@@ -351,27 +425,53 @@ def markdown(results: list[Result], summary: Result, meta: Result) -> str:
     -------
     str
     """
-    out = [f"# Automatic choice benchmark (issue 26): `{meta['command']}`", "",
-           f"Commit {meta['commit']} ({meta['dirty']}), {meta['date']}, wall {meta['wall']:.0f} s, "
-           f"{summary['cases']} cases ({summary['scored']} with truth). Errors: mean |err| over "
-           "the region / mean |f'''| of the truth over the interior (x in 10%-90% of the span); "
-           "ratios floor both errors at 1e-8. nprobust is scored at 60 points only (36 interior, "
-           "12 per end), the defaults there too; savgol on grids only; best fixed / savgol: "
-           "tuned in hindsight per region.", "", "## Summary", "", *_summary_lines(summary), "",
-           "## Overview", "", "| case | defaults int / ends | best fixed int / ends | "
-           "ratio int / ends | nprobust / defaults ends@60 | P-spline int / ends | "
-           "savgol int / ends | h_, degree_ | time s (x fixed) | warnings |", "|---" * 10 + "|"]
+    out = [
+        f"# Automatic choice benchmark (issue 26): `{meta['command']}`",
+        "",
+        f"Commit {meta['commit']} ({meta['dirty']}), {meta['date']}, wall {meta['wall']:.0f} s, "
+        f"{summary['cases']} cases ({summary['scored']} with truth). Errors: mean |err| over "
+        "the region / mean |f'''| of the truth over the interior (x in 10%-90% of the span); "
+        "ratios floor both errors at 1e-8. nprobust is scored at 60 points only (36 interior, "
+        "12 per end), the defaults there too; savgol on grids only; best fixed / savgol: "
+        "tuned in hindsight per region.",
+        "",
+        "## Summary",
+        "",
+        *_summary_lines(summary),
+        "",
+        "## Overview",
+        "",
+        "| case | defaults int / ends | best fixed int / ends | "
+        "ratio int / ends | nprobust / defaults ends@60 | P-spline int / ends | "
+        "savgol int / ends | h_, degree_ | time s (x fixed) | warnings |",
+        "|---" * 10 + "|",
+    ]
     out += [_overview_row(r) for r in results]
-    out += ["", "`*`: the fixed fit timed on 2000 queries, its predict time scaled to n.", "",
-            "## Cases", ""]
+    out += [
+        "",
+        "`*`: the fixed fit timed on 2000 queries, its predict time scaled to n.",
+        "",
+        "## Cases",
+        "",
+    ]
     for r in (r for r in results if "methods" in r):
         d = r["defaults"]
-        out += [f"### {r['name']}", "", "| method | interior | ends | interior@60 | ends@60 | "
-                "setting |", "|---|---|---|---|---|---|"]
-        out += [f"| {k} | {_g(v['interior'])} | {_g(v['ends'])} | {_g(v['interior60'])} | "
-                f"{_g(v['ends60'])} | {v['setting']} |" for k, v in r["methods"].items()]
-        out += ["", f"defaults {d['seconds']:.3f} s, fixed {d['fixed_seconds']:.3f} s; noise_std_ "
-                f"{_g(d['noise_std'])} (sigma {_g(r['sigma'])}); end_zone_ {d['end_zone']}"]
+        out += [
+            f"### {r['name']}",
+            "",
+            "| method | interior | ends | interior@60 | ends@60 | setting |",
+            "|---|---|---|---|---|---|",
+        ]
+        out += [
+            f"| {k} | {_g(v['interior'])} | {_g(v['ends'])} | {_g(v['interior60'])} | "
+            f"{_g(v['ends60'])} | {v['setting']} |"
+            for k, v in r["methods"].items()
+        ]
+        out += [
+            "",
+            f"defaults {d['seconds']:.3f} s, fixed {d['fixed_seconds']:.3f} s; noise_std_ "
+            f"{_g(d['noise_std'])} (sigma {_g(r['sigma'])}); end_zone_ {d['end_zone']}",
+        ]
         out += [f"- {w['category']}: {w['message']}" for w in d["warnings"]] + [""]
     return "\n".join(out) + "\n"
 
@@ -387,8 +487,9 @@ def _json_ready(obj: Any) -> Any:
 
 
 def _git(*args: str) -> str:
-    return subprocess.run(["git", "-C", str(HERE.parent), *args], capture_output=True,
-                          text=True).stdout.strip()
+    return subprocess.run(
+        ["git", "-C", str(HERE.parent), *args], capture_output=True, text=True
+    ).stdout.strip()
 
 
 def main() -> None:
@@ -403,8 +504,12 @@ def main() -> None:
     args = ap.parse_args()
     specs = quick_specs() if args.quick else full_specs()
     if args.only:
-        specs = [sp for sp in specs if args.only in cases.build(
-            (sp[0], {k: v for k, v in sp[1].items() if k != "timing_only"})).name]
+        specs = [
+            sp
+            for sp in specs
+            if args.only
+            in cases.build((sp[0], {k: v for k, v in sp[1].items() if k != "timing_only"})).name
+        ]
     order = sorted(range(len(specs)), key=lambda i: -specs[i][1].get("n", 1000))
     start = time.perf_counter()
     with ProcessPoolExecutor(max(1, args.jobs), initializer=_warm_up) as pool:
@@ -413,10 +518,13 @@ def main() -> None:
     summary = summarise(results)
     command = "python benchmarks/auto_choice.py " + ("--quick" if args.quick else "--full")
     dirty = _git("status", "--porcelain", "sph3learn")
-    meta = {"command": command + (f" --only {args.only}" if args.only else ""),
-            "commit": _git("rev-parse", "--short", "HEAD"),
-            "dirty": "sph3learn/ has uncommitted changes" if dirty else "clean",
-            "date": time.strftime("%Y-%m-%d %H:%M"), "wall": time.perf_counter() - start}
+    meta = {
+        "command": command + (f" --only {args.only}" if args.only else ""),
+        "commit": _git("rev-parse", "--short", "HEAD"),
+        "dirty": "sph3learn/ has uncommitted changes" if dirty else "clean",
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+        "wall": time.perf_counter() - start,
+    }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     text = markdown(results, summary, meta)
