@@ -165,3 +165,18 @@ def test_small_noisy_and_heavy_tailed_sets_are_never_confidently_wrong(seed: int
     error 0.51, band holding 77%) still is."""
     module = _small_odd_module()
     assert module.run_case(module.make_case(seed))["outcome"] != "confidently wrong"
+
+
+def test_cli_reads_thousands_separators_when_told(tmp_path, capsys) -> None:
+    from sph3learn.cli import main
+
+    x = np.arange(60) * 10.0
+    src = tmp_path / "big.csv"
+    src.write_text("t;f\n" + "".join(f"{a:,.1f};{a**3:,.3f}\n" for a in x.tolist()))
+    assert main([str(src), "--x", "t", "-q"]) != 0
+    assert "(a thousands separator? pass --thousands with it)" in capsys.readouterr().err
+    assert main([str(src), "--x", "t", "--thousands", ",", "-q"]) == 0
+    rows = capsys.readouterr().out.splitlines()[1:]
+    np.testing.assert_allclose([float(r.split(";")[-1]) for r in rows], 6.0, rtol=1e-6)
+    assert main([str(src), "--x", "t", "--thousands", ";", "-q"]) != 0
+    assert "must be one character, neither the decimal mark" in capsys.readouterr().err

@@ -92,6 +92,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=".",
         help="decimal mark of the x and y numbers and of the added columns (default: .)",
     )
+    p.add_argument(
+        "--thousands",
+        metavar="CHAR",
+        default=None,
+        help="thousands separator of the x and y numbers, removed before reading them, "
+        "e.g. --thousands , for 1,234.5 (default: none)",
+    )
     p.add_argument("--unit", default=None, help="time unit of a date/time x column (default: s)")
     p.add_argument(
         "--date-format",

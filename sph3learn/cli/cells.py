@@ -28,13 +28,21 @@ def _is_bool(text: pd.Series) -> bool:
     return len(present) > 0 and bool(present.isin(BOOL_TEXT).all())
 
 
-def _numeric(text: pd.Series, col: str, decimal: str = ".") -> np.ndarray:
-    """Column ``col`` as float64; missing cells (``NA``, empty, ...) are NaN."""
+def _numeric(
+    text: pd.Series, col: str, decimal: str = ".", thousands: str | None = None
+) -> np.ndarray:
+    """Column ``col`` as float64; missing cells (``NA``, empty, ...) are NaN.
+
+    ``thousands`` (a separator such as ``,`` in ``1,234.5``) is removed first, then
+    ``decimal`` read as the decimal mark.
+    """
     import numpy as np
     import pandas as pd
 
     missing = _missing(text)
     stripped = text.str.strip().where(~missing)
+    if thousands:
+        stripped = stripped.str.replace(thousands, "", regex=False)
     if decimal != ".":
         stripped = stripped.str.replace(decimal, ".", regex=False)
     values = pd.to_numeric(stripped, errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
@@ -47,5 +55,7 @@ def _numeric(text: pd.Series, col: str, decimal: str = ".") -> np.ndarray:
         hint = ""
         if decimal == "." and re.fullmatch(r"[-+]?\d*,\d+", value.strip()):
             hint = " (a decimal comma? pass --decimal ,)"
+        elif not thousands and re.fullmatch(r"[-+]?\d{1,3}([,. '_]\d{3})+(\.\d*)?", value.strip()):
+            hint = " (a thousands separator? pass --thousands with it)"
         raise ValueError(f"column {col!r} has a non-numeric value {value!r} at row {i}{hint}")
     return values

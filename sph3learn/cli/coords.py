@@ -58,9 +58,9 @@ def _dates(text: pd.Series, args: argparse.Namespace) -> tuple[pd.Series, str | 
     )
 
 
-def _numeric_text(value: str, decimal: str) -> bool:
+def _numeric_text(value: str, decimal: str, thousands: str | None = None) -> bool:
     try:
-        float(value.replace(decimal, "."))
+        float((value.replace(thousands, "") if thousands else value).replace(decimal, "."))
     except ValueError:
         return False
     return True
@@ -96,11 +96,12 @@ def _x(text: pd.Series, args: argparse.Namespace) -> Coordinates:
     name = f"x column {args.x!r}"
     if not args.date_format:
         try:
-            return Coordinates(coordinates(_numeric(text, args.x, args.decimal), args.unit, name))
+            values = _numeric(text, args.x, args.decimal, args.thousands)
+            return Coordinates(coordinates(values, args.unit, name))
         except ValueError as numeric_error:
             present = np.flatnonzero(~_missing(text))
             first = str(text.iloc[present[0]]).strip() if len(present) else ""
-            if not first or _numeric_text(first, args.decimal):
+            if not first or _numeric_text(first, args.decimal, args.thousands):
                 raise  # a numeric column with a bad cell, or a --unit on numbers
             if not _looks_like_date(first, args.dayfirst):
                 raise numeric_error from None

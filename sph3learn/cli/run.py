@@ -109,6 +109,13 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
     head = _peek(args.input, args.sep)
     if args.decimal == head.sep:
         raise ValueError(f"--decimal {args.decimal!r} is also the delimiter; pass another --sep")
+    if args.thousands is not None and (
+        len(args.thousands) != 1 or args.thousands in (args.decimal, head.sep)
+    ):
+        raise ValueError(
+            f"--thousands {args.thousands!r} must be one character, neither the decimal mark "
+            f"{args.decimal!r} nor the delimiter {head.sep!r}"
+        )
     ys = _columns(args, head.header)
     if args.y:
         _new_columns(args, head.header, ys)
@@ -140,7 +147,7 @@ def _run(args: argparse.Namespace, stderr: TextIO) -> int:
     new = _new_columns(args, columns, ys)
     coords = _x(table.column(args.x), args)
     x = coords.x
-    Y = np.column_stack([_numeric(table.column(c), c, args.decimal) for c in ys])
+    Y = np.column_stack([_numeric(table.column(c), c, args.decimal, args.thousands) for c in ys])
     bar = ProgressBar(stderr, enabled=not args.quiet and stderr.isatty())
     params: dict[str, Any] = {name: getattr(args, name) for name in PARAMETERS}
     nan_policy = params.pop("nan_policy")
