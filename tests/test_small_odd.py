@@ -6,6 +6,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from sph3learn import ThirdDerivativeEstimator, fields
 from sph3learn.exceptions import Sph3learnWarning
@@ -180,3 +182,17 @@ def test_cli_reads_thousands_separators_when_told(tmp_path, capsys) -> None:
     np.testing.assert_allclose([float(r.split(";")[-1]) for r in rows], 6.0, rtol=1e-6)
     assert main([str(src), "--x", "t", "--thousands", ";", "-q"]) != 0
     assert "must be one character, neither the decimal mark" in capsys.readouterr().err
+
+
+@settings(
+    max_examples=40, deadline=None, derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)  # fmt: skip
+@given(st.integers(0, 2**31 - 1))
+def test_generated_small_and_odd_inputs_get_an_honest_outcome(seed: int) -> None:
+    """Property test over benchmarks/small_odd.py's generator (the seed picks the kind,
+    function, noise and data): a clear refusal, a warning, or a band that holds the truth;
+    never a crash, a leaked NumPy/SciPy warning, a non-finite value or a confident error."""
+    module = _small_odd_module()
+    out = module.run_case(module.make_case(seed))
+    assert out["outcome"] in ("ok", "warned", "refused"), (seed, out)
