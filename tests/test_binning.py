@@ -100,9 +100,9 @@ def test_second_clip_pass_refits_only_the_windows_it_changed(layout: str) -> Non
 
 
 def test_end_windows_factored_once_give_the_same_weights_alone_or_together() -> None:
-    """Queries within h of an end share one window; each one's weights are the same bits
-    whichever queries come with it, and equal the per-query fit's to rounding."""
-    from sph3learn.local.basis import local_polynomial_weights, shared_window_weights
+    """Queries within h of an end share one window, factored once; each one's weights are
+    the same bits whichever queries come with it, and as with the window repeated."""
+    from sph3learn.local.basis import local_polynomial_weights
     from sph3learn.local.window1d import corrected_weights_1d
 
     x = np.linspace(0.0, 2.0, 4000)
@@ -117,9 +117,9 @@ def test_end_windows_factored_once_give_the_same_weights_alone_or_together() -> 
     W = (1 - U[:, 0] ** 2) ** 3
     u0 = rng.uniform(-1, -0.4, (9, 1))
     orders = np.array([[3], [0]])
-    shared = shared_window_weights(U, W, u0, 10, orders).weights
+    shared = local_polynomial_weights(U[None], W[None], u0, 10, orders, window=np.zeros(9, int))
     each = local_polynomial_weights(
         np.repeat(U[None], 9, 0), np.repeat(W[None], 9, 0), u0, 10, orders
     )
-    scale = np.abs(each.weights).max()
-    np.testing.assert_allclose(shared, each.weights, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_array_equal(shared.weights, each.weights)
+    np.testing.assert_array_equal(shared.rcond, each.rcond)

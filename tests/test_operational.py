@@ -3,15 +3,14 @@ and where ``h="auto"`` lands on the error curve (examples/stability_sweep.py).""
 
 from __future__ import annotations
 
-import importlib.util
 import pickle
 import tracemalloc
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import load_script
 
 from sph3learn import ThirdDerivativeEstimator, ThirdDerivativeTransformer, third_derivative
 
@@ -110,11 +109,7 @@ def test_predict_memory_is_bounded_by_chunking():
 
 
 def sweep_module():
-    path = Path(__file__).resolve().parents[1] / "examples" / "stability_sweep.py"
-    spec = importlib.util.spec_from_file_location("stability_sweep", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("examples/stability_sweep.py")
 
 
 @pytest.mark.parametrize("name", ["exp", "sin"])

@@ -113,3 +113,5 @@ def test_a_few_points_plan_is_the_polynomial_through_them() -> None:
     assert est.plan_.groups[0].kind == "few"
     again = ThirdDerivativeEstimator(h=est.plan_).fit(x, x**5)
     np.testing.assert_allclose(again.predict(np.array([0.5])), [60 * 0.25], rtol=1e-8)
+    with pytest.raises(ValueError, match=r"made on x in \[0, 1\]; these data span \[0, 5\]"):
+        ThirdDerivativeEstimator(h=est.plan_).fit(5 * x, x**5)

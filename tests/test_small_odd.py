@@ -6,6 +6,7 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import load_script
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -146,14 +147,7 @@ def test_cspm_weights_with_a_blended_derivative_fit_in_bounded_memory() -> None:
 
 
 def _small_odd_module():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "small_odd.py"
-    spec = importlib.util.spec_from_file_location("small_odd", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/small_odd.py")
 
 
 @pytest.mark.parametrize(

@@ -276,6 +276,7 @@ def local_polynomial_weights(
     u0: FloatArray,
     degree: int,
     orders: NDArray[np.intp],
+    window: NDArray[np.intp] | None = None,
 ) -> LocalWeights:
     """Weights of the window-weighted degree-``degree`` local polynomial fit.
 
@@ -284,9 +285,9 @@ def local_polynomial_weights(
 
     Parameters
     ----------
-    U : ndarray (Q, m, d)
+    U : ndarray (Q, m, d), or (V, m, d) with ``window``
         Scaled neighbour offsets ``(x_j - c)/h`` (padding rows may hold anything).
-    W : ndarray (Q, m)
+    W : ndarray (Q, m), or (V, m) with ``window``
         Non-negative window weights; 0 on padding.
     u0 : ndarray (Q, d)
         Scaled query position ``(x - c)/h``.
@@ -294,6 +295,11 @@ def local_polynomial_weights(
         Total polynomial degree ``p``.
     orders : ndarray (T, d) of int
         Derivative multi-indices to return.
+    window : ndarray (Q,) of int, optional
+        Query ``q`` uses window ``window[q]`` of ``U, W``: the basis, Gram matrix
+        and factor are formed once per window (queries within ``h`` of an end
+        share the clipped centre's), and every other step per query exactly as
+        with the window repeated, so the weights are the same bits either way.
 
     Returns
     -------
@@ -301,13 +307,15 @@ def local_polynomial_weights(
         With ``sum_j weights[q, j, t] * (u_j - u0)^a = a! delta_{a, orders[t]}``
         for every ``|a| <= p`` wherever ``rcond >= RCOND_MIN``.
     """
-    phi = basis_matrix(U, degree)  # (Q, m, nb)
+    phi = basis_matrix(U, degree)  # (U, m, nb)
     wphi = phi * W[:, :, None]
     G = np.matmul(wphi.transpose(0, 2, 1), phi)
     diag = np.einsum("qii->qi", G)
     scale = 1.0 / np.sqrt(np.where(diag > 0, diag, np.inf))
     G *= scale[:, :, None] * scale[:, None, :]
     L, rcond = batched_cholesky(G)
+    if window is not None:  # each query the same products as with its own copy of the window
+        phi, wphi, L, scale, diag, rcond = (a[window] for a in (phi, wphi, L, scale, diag, rcond))
     D = basis_derivatives(u0, degree, orders)
     Z = cholesky_solve(L, D * scale[:, :, None]) * scale[:, :, None]
     weights = np.matmul(wphi, Z)
@@ -318,67 +326,3 @@ def local_polynomial_weights(
     weights += np.matmul(wphi, cholesky_solve(L, residual * scale[:, :, None]) * scale[:, :, None])
     rcond = np.where(np.all(diag > 0, axis=1), rcond, 0.0)
     return LocalWeights(weights=weights, rcond=rcond)
-
-
-def shared_window_weights(
-    U: FloatArray,
-    W: FloatArray,
-    u0: FloatArray,
-    degree: int,
-    orders: NDArray[np.intp],
-) -> LocalWeights:
-    """:func:`local_polynomial_weights` of one window at many query points.
-
-    The basis, Gram matrix and its factor belong to the window; only the
-    right-hand sides ``D`` (the basis derivatives at each query) differ, so a
-    window that many queries share (queries within ``h`` of an end, whose
-    centres are clipped to one) is factored once.  The steps per query are
-    those of :func:`local_polynomial_weights`, refinement included, and a
-    query's weights do not depend on which other queries are passed.
-
-    Parameters
-    ----------
-    U : ndarray (m, d)
-        Scaled neighbour offsets of the window.
-    W : ndarray (m,)
-        Window weights (0 on padding).
-    u0 : ndarray (R, d)
-        Scaled query positions.
-    degree : int
-        Total polynomial degree ``p``.
-    orders : ndarray (T, d) of int
-        Derivative multi-indices.
-
-    Returns
-    -------
-    LocalWeights
-        ``weights (R, m, T)``; ``rcond (R,)`` (the window's, repeated).
-    """
-    if len(u0) * len(orders) == 1:  # einsum treats one column apart: give it two
-        one = shared_window_weights(U, W, np.concatenate([u0, u0]), degree, orders)
-        return LocalWeights(one.weights[:1], one.rcond[:1])
-    phi = basis_matrix(U, degree)  # (m, nb)
-    wphi = phi * W[:, None]
-    G = (wphi.T @ phi)[None]
-    diag = np.einsum("qii->qi", G)
-    scale = 1.0 / np.sqrt(np.where(diag > 0, diag, np.inf))
-    G *= scale[:, :, None] * scale[:, None, :]
-    L, rcond = batched_cholesky(G)
-    R, T = len(u0), len(orders)
-    D = basis_derivatives(u0, degree, orders)  # (R, nb, T)
-    nb = D.shape[1]
-
-    def solve(B: FloatArray) -> FloatArray:  # (R, nb, T) -> G^{-1} B, one factor for all
-        rhs = (B * scale[0][None, :, None]).transpose(1, 0, 2).reshape(1, nb, R * T)
-        z = cholesky_solve(L, rhs).reshape(nb, R, T).transpose(1, 0, 2)
-        return z * scale[0][None, :, None]
-
-    # one product per query, as local_polynomial_weights forms them (not one BLAS call
-    # over all queries, whose blocking depends on R): each query's weights are the same
-    # bits whichever other queries share its window
-    wphi_q = np.broadcast_to(wphi, (R,) + wphi.shape)
-    phi_t = np.broadcast_to(phi.T, (R,) + phi.T.shape)
-    weights = np.matmul(wphi_q, solve(D))
-    weights += np.matmul(wphi_q, solve(D - np.matmul(phi_t, weights)))
-    rcond = np.where(np.all(diag > 0, axis=1), rcond, 0.0)
-    return LocalWeights(weights=weights, rcond=np.repeat(rcond, R))

@@ -38,7 +38,6 @@ from .basis import (
     batched_cholesky,
     cholesky_solve,
     local_polynomial_weights,
-    shared_window_weights,
 )
 from .estimate import FitSettings, LocalEstimate
 from .windows import (
@@ -212,33 +211,20 @@ def _weights_by_window(
     xi0: FloatArray,
     order_idx: IntArray,
 ) -> LocalWeights:
-    """:func:`~sph3learn.local.basis.local_polynomial_weights` of a block, each end window
-    factored once.
+    """:func:`~sph3learn.local.basis.local_polynomial_weights` of a block, each distinct
+    window factored once.
 
     Queries within ``h`` of an end share the window of the clipped centre
-    ``x_0 + h`` (``x_{n-1} - h``); they always take
-    :func:`~sph3learn.local.basis.shared_window_weights` (one factor for all of
-    them), whose weights per query do not depend on the others, so a query's
-    estimate is the same whichever queries come with it.
+    ``x_0 + h`` (``x_{n-1} - h``); their basis, Gram matrix and factor are formed
+    once (``window=``), the rest per query as before: the same bits as one fit per
+    query, whichever queries come together.
     """
-    rg = _ranges(x, queries, h, fit)
-    shared = rg.centre != queries  # the centre clipped: an end window
-    if not shared.any():
+    rep, inverse = moments1d.unique_windows(_ranges(x, queries, h, fit))
+    if len(rep) == len(queries):  # every window its own
         return local_polynomial_weights(xi[:, :, None], W, xi0, fit.degree, order_idx)
-    rep, inverse = moments1d.unique_windows(rg)
-    weights = np.empty(xi.shape + (len(order_idx),))
-    rcond = np.empty(len(queries))
-    rest = np.flatnonzero(~shared)
-    if len(rest):
-        lw = local_polynomial_weights(xi[rest, :, None], W[rest], xi0[rest], fit.degree, order_idx)
-        weights[rest], rcond[rest] = lw.weights, lw.rcond
-    for u in np.unique(inverse[shared]):
-        rows = np.flatnonzero(inverse == u)
-        one, m = rows[0], int(rg.count[rows[0]])  # the window without the block's padding
-        lw = shared_window_weights(xi[one, :m, None], W[one, :m], xi0[rows], fit.degree, order_idx)
-        weights[rows, :m], rcond[rows] = lw.weights, lw.rcond
-        weights[rows, m:] = 0.0
-    return LocalWeights(weights, rcond)
+    return local_polynomial_weights(
+        xi[rep, :, None], W[rep], xi0, fit.degree, order_idx, window=inverse
+    )
 
 
 def _fit_block(

@@ -492,6 +492,7 @@ def fit_corrected(
         if degree != "auto":
             raise ValueError(f"h=Plan carries its degrees: leave degree='auto', got {degree!r}")
         if h.groups[0].kind == "few":
+            h.check(p)
             return _fit_few_points(p, h.groups[0].choice.parts[0][0], window, n_jobs)
         reading = read_samples(p, window, outliers)
         return apply_plan(reading.particles, h.for_data(p, reading), window, n_jobs)

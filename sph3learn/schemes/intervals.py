@@ -56,6 +56,7 @@ from ..local.knn import default_neighbours
 from .base import Estimate
 from .columns import ColumnGroups, DegreeBlend
 from .corrected import CorrectedScheme
+from .parts import corrected_fits
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -185,28 +186,15 @@ def bias_corrected(scheme: LocalFit, raise_by: int = RAISE) -> LocalFit:
 def can_raise(scheme: LocalFit, raise_by: int = RAISE) -> bool:
     """Whether every corrected fit of ``scheme`` can take ``raise_by`` more degrees: a 1-D
     fit of degree ``q`` needs ``q + 1`` distinct x (N-D fits grow their ``K``)."""
-    ok = True
-
-    def check(part: CorrectedScheme) -> CorrectedScheme:
-        nonlocal ok
-        if part.particles.dim == 1 and part.particles.n < part.degree + raise_by + 1:
-            ok = False
-        return part
-
-    map_parts(scheme, check)
-    return ok
+    return all(
+        fit.particles.dim > 1 or fit.particles.n >= fit.degree + raise_by + 1
+        for fit in corrected_fits(scheme)
+    )
 
 
 def lowest_degree(scheme: LocalFit) -> int:
     """The lowest degree among the corrected fits of ``scheme``."""
-    degrees: list[int] = []
-
-    def note(part: CorrectedScheme) -> CorrectedScheme:
-        degrees.append(int(part.degree))
-        return part
-
-    map_parts(scheme, note)
-    return min(degrees)
+    return min(int(fit.degree) for fit in corrected_fits(scheme))
 
 
 def lowered_interval(

@@ -379,7 +379,8 @@ class Model:
             centre, half = lowered_interval(point, lowered, sigma, level, f_scale)
             return centre - half, centre + half
         point = f_scale = None
-        if bool(np.any(exact_columns(sigma))):  # a bound centred on predict's estimate
+        exact = exact_columns(sigma)
+        if bool(np.any(exact)):  # a bound centred on predict's estimate
             point = self.scheme.evaluate(queries, orders, need_norm=self.has_weight_norms)
             f_scale = self.scheme.particles.f_scale
         raised = bias_corrected(local)
@@ -389,7 +390,6 @@ class Model:
             base = standard_error(corrected, sigma)
             se = heteroscedastic_scaled(raised, queries, orders[0], base)
         centre, half, _ = confidence_interval(point, corrected, sigma, level, f_scale, se)
-        exact = exact_columns(sigma)
         measured = self.exact_error() if bool(np.any(exact)) else None
         if measured is not None:  # where theta_p and theta_q cross, the gap says nothing
             half[:, exact] = np.maximum(half[:, exact], EXACT_SAFETY * measured[0])
@@ -642,6 +642,7 @@ class Model:
         frame = self.frame
         unit = None if frame.time_kind is None else frame.time_unit or V.DEFAULT_TIME_UNIT
         degree = self.scheme.degree
+        plan = self.plan()
         return {
             "scheme": self.params["scheme"],
             "h": self.h_used(),
@@ -651,7 +652,7 @@ class Model:
             "end_zone": self.end_zone(),
             "unit": unit,
             "linear": self.linear_reason(),
-            "plan": None if self.plan() is None else self.plan().summary(),
+            "plan": None if plan is None else plan.summary(),
             "warnings": [w.message for w in self.warnings],
         }
 

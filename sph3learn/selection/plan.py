@@ -176,18 +176,16 @@ class Plan:
             "reasons": list(self.reasons),
         }
 
-    def for_data(self, particles: ParticleSet, read: Reading) -> Plan:
-        """This plan's choice with another series' own noise (``h=plan`` at ``fit``).
+    def check(self, particles: ParticleSet) -> None:
+        """Refuse 1-D ``particles`` this plan cannot fit the same way.
 
         Raises
         ------
         ValueError
-            If the series is not 1-D, spans other x than the plan (beyond
-            :data:`SPAN_MATCH` of its span at either end), or has another number of
-            columns while the plan's columns chose differently.
+            If they span other x than the plan (beyond :data:`SPAN_MATCH` of its
+            span at either end), or have another number of columns while the plan's
+            columns chose differently.
         """
-        if particles.dim != 1:
-            raise ValueError(f"h=Plan is for 1-D data; got {particles.dim}-D X")
         lo, hi = float(particles.lower[0]), float(particles.upper[0])
         a, b = self.span
         tol = SPAN_MATCH * (b - a)
@@ -198,14 +196,21 @@ class Plan:
                 "with h='auto' to plan these)"
             )
         k = particles.f.shape[1]
+        if k != self.columns and len(self.groups) != 1:
+            raise ValueError(
+                f"h=Plan was made for {self.columns} columns that chose differently; "
+                f"y has {k}: pass y with {self.columns} columns, or a plan of one choice"
+            )
+
+    def for_data(self, particles: ParticleSet, read: Reading) -> Plan:
+        """This plan's choice with another 1-D series' own noise (``h=plan`` at ``fit``),
+        after :meth:`check`."""
+        self.check(particles)
+        k = particles.f.shape[1]
         groups = self.groups
-        if k != self.columns:
-            if len(groups) != 1:
-                raise ValueError(
-                    f"h=Plan was made for {self.columns} columns that chose differently; "
-                    f"y has {k}: pass y with {self.columns} columns, or a plan of one choice"
-                )
+        if k != self.columns:  # one choice for every column
             groups = (replace(groups[0], columns=np.arange(k)),)
+        lo, hi = float(particles.lower[0]), float(particles.upper[0])
         reasons = (*read.reasons, "choice: from the plan passed as h")
         return Plan(groups, read.noise, read.profile, (lo, hi), reasons)
 
