@@ -12,6 +12,7 @@ numerics here and no fitting in ``predict``.
 
 from __future__ import annotations
 
+import warnings
 from math import factorial
 from typing import Any
 
@@ -22,9 +23,11 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _validation as V
 from ._params import check_params
+from .exceptions import Sph3learnWarning
 from .local.basis import multi_indices
 from .local.gaps import queries_in_gaps, wide_gaps
 from .local.knn import third_order_indices
+from .model_selection import search_error_score
 from .parallel import resolve_n_jobs, single_blas_thread
 from .particles import ParticleSet
 from .schemes import Model, Scheme, fit_model
@@ -435,6 +438,11 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
             inside[np.flatnonzero(inside)[gap]] = False
         outside = int(np.sum(~inside))
         if outside > max(SCORE_OUTSIDE_COUNT, SCORE_OUTSIDE_SHARE * len(q)):
+            error_score, first = search_error_score()
+            if error_score is not None and not isinstance(error_score, str):
+                if first:
+                    warnings.warn(CONTIGUOUS_FOLDS, Sph3learnWarning, stacklevel=2)
+                return float(error_score)
             raise ValueError(
                 f"score: {outside} of {len(q)} held-out points lie outside the fitted data "
                 f"[{p.lower[0]:.6g}, {p.upper[0]:.6g}] or in a gap of it, where sph3learn does "
@@ -579,6 +587,15 @@ SCORE_OUTSIDE_COUNT = 2
 """... and more than this many (a shuffled fold may hold out the first and last samples)."""
 SCORE_GAP_RATIO = 4.0
 """``score``: spacings of the training x over this many times their median are holes."""
+CONTIGUOUS_FOLDS = (
+    "score: a held-out fold lies outside the fitted data or in a gap of it, where sph3learn "
+    "does not extrapolate, so its score is set to the search's error_score (NaN by default) "
+    "and best_params_ is not to be trusted. Contiguous folds do this: GridSearchCV's cv=5 is "
+    "KFold(5) without shuffling; pass cv=sph3learn.InterleavedKFold(5) (or KFold(5, "
+    "shuffle=True))"
+)
+"""The one warning of :meth:`ThirdDerivativeEstimator.score` inside a scikit-learn search
+(:func:`~sph3learn.model_selection.search_error_score`); without numbers, so it shows once."""
 
 
 def _check_orders(orders: Any, dim: int) -> IntArray:

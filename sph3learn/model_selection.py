@@ -11,6 +11,8 @@ always trained on, so that every held-out point is inside the fitted range.
 
 from __future__ import annotations
 
+import sys
+import weakref
 from collections.abc import Iterator
 from typing import Any
 
@@ -83,3 +85,52 @@ class InterleavedKFold(BaseCrossValidator):
 
 
 __all__ = ["InterleavedKFold"]
+
+
+SEARCH_FRAMES = 40
+"""Frames :func:`search_error_score` walks up from its caller."""
+
+_WARNED: weakref.WeakSet[Any] = weakref.WeakSet()
+
+
+def search_error_score() -> tuple[Any, bool]:
+    """The ``error_score`` of the scikit-learn search scoring this call, and whether
+    that search is yet to be warned.
+
+    scikit-learn's ``model_selection._validation._score`` catches a scorer's
+    exception, sets the fold's score to its ``error_score`` and prints the whole
+    traceback.  :meth:`ThirdDerivativeEstimator.score` refuses contiguous held-out
+    folds (points it would have to extrapolate to); inside such a search it warns
+    once per search (once per fold in worker processes, which do not see the
+    search) with the fix and returns this ``error_score`` itself, so that the one
+    thing the user sees is the remedy.  With ``error_score="raise"`` (or outside
+    a search) it still raises.  Reads the caller's frames; any other layout of
+    scikit-learn gives ``None`` (the refusal is raised as before).
+
+    Returns
+    -------
+    error_score : float or str or None
+    first : bool
+        No warning was given for this search yet.
+    """
+    from sklearn.model_selection._search import BaseSearchCV
+
+    frame = sys._getframe(1)
+    error_score: Any = None
+    for _ in range(SEARCH_FRAMES):
+        frame = frame.f_back
+        if frame is None:
+            break
+        if error_score is None:
+            if frame.f_code.co_name == "_score" and frame.f_globals.get("__name__") == _VALIDATION:
+                error_score = frame.f_locals.get("error_score")
+            continue
+        search = frame.f_locals.get("self")
+        if isinstance(search, BaseSearchCV):
+            first = search not in _WARNED
+            _WARNED.add(search)
+            return error_score, first
+    return error_score, True
+
+
+_VALIDATION = "sklearn.model_selection._validation"

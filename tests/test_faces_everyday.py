@@ -204,6 +204,32 @@ def test_default_cv_names_the_fix_and_interleaved_cv_scores():
     assert np.all(np.isfinite(shuffled.cv_results_["mean_test_score"]))
 
 
+def test_default_cv_shows_one_warning_with_the_fix_and_no_traceback():
+    """GridSearchCV(cv=5) on sorted x: the two end folds of every candidate would each print
+    a traceback; inside a search the refusal is one warning per search that names the fix."""
+    x = np.linspace(0, 1, 200)
+    y = np.sin(3 * x) + 1e-3 * np.random.default_rng(0).normal(size=200)
+    grid = {"h": [0.1, 0.2, 0.3]}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        search = GridSearchCV(ThirdDerivativeEstimator(degree=6), grid, cv=5).fit(x, y)
+    ours = [w for w in caught if issubclass(w.category, Sph3learnWarning)
+            and "InterleavedKFold(5)" in str(w.message)]  # fmt: skip
+    assert len(ours) == 1
+    assert "best_params_ is not to be trusted" in str(ours[0].message)
+    assert not [w for w in caught if "Scoring failed" in str(w.message)]
+    assert np.all(np.isnan(search.cv_results_["split0_test_score"]))
+    assert np.all(np.isfinite(search.cv_results_["split2_test_score"]))
+    # the user's own error_score is what the fold gets
+    search = quiet(GridSearchCV(ThirdDerivativeEstimator(degree=6), grid, cv=5,
+                                error_score=-7.0).fit, x, y)  # fmt: skip
+    assert np.all(search.cv_results_["split4_test_score"] == -7.0)
+    # outside a search the refusal stays a ValueError
+    est = quiet(ThirdDerivativeEstimator(degree=6, h=0.1).fit, x[:100], y[:100])
+    with pytest.raises(ValueError, match=r"cv=sph3learn.InterleavedKFold\(5\)"):
+        est.score(x[100:], y[100:])
+
+
 def test_transformer_reuses_its_automatic_choice_for_the_same_rows():
     x = np.linspace(0, 1, 120)
     X = np.sin(4 * x)[None, :] * np.linspace(1, 2, 30)[:, None]
