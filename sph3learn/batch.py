@@ -171,6 +171,7 @@ class _Done:
     extra: dict[str, FloatArray] = field(default_factory=dict)
     info: list[dict[str, Any]] = field(default_factory=list)
     in_zone: int = 0
+    zoned: int = 0
     warned: list[tuple[type[Warning], str]] = field(default_factory=list)
 
 
@@ -207,9 +208,12 @@ def _shared_x(unit: _Unit, params: dict[str, Any]) -> _Done:
         raise _MemberError(0, exc) from exc
     model.issue_warnings()
     entry = _entry(model)
-    zone = entry["end_zone"]
+    zone = entry["end_zone"] if model.ends_doubtful() else None
     in_zone = 0 if zone is None else int(np.sum((unit.x < zone[0]) | (unit.x > zone[1])))
-    return _Done(values=values, info=[dict(entry) for _ in range(m)], in_zone=m * in_zone)
+    zoned = m if in_zone else 0
+    return _Done(
+        values=values, info=[dict(entry) for _ in range(m)], in_zone=m * in_zone, zoned=zoned
+    )
 
 
 def _noise(model: Model) -> float:
@@ -253,9 +257,9 @@ def _fit_unit(
     except ValueError as exc:
         raise _MemberError(0, exc) from exc
     info = {**_entry(model), "noise_std": _noise(model)}
-    zone = info["end_zone"]
+    zone = info["end_zone"] if model.ends_doubtful() else None
     in_zone = 0 if zone is None else int(np.sum((x < zone[0]) | (x > zone[1])))
-    return _Done(values=values, extra=extra, info=[info], in_zone=in_zone)
+    return _Done(values=values, extra=extra, info=[info], in_zone=in_zone, zoned=int(in_zone > 0))
 
 
 def _fit_units(
@@ -556,7 +560,7 @@ def series_derivatives(
     units, members = _units(x, Y, series, nan_policy, params, bands, min_distinct)
     info: list[dict[str, Any]] = [{} for _ in series]
     records: list[tuple[int, type[Warning], str]] = []
-    in_zone = 0
+    in_zone = zoned = 0
     for u, res in _fit_all(units, params, bands, level, n_jobs, progress):
         records.extend(  # the series of a stack warned alike: each is counted
             (s, category, message) for category, message in res.warned for s, _, _ in members[u]
@@ -568,14 +572,15 @@ def series_derivatives(
                 extra[b][rows, col] = res.extra[b]
             info[s] = res.info[i]
         in_zone += res.in_zone
+        zoned += res.zoned
     _show_warnings(records, [entry[0] for entry in series], noun, stacklevel + 1)
     if in_zone:
-        zoned = sum(1 for entry in info if entry.get("end_zone") is not None)
         one = noun.removesuffix("(s)")
         whose = one + ("'" if one.endswith("s") else "'s")
         warnings.warn(
             f"{in_zone} estimates in {zoned} of {len(series)} {noun} lie within their ends' "
-            f"zone, where the variance is over 10x the interior's (each {whose} zone: the "
+            f"zone, where the variance is over 10x the interior's and the standard error over "
+            f"5% of the typical |f'''| (each {whose} zone: the "
             f"result's attrs['sph3learn']{zone_attrs}['end_zone'], or the CLI's summary); weigh "
             "them with return_std=True or level=0.95 (CLI: --std), or drop them",
             Sph3learnWarning,

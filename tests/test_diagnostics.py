@@ -4,9 +4,17 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import load_script
 
 from sph3learn import Sph3learnWarning, ThirdDerivativeEstimator
-from sph3learn.schemes.diagnostics import END_VARIANCE, PROBES, end_zone
+from sph3learn.schemes.diagnostics import (
+    END_DOUBT,
+    END_VARIANCE,
+    PROBES,
+    end_doubt,
+    end_zone,
+    residual_structure,
+)
 from sph3learn.schemes.intervals import probes_dense_at_ends
 
 
@@ -57,6 +65,51 @@ def test_end_zone_flags_high_variance_once_per_fit():
         est.predict(x)  # once per fit
     out = (x < left) | (x > right)
     assert np.max(std_all[out] ** 2) > END_VARIANCE * np.median(std_in**2)
+
+
+def test_ends_warn_only_where_their_std_is_a_share_of_the_signal():
+    """The end zone of a precise fit (its std at most 5% of the typical |f\'\'\'| there) is a
+    fact end_zone_ reports, with no warning; a fit whose ends' std exceeds it warns."""
+    x = np.linspace(0.0, 1.0, 400)
+    noise = np.random.default_rng(0).normal(size=400)
+    precise = ThirdDerivativeEstimator().fit(x, np.sin(3 * x) + 1e-4 * noise)
+    assert precise.end_zone_ is not None
+    assert precise.model_.frame.diagnostics.end_doubt < END_DOUBT  # measured 0.023
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Sph3learnWarning)
+        precise.predict(x, return_std=True)
+    loose = ThirdDerivativeEstimator().fit(x, np.sin(10 * x) + 1e-3 * noise)
+    assert loose.model_.frame.diagnostics.end_doubt > 4 * END_DOUBT  # measured 0.38
+    with pytest.warns(Sph3learnWarning, match=r"standard error reaches 0\.38 of the typical"):
+        _, std = loose.predict(x, return_std=True)
+    left, right = loose.end_zone_
+    ends = (x < left) | (x > right)
+    typical = np.mean(np.abs(loose.predict(x[(x > 0.25) & (x < 0.75)])))
+    assert np.max(std[ends]) > 4 * END_DOUBT * typical  # predict's own std says the same
+
+
+def test_end_doubt_is_the_largest_std_in_the_zone_per_the_interior_signal():
+    x = np.linspace(0.0, 1.0, 9)
+    values = np.array([[5.0], [2.0], [1.0], [-1.0], [1.0], [-1.0], [1.0], [2.0], [3.0]])
+    se = np.array([[0.5], [0.3], [0.01], [0.01], [0.01], [0.01], [0.01], [0.02], [0.05]])
+    assert end_doubt(x, values, se, (0.2, 0.85)) == pytest.approx(0.5)
+    assert end_doubt(x, values, se, (0.0, 1.0)) is None
+
+
+def test_a_fit_that_smooths_a_signal_away_leaves_structure_in_its_residuals():
+    """White noise leaves |z| of order 1; an h far too wide for the signal leaves it in the
+    residuals (z in the tens), and h='auto' warns where its own choice does that."""
+    x = np.linspace(0.0, 1.0, 1000)
+    y = np.sin(2 * np.pi * 4 * x) + 1e-3 * np.random.default_rng(1).normal(size=1000)
+    good = ThirdDerivativeEstimator().fit(x, y)
+    rho, z = residual_structure(good.model_.scheme)[:, 0]
+    assert abs(z) < 4 and abs(rho) < 0.15
+    wide = ThirdDerivativeEstimator(h=0.3, degree=4).fit(x, y)
+    rho, z = residual_structure(wide.model_.scheme)[:, 0]
+    assert z > 20 and rho > 0.7
+    pulses = load_script("benchmarks/choice_cases.py").pulses(level=1e-3)
+    with pytest.warns(Sph3learnWarning, match=r"the fit leaves structure in its residuals"):
+        ThirdDerivativeEstimator().fit(pulses.x, pulses.f)
 
 
 def test_exact_smooth_data_stay_silent():

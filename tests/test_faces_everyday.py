@@ -287,7 +287,7 @@ def test_datetime_objects_are_time_like_a_datetime_index(as_given):
 
 def test_the_ends_warning_points_at_the_callers_line():
     x = np.linspace(0.0, 1.0, 400)
-    y = np.sin(3 * x) + 1e-3 * np.random.default_rng(0).normal(size=400)
+    y = np.sin(10 * x) + 1e-3 * np.random.default_rng(0).normal(size=400)  # ends' std 0.49
     est = ThirdDerivativeEstimator().fit(x, y)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -36,6 +36,31 @@ def test_fixed_setting_interval_is_the_raised_fit_and_its_noise():
     np.testing.assert_allclose((hi90 - lo90) / (hi - lo), 1.6448536269514722 / Z95, rtol=1e-12)
 
 
+def test_a_global_fit_band_also_holds_the_point_estimate():
+    """At h = half the span (no wider window to reveal theta_q's bias) the band is widened
+    by twice |theta_p - theta_q|, as on a small set; one rung below it stays the RBC band."""
+    x, y = noisy_sin(400, 1e-3, 0)
+    q = np.linspace(0.05, 0.95, 7)
+    wide = ThirdDerivativeEstimator(h=0.5, degree=4).fit(x, y)
+    lo, hi = wide.predict_interval(q)
+    ref = corrected_1d(x, y[:, None], q, 0.5, 4 + RAISE, need_norm=True).values[:, 0, 0]
+    point = wide.predict(q)
+    half = (
+        Z95
+        * wide.noise_std_
+        * corrected_1d(x, y[:, None], q, 0.5, 4 + RAISE, need_norm=True).weight_norm[:, 0]
+    )
+    np.testing.assert_allclose((lo + hi) / 2, ref, rtol=1e-3)
+    np.testing.assert_allclose((hi - lo) / 2, half + 2 * np.abs(point - ref), rtol=3e-2)
+    assert np.all((lo < point) & (point < hi))
+    narrower = ThirdDerivativeEstimator(h=0.45, degree=4).fit(x, y)
+    lo, hi = narrower.predict_interval(q)
+    ref = corrected_1d(x, y[:, None], q, 0.45, 4 + RAISE, need_norm=True)
+    np.testing.assert_allclose(
+        (hi - lo) / 2, Z95 * narrower.noise_std_ * ref.weight_norm[:, 0], rtol=3e-2
+    )
+
+
 def test_auto_interval_covers_where_the_variance_only_band_does_not():
     """Pooled over 12 draws: nominal 95%; the variance-only band is far below."""
     inside, var_inside = [], []

@@ -151,14 +151,18 @@ def _small_odd_module():
 
 
 @pytest.mark.parametrize(
-    "seed", [99, 110, 113, 121, 126, 177, 203, 232, 254, 313, 364, 445, 462, 467]
-)
+    "seed",
+    [99, 110, 113, 121, 126, 177, 203, 226, 232, 254, 313, 364, 445, 462, 467,
+     1058946354, 405673328],
+)  # fmt: skip
 def test_small_noisy_and_heavy_tailed_sets_are_never_confidently_wrong(seed: int) -> None:
     """The generated inputs of benchmarks/small_odd.py that were confidently wrong (error
     over 20% of the mean |f'''|, the 95% band holding the truth at under 80% of the points,
     no warning but the ends'): few noisy points, a grid plus 3 random points, Student-t(2)
-    noise under 128 points, a gap.  15 of 600 were; seed 226 (noisy exp, x scaled by 1e6:
-    error 0.51, band holding 77%) still is."""
+    noise under 128 points, a gap; and three fits whose h reached half the span (a global
+    quartic: seed 226, noisy exp with x scaled by 1e6; two of 400 random seeds, x rounded
+    to 3 decimals and Student-t(2) noise), whose bias-corrected band missed 23-45% of the
+    points: there the band holds predict's estimate as well."""
     module = _small_odd_module()
     assert module.run_case(module.make_case(seed))["outcome"] != "confidently wrong"
 

@@ -12,6 +12,11 @@ variance grows) -- never at every particle -- and reports:
   error ``se(x)`` of ``predict(return_std=True)``);
 * ``noise_dominated``: per column, whether ``|f'''| < NOISE_DOMINATED se`` at
   every probe (the estimate cannot be told from zero anywhere);
+* ``structure``: 1-D noisy data with ``h="auto"``, per column, the lag-1
+  correlation of the fit's own order-0 residuals ``r_i = f_i - \\hat f(x_i)``
+  over consecutive interior particles, in standard errors of white noise
+  (:func:`residual_structure`): a fit that smooths part of the signal away
+  leaves that part in its residuals, which then follow each other;
 * ``expected_error``: exact data with ``h="auto"``, the
   :data:`ERROR_QUANTILE` quantile over :data:`ERROR_PROBES` evenly spread
   particles of ``max(|theta_p - theta_{p+2}|, eps/sqrt(12) ||w|| max|f|)``:
@@ -61,8 +66,26 @@ towards each end (:func:`~sph3learn.schemes.intervals.probes_dense_at_ends`)."""
 END_VARIANCE = 10.0
 """Variance, per the interior's median, beyond which an estimate belongs to the end zone."""
 
+END_DOUBT = 0.05
+"""Standard error in the end zone, per the typical ``|f'''|``, above which ``predict``
+warns where it is queried there (:func:`end_doubt`): a 95% band wider than +-10% of the
+signal."""
+
 NOISE_DOMINATED = 2.0
 """``|f'''|`` below this many standard errors at every probe: noise-dominated."""
+
+STRUCTURE_Z = 5.0
+""":func:`residual_structure`'s ``z`` above which the fit warns that it leaves signal in its
+residuals (white noise: ``|z|`` of order 1)."""
+
+STRUCTURE_PAIRS = 2048
+"""Most consecutive interior pairs :func:`residual_structure` evaluates."""
+
+STRUCTURE_MIN_PAIRS = 20
+"""Fewest interior pairs for :func:`residual_structure`."""
+
+STRUCTURE_ENDS = 0.1
+"""Share of the span at each end left out of :func:`residual_structure`'s interior."""
 
 ERROR_PROBES = 48
 """Evenly spread particles at which ``expected_error`` is measured."""
@@ -97,6 +120,12 @@ class FitDiagnostics:
     noise_dominated : ndarray (k,) of bool or None
         Columns whose estimate is below :data:`NOISE_DOMINATED` standard errors
         at every probe.
+    structure : ndarray (k,) or None
+        1-D noisy data with ``h="auto"``: ``(rho, z)`` rows of
+        :func:`residual_structure`, shape ``(2, k)``.
+    end_doubt : float or None
+        1-D noisy data: the largest standard error at a probe in the end zone,
+        per the column's typical ``|f'''|`` (:func:`end_doubt`).
     """
 
     used_h: float | None = None
@@ -104,6 +133,8 @@ class FitDiagnostics:
     end_zone: tuple[float, float] | None = None
     end_variance: float | None = None
     noise_dominated: NDArray[np.bool_] | None = None
+    structure: FloatArray | None = None
+    end_doubt: float | None = None
 
 
 def end_zone(x: FloatArray, variance: FloatArray) -> tuple[tuple[float, float], float]:
@@ -193,7 +224,9 @@ def exact_error(scheme: Any) -> tuple[float, float, float]:
 
 EXACT_DOUBT = 0.05
 """Exact data: a measured error above this share of the typical ``|f'''|`` means no
-setting resolved the samples (:func:`warn_exact_doubt`)."""
+setting resolved the samples (:func:`warn_exact_doubt`).  No lower level tells good from
+bad fits on the automatic-choice benchmark (docs/measurements.md): good and bad exact fits
+both measure about 2e-3 there."""
 
 
 def warn_exact_doubt(error: float, unexplained: float, scale: float, degree: int) -> None:
@@ -283,17 +316,119 @@ def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
     se = standard_error(est, noise_at(scheme, q))
     zone, ratio = end_zone(q[:, 0], np.max(se * se, axis=1))
     dominated = np.all(np.abs(est.values[:, 0, :]) < NOISE_DOMINATED * se, axis=0)
-    return FitDiagnostics(used_h, widened, zone, ratio, dominated)
+    structure = None if user_h else residual_structure(scheme)
+    doubt = end_doubt(q[:, 0], est.values[:, 0, :], se, zone)
+    return FitDiagnostics(used_h, widened, zone, ratio, dominated, structure, doubt)
+
+
+def end_doubt(
+    x: FloatArray, values: FloatArray, se: FloatArray, zone: tuple[float, float]
+) -> float | None:
+    """The largest standard error in the end zone, per the typical ``|f'''|``.
+
+    ``max_{x_i outside zone} max_c se_ic / s_c`` with ``s_c`` the mean ``|f'''|``
+    of column ``c`` over the probes in the middle half of the span (:data:`INTERIOR`).
+    Above :data:`END_DOUBT` the estimates in the end zone are likely off by more
+    than that share of the signal, and ``predict`` says so where it is queried
+    there; below it the ends are as good as the user needs, however much their
+    variance exceeds the interior's.
+
+    Parameters
+    ----------
+    x : ndarray (P,)
+        Sorted probe positions.
+    values, se : ndarray (P, k)
+        The estimate and its standard error at the probes.
+    zone : (float, float)
+        The end zone's ``(left, right)``.
+
+    Returns
+    -------
+    float or None
+        ``None`` where no probe lies in the zone.
+    """
+    outside = (x < zone[0]) | (x > zone[1])
+    if not outside.any():
+        return None
+    lo, hi = x[0] + np.array(INTERIOR) * (x[-1] - x[0])  # the probes crowd the ends
+    inner = (x >= lo) & (x <= hi)
+    typical = np.mean(np.abs(values[inner if inner.any() else slice(None)]), axis=0)
+    ratio = se[outside] / np.where(typical > 0, typical, np.inf)[None, :]
+    return float(np.max(np.where(typical[None, :] > 0, ratio, np.inf)))
+
+
+def residual_structure(scheme: Any) -> FloatArray | None:
+    """Lag-1 correlation of the fit's order-0 residuals in the interior, and its z-score.
+
+    With ``r_i = f_i - \\hat f(x_i)`` the residual of the fitted local polynomial
+    (order 0, the same ``h(x)`` and degree) at the particles ``x_i`` in the
+    interior (10% to 90% of the span), over ``N`` consecutive pairs
+    ``(i, i + 1)`` (at most :data:`STRUCTURE_PAIRS`, evenly spread), and the
+    mean removed,
+
+    .. math:: \\rho = \\frac{\\sum r_i r_{i+1}}{\\sqrt{\\sum r_i^2 \\sum r_{i+1}^2}},
+       \\qquad z = \\rho \\sqrt N.
+
+    White noise leaves ``rho`` near 0 (slightly negative: the fit shares
+    neighbours), ``|z|`` of order 1; a signal the fit smoothed away stays in
+    ``r`` and makes ``z`` large and positive.
+
+    Returns
+    -------
+    ndarray (2, k) or None
+        ``rho`` and ``z`` per column; ``None`` with fewer than
+        :data:`STRUCTURE_MIN_PAIRS` interior pairs or where the fit cannot be
+        evaluated.
+    """
+    p = scheme.particles
+    x = p.x1
+    span = float(x[-1] - x[0])
+    lo, hi = x[0] + STRUCTURE_ENDS * span, x[-1] - STRUCTURE_ENDS * span
+    first = np.flatnonzero((x[:-1] >= lo) & (x[1:] <= hi))
+    if len(first) < STRUCTURE_MIN_PAIRS:
+        return None
+    if len(first) > STRUCTURE_PAIRS:
+        first = first[
+            np.unique(np.linspace(0, len(first) - 1, STRUCTURE_PAIRS).round()).astype(np.intp)
+        ]
+    rows = np.unique(np.concatenate([first, first + 1]))
+    order = np.zeros((1, 1), dtype=np.intp)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Sph3learnWarning)
+            fitted = scheme.evaluate(p.x[rows], order, need_norm=False, direct=True)
+    except ValueError:
+        return None
+    r = p.f[rows] - fitted.values[:, 0, :]
+    r = r - r.mean(axis=0)
+    a, b = r[np.searchsorted(rows, first)], r[np.searchsorted(rows, first + 1)]
+    denom = np.sqrt(np.sum(a * a, axis=0) * np.sum(b * b, axis=0))
+    rho = np.where(denom > 0, np.sum(a * b, axis=0) / np.where(denom > 0, denom, 1.0), 0.0)
+    return np.stack([rho, rho * np.sqrt(len(first))])
 
 
 def warn_fit(diag: FitDiagnostics, h: float) -> None:
-    """Warn of a widened user ``h`` and of noise-dominated columns."""
+    """Warn of a widened user ``h``, of residual structure and of noise-dominated columns."""
     if diag.widened is not None:
         count, total, low, high = diag.widened
         warnings.warn(
             f"h={h:.4g} holds too few particles for a solvable fit at {count} of {total} "
             f"probed positions: the fits there used {low:.4g} .. {high:.4g}, and h_ reports "
             f"the median half-width used, {diag.used_h:.4g}; pass a larger h",
+            Sph3learnWarning,
+            stacklevel=3,
+        )
+    structure = diag.structure
+    if structure is not None and np.any(structure[1] > STRUCTURE_Z):
+        bad = np.flatnonzero(structure[1] > STRUCTURE_Z)
+        c = int(bad[np.argmax(structure[1, bad])])
+        which = "" if structure.shape[1] == 1 else f" in {len(bad)} of {structure.shape[1]} columns"
+        warnings.warn(
+            f"the fit leaves structure in its residuals{which}: their lag-1 correlation over "
+            f"the interior is {structure[0, c]:.2f} ({structure[1, c]:.1f} standard errors of "
+            "white noise), so the chosen h (h_) smooths part of the signal away and f''' may "
+            "be biased; compare a smaller h (h_/2 to h_/3, degree=10) through predict_interval, or "
+            "sample more densely",
             Sph3learnWarning,
             stacklevel=3,
         )
@@ -312,12 +447,18 @@ def warn_fit(diag: FitDiagnostics, h: float) -> None:
         )
 
 
+def ends_doubtful(diag: FitDiagnostics) -> bool:
+    """Whether the end zone's standard error exceeds :data:`END_DOUBT` of the signal."""
+    return diag.end_doubt is not None and diag.end_doubt > END_DOUBT
+
+
 def warn_end_queries(diag: FitDiagnostics, queries: FloatArray, stacklevel: int = 2) -> bool:
-    """Warn when queries fall in the end zone; return whether it warned.
+    """Warn when queries fall in the end zone and the ends are doubtful (:func:`ends_doubtful`);
+    return whether it warned.
 
     ``stacklevel`` as :func:`warnings.warn`'s, counted from this function's caller.
     """
-    if diag.end_zone is None or diag.end_variance is None:
+    if diag.end_zone is None or diag.end_variance is None or not ends_doubtful(diag):
         return False
     left, right = diag.end_zone
     outside = (queries[:, 0] < left) | (queries[:, 0] > right)
@@ -326,7 +467,8 @@ def warn_end_queries(diag: FitDiagnostics, queries: FloatArray, stacklevel: int 
     warnings.warn(
         f"{int(outside.sum())} of {len(queries)} queries lie within the ends' zone (x < "
         f"{left:.4g} or x > {right:.4g}), where the estimate's variance is over "
-        f"{END_VARIANCE:g}x the interior's (up to {diag.end_variance:.3g}x); use "
+        f"{END_VARIANCE:g}x the interior's (up to {diag.end_variance:.3g}x) and its standard "
+        f"error reaches {diag.end_doubt:.2g} of the typical |f'''|; use "
         "predict(return_std=True) or predict_interval to weigh them, or drop them "
         "(end_zone_ gives the range). Warned once per fit",
         Sph3learnWarning,

@@ -53,7 +53,14 @@ from .checks import (
 from .columns import ColumnGroups, DegreeBlend
 from .corrected import CorrectedScheme, fit_corrected
 from .cspm import CSPMScheme
-from .diagnostics import diagnose, exact_error, warn_end_queries, warn_exact_doubt, warn_fit
+from .diagnostics import (
+    diagnose,
+    ends_doubtful,
+    exact_error,
+    warn_end_queries,
+    warn_exact_doubt,
+    warn_fit,
+)
 from .gridded import GriddedScheme
 from .intervals import (
     EXACT_SAFETY,
@@ -69,6 +76,7 @@ from .intervals import (
     standard_error,
     varies,
 )
+from .parts import corrected_fits
 from .registry import fit_scheme
 
 FloatArray = NDArray[np.float64]
@@ -87,6 +95,11 @@ SMALL_SET = 100
 """Noisy data with fewer distinct x: the interval also holds ``EXACT_SAFETY`` times the gap
 between ``predict`` and the bias-corrected fit (their windows hold a few particles per basis
 function, where the bias-corrected fit's own bias is not negligible)."""
+
+GLOBAL_REACH = 0.99
+"""A 1-D fit whose half-width reaches this share of half the span is global: where
+``predict``'s estimate lies outside its interval, the interval also holds the gap of
+:data:`SMALL_SET` (no wider window could reveal the bias-corrected fit's own bias)."""
 
 
 @dataclass(frozen=True)
@@ -394,14 +407,31 @@ class Model:
         if measured is not None:  # where theta_p and theta_q cross, the gap says nothing
             half[:, exact] = np.maximum(half[:, exact], EXACT_SAFETY * measured[0])
         noisy = ~exact
-        if self.particles.n < SMALL_SET and bool(np.any(noisy)):
-            # a small noisy set: the windows hold a few particles per basis function, where
-            # theta_q's own bias is not negligible; the band holds theta_p as well
+        small = self.particles.n < SMALL_SET
+        capped = np.zeros(len(queries), dtype=bool) if small else self._capped(local, queries)
+        if bool(np.any(noisy)) and (small or bool(np.any(capped))):
+            # theta_q's own bias is not negligible: on a small set (a few particles per basis
+            # function) the band holds theta_p as well; where the window is the whole record
+            # (no wider one could reveal that bias), wherever theta_p lies outside it
             if point is None:
                 point = self.scheme.evaluate(queries, orders, need_norm=False)
             gap = np.abs(point.values[:, 0, :] - centre)
-            half[:, noisy] += EXACT_SAFETY * gap[:, noisy]
+            widen = noisy[None, :] & (small | (capped[:, None] & (gap > 0.5 * half)))
+            half[widen] += (EXACT_SAFETY * gap)[widen]
         return centre - half, centre + half
+
+    def _capped(self, local: Any, queries: FloatArray) -> NDArray[np.bool_]:
+        """1-D queries ``(Q,)`` where a part's half-width reaches :data:`GLOBAL_REACH` of
+        the cap, half the span: the fit there is one polynomial over the whole record."""
+        if self.particles.dim != 1:
+            return np.zeros(len(queries), dtype=bool)
+        q = queries[:, 0]
+        reach = np.zeros(len(q))
+        for fit in corrected_fits(local):
+            h = fit.profile.at(q) if fit.profile is not None else np.full(len(q), fit.h)
+            reach = np.maximum(reach, h)
+        cap = 0.5 * float(self.particles.upper[0] - self.particles.lower[0])
+        return reach >= GLOBAL_REACH * cap
 
     def weights(self, queries: FloatArray, order: IntArray | None = None) -> SparseWeights:
         """``W (Q, n_rows)`` over the rows of ``y`` as given: ``W.apply(y)`` is :meth:`evaluate`.
@@ -560,6 +590,13 @@ class Model:
         """``(left, right)`` beyond which variance is over 10x the interior's, or ``None``."""
         diag = self.frame.diagnostics
         return None if diag is None else diag.end_zone
+
+    def ends_doubtful(self) -> bool:
+        """Whether the end zone's standard error exceeds
+        :data:`~sph3learn.schemes.diagnostics.END_DOUBT` of the typical ``|f'''|`` (the
+        ends' warning fires only then)."""
+        diag = self.frame.diagnostics
+        return diag is not None and ends_doubtful(diag)
 
     def h_profile(self) -> tuple[FloatArray, FloatArray] | None:
         """``h(x)`` as ``(knots (P,), h (P,) or (P, k))``; ``None`` for one constant ``h``."""
