@@ -36,28 +36,28 @@ def test_fixed_setting_interval_is_the_raised_fit_and_its_noise():
     np.testing.assert_allclose((hi90 - lo90) / (hi - lo), 1.6448536269514722 / Z95, rtol=1e-12)
 
 
-def test_a_global_fit_band_also_holds_the_point_estimate():
+def test_a_global_fit_band_also_reaches_the_point_estimate():
     """At h = half the span (no wider window to reveal theta_q's bias) the band is widened
-    by twice |theta_p - theta_q|, as on a small set; one rung below it stays the RBC band."""
-    x, y = noisy_sin(400, 1e-3, 0)
-    q = np.linspace(0.05, 0.95, 7)
+    by |theta_p - theta_q| wherever that gap exceeds se_q; one rung below it stays the RBC
+    band."""
+    x = np.linspace(0.0, 1.0, 400)
+    y = np.exp(x) + 1e-3 * np.random.default_rng(0).normal(size=400)
+    q = np.linspace(0.05, 0.95, 9)
     wide = ThirdDerivativeEstimator(h=0.5, degree=4).fit(x, y)
     lo, hi = wide.predict_interval(q)
-    ref = corrected_1d(x, y[:, None], q, 0.5, 4 + RAISE, need_norm=True).values[:, 0, 0]
-    point = wide.predict(q)
-    half = (
-        Z95
-        * wide.noise_std_
-        * corrected_1d(x, y[:, None], q, 0.5, 4 + RAISE, need_norm=True).weight_norm[:, 0]
-    )
+    raised = corrected_1d(x, y[:, None], q, 0.5, 4 + RAISE, need_norm=True)
+    ref = raised.values[:, 0, 0]
+    se = wide.noise_std_ * raised.weight_norm[:, 0]
+    gap = np.abs(wide.predict(q) - ref)
+    assert np.any(gap > se) and np.any(gap < se)  # both cases are exercised
+    expected = Z95 * se + np.where(gap > se, gap, 0.0)
     np.testing.assert_allclose((lo + hi) / 2, ref, rtol=1e-3)
-    np.testing.assert_allclose((hi - lo) / 2, half + 2 * np.abs(point - ref), rtol=3e-2)
-    assert np.all((lo < point) & (point < hi))
+    np.testing.assert_allclose((hi - lo) / 2, expected, rtol=3e-2)
     narrower = ThirdDerivativeEstimator(h=0.45, degree=4).fit(x, y)
     lo, hi = narrower.predict_interval(q)
-    ref = corrected_1d(x, y[:, None], q, 0.45, 4 + RAISE, need_norm=True)
+    raised = corrected_1d(x, y[:, None], q, 0.45, 4 + RAISE, need_norm=True)
     np.testing.assert_allclose(
-        (hi - lo) / 2, Z95 * narrower.noise_std_ * ref.weight_norm[:, 0], rtol=3e-2
+        (hi - lo) / 2, Z95 * narrower.noise_std_ * raised.weight_norm[:, 0], rtol=3e-2
     )
 
 

@@ -55,6 +55,7 @@ from .intervals import (
     probes_dense_at_ends,
     standard_error,
 )
+from .parts import corrected_fits
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -78,8 +79,13 @@ STRUCTURE_Z = 5.0
 """:func:`residual_structure`'s ``z`` above which the fit warns that it leaves signal in its
 residuals (white noise: ``|z|`` of order 1)."""
 
-STRUCTURE_PAIRS = 2048
+STRUCTURE_PAIRS = 1024
 """Most consecutive interior pairs :func:`residual_structure` evaluates."""
+
+STRUCTURE_WORK = 4e6
+"""Particle visits :func:`residual_structure` may spend: a window's sums cost its particle
+count, so wide windows at large ``n`` get fewer pairs (and below
+:data:`STRUCTURE_MIN_PAIRS`, no test)."""
 
 STRUCTURE_MIN_PAIRS = 20
 """Fewest interior pairs for :func:`residual_structure`."""
@@ -363,8 +369,8 @@ def residual_structure(scheme: Any) -> FloatArray | None:
     With ``r_i = f_i - \\hat f(x_i)`` the residual of the fitted local polynomial
     (order 0, the same ``h(x)`` and degree) at the particles ``x_i`` in the
     interior (10% to 90% of the span), over ``N`` consecutive pairs
-    ``(i, i + 1)`` (at most :data:`STRUCTURE_PAIRS`, evenly spread), and the
-    mean removed,
+    ``(i, i + 1)`` (evenly spread; at most :data:`STRUCTURE_PAIRS`, and fewer where
+    the windows are wide, :data:`STRUCTURE_WORK`), and the mean removed,
 
     .. math:: \\rho = \\frac{\\sum r_i r_{i+1}}{\\sqrt{\\sum r_i^2 \\sum r_{i+1}^2}},
        \\qquad z = \\rho \\sqrt N.
@@ -385,18 +391,21 @@ def residual_structure(scheme: Any) -> FloatArray | None:
     span = float(x[-1] - x[0])
     lo, hi = x[0] + STRUCTURE_ENDS * span, x[-1] - STRUCTURE_ENDS * span
     first = np.flatnonzero((x[:-1] >= lo) & (x[1:] <= hi))
-    if len(first) < STRUCTURE_MIN_PAIRS:
+    h = max(float(fit.h) for fit in corrected_fits(scheme))
+    window = max(1.0, len(x) * min(1.0, 2 * TAPER * h / span))  # particles a window sums
+    pairs = min(STRUCTURE_PAIRS, len(first), int(STRUCTURE_WORK / (2 * window)))
+    if pairs < STRUCTURE_MIN_PAIRS:
         return None
-    if len(first) > STRUCTURE_PAIRS:
-        first = first[
-            np.unique(np.linspace(0, len(first) - 1, STRUCTURE_PAIRS).round()).astype(np.intp)
-        ]
+    if len(first) > pairs:
+        first = first[np.unique(np.linspace(0, len(first) - 1, pairs).round()).astype(np.intp)]
     rows = np.unique(np.concatenate([first, first + 1]))
     order = np.zeros((1, 1), dtype=np.intp)
+    # noisy data: wide windows by their moments, as the probes of diagnose
+    probe_scheme = map_parts(scheme, lambda part: replace(part, moment_degree=PROBE_MOMENT_DEGREE))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Sph3learnWarning)
-            fitted = scheme.evaluate(p.x[rows], order, need_norm=False, direct=True)
+            fitted = probe_scheme.evaluate(p.x[rows], order, need_norm=False, direct=True)
     except ValueError:
         return None
     r = p.f[rows] - fitted.values[:, 0, :]

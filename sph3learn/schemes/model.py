@@ -97,9 +97,15 @@ between ``predict`` and the bias-corrected fit (their windows hold a few particl
 function, where the bias-corrected fit's own bias is not negligible)."""
 
 GLOBAL_REACH = 0.99
-"""A 1-D fit whose half-width reaches this share of half the span is global: where
-``predict``'s estimate lies outside its interval, the interval also holds the gap of
-:data:`SMALL_SET` (no wider window could reveal the bias-corrected fit's own bias)."""
+"""A 1-D fit whose half-width reaches this share of half the span is global: no wider
+window could reveal the bias-corrected fit's own bias, so where ``predict``'s estimate
+lies more than one ``se_q`` from its centre the interval also holds
+:data:`GLOBAL_SAFETY` times their gap."""
+
+GLOBAL_SAFETY = 1.0
+"""Gaps a global fit's interval adds where it is widened (:data:`GLOBAL_REACH`): the band
+then reaches ``predict``'s estimate plus the noise term.  Twice the gap, as on small sets,
+over-covered the noisy benchmark's global fits (docs/measurements.md)."""
 
 
 @dataclass(frozen=True)
@@ -402,7 +408,7 @@ class Model:
         if varies(local):
             base = standard_error(corrected, sigma)
             se = heteroscedastic_scaled(raised, queries, orders[0], base)
-        centre, half, _ = confidence_interval(point, corrected, sigma, level, f_scale, se)
+        centre, half, se_q = confidence_interval(point, corrected, sigma, level, f_scale, se)
         measured = self.exact_error() if bool(np.any(exact)) else None
         if measured is not None:  # where theta_p and theta_q cross, the gap says nothing
             half[:, exact] = np.maximum(half[:, exact], EXACT_SAFETY * measured[0])
@@ -412,12 +418,15 @@ class Model:
         if bool(np.any(noisy)) and (small or bool(np.any(capped))):
             # theta_q's own bias is not negligible: on a small set (a few particles per basis
             # function) the band holds theta_p as well; where the window is the whole record
-            # (no wider one could reveal that bias), wherever theta_p lies outside it
+            # (no wider one could reveal that bias), wherever theta_p lies over one se_q away
             if point is None:
                 point = self.scheme.evaluate(queries, orders, need_norm=False)
             gap = np.abs(point.values[:, 0, :] - centre)
-            widen = noisy[None, :] & (small | (capped[:, None] & (gap > 0.5 * half)))
-            half[widen] += (EXACT_SAFETY * gap)[widen]
+            if small:
+                half[:, noisy] += EXACT_SAFETY * gap[:, noisy]
+            else:
+                widen = noisy[None, :] & capped[:, None] & (gap > se_q)
+                half[widen] += (GLOBAL_SAFETY * gap)[widen]
         return centre - half, centre + half
 
     def _capped(self, local: Any, queries: FloatArray) -> NDArray[np.bool_]:
