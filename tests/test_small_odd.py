@@ -194,3 +194,61 @@ def test_generated_small_and_odd_inputs_get_an_honest_outcome(seed: int) -> None
     module = _small_odd_module()
     out = module.run_case(module.make_case(seed))
     assert out["outcome"] in ("ok", "warned", "refused"), (seed, out)
+
+
+def test_a_user_h_beyond_the_span_warns_of_one_global_polynomial_on_every_face() -> None:
+    """Issue 28: h = 100 on [0, 1] and h = "1000D" on a 10-hour record."""
+    import pandas as pd
+
+    from sph3learn import third_derivative
+
+    x = np.linspace(0.0, 1.0, 50)
+    with pytest.warns(Sph3learnWarning, match=r"h=100 reaches across .* one global polynomial"):
+        ThirdDerivativeEstimator(h=100).fit(x, x**3)
+    record = pd.Series(
+        np.linspace(0, 1, 61) ** 3, index=pd.date_range("2026-01-01", periods=61, freq="10min")
+    )
+    with pytest.warns(Sph3learnWarning, match=r"one global polynomial"):
+        third_derivative(record, h="1000D", degree=4)
+    lines = np.tile(x**3, (3, 1))
+    with pytest.warns(Sph3learnWarning, match=r"one global polynomial"):
+        fields.derivative(lines, axis=1, x=x, h=100, degree=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Sph3learnWarning)
+        quiet = fields.derivative(lines, axis=1, x=x, h=100, degree=4, quiet=True, return_std=True)
+    assert any("one global polynomial" in w for w in quiet.model.report()["warnings"])
+
+
+@settings(
+    max_examples=25, deadline=None, derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)  # fmt: skip
+@given(st.integers(0, 2**31 - 1))
+def test_groupby_with_odd_groups_is_refused_by_name_or_finite(seed: int) -> None:
+    """Property test: a groupby of 1-5 groups of odd sizes (2-60 rows), with duplicated
+    x, constant or noisy samples: a ValueError that names the group, or finite values at
+    every row and no leaked NumPy/SciPy warning."""
+    import pandas as pd
+
+    from sph3learn import third_derivative
+
+    rng = np.random.default_rng(seed)
+    parts = []
+    for g in range(int(rng.integers(1, 6))):
+        n = int(rng.integers(2, 61))
+        t = np.sort(rng.uniform(0.0, 1.0, n))
+        if rng.random() < 0.3:
+            t[1::3] = t[::3][: len(t[1::3])]  # duplicated positions
+        kind = rng.integers(3)
+        y = [np.exp(t), np.full(n, 2.0), np.sin(3 * t) + 1e-2 * rng.normal(size=n)][kind]
+        parts.append(pd.DataFrame({"g": f"grp{g}", "t": t, "y": y}))
+    df = pd.concat(parts, ignore_index=True).sample(frac=1.0, random_state=seed % 1000)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            out = third_derivative(df.groupby("g")["y"], x="t")
+        except ValueError as exc:
+            assert "group 'grp" in str(exc), str(exc)
+            return
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], seed
+    assert len(out) == len(df) and np.all(np.isfinite(out.to_numpy())), seed
