@@ -98,3 +98,20 @@ def test_fast_slicing_path_equals_gather_path():
     fast = est.predict(q)
     gathered = est.predict(q[::-1])[::-1]  # not consecutive: the gather path
     np.testing.assert_allclose(fast, gathered, rtol=1e-13, atol=1e-9)
+
+
+def test_a_uniform_grid_skips_the_gap_pass_with_the_same_result():
+    """model._gaps: on a uniform grid (ParticleSet.grid) no spacing can be a wide gap, so the
+    pass over the spacings is skipped; it equals wide_gaps wherever it applies."""
+    from sph3learn.local.gaps import wide_gaps
+    from sph3learn.particles import ParticleSet
+    from sph3learn.schemes.model import _gaps
+
+    for x in (np.linspace(0.0, 1.0, 1001), 1e6 + np.arange(5000) * 1e-3,
+              np.linspace(-3.0, 7.0, 17)):  # fmt: skip
+        p = ParticleSet(x[:, None], np.sin(x))
+        assert p.grid is not None
+        assert _gaps(p).tolist() == wide_gaps(p.x1).tolist() == []
+    holed = np.r_[np.linspace(0.0, 1.0, 200), np.linspace(100.0, 101.0, 200)]
+    p = ParticleSet(holed[:, None], np.sin(holed))
+    assert p.grid is None and _gaps(p).tolist() == wide_gaps(p.x1).tolist() == [199]

@@ -207,7 +207,7 @@ def _fit(X: Any, y: Any, params: dict[str, Any], df: Any, d2f: Any, n_jobs: int)
         noisy = not fixed_h and bool(np.any(scheme.noise_std() > 0))
         diag = diagnose(scheme, noisy)
         warn_fit(diag, float(params["h"]) if fixed_h else float("nan"))
-    gaps = wide_gaps(scheme.particles.x1) if dim == 1 else None
+    gaps = _gaps(scheme.particles) if dim == 1 else None
     if gaps is not None and gaps.size:
         parts = [s for _, s in scheme.groups] if isinstance(scheme, ColumnGroups) else [scheme]
         warn_bridged_gaps(parts, scheme.particles.x1, gaps)
@@ -218,6 +218,21 @@ def _fit(X: Any, y: Any, params: dict[str, Any], df: Any, d2f: Any, n_jobs: int)
     if measured is not None:
         warn_exact_doubt(*measured, int(scheme.degree))
     return model
+
+
+def _gaps(particles: ParticleSet) -> IntArray:
+    """:func:`~sph3learn.local.gaps.wide_gaps` of 1-D particles; none on a uniform grid.
+
+    On a grid (:attr:`ParticleSet.grid`: every ``x_i`` within ``tol`` of
+    ``x_0 + i step``, ``tol`` far below the step) every spacing lies within ``2 tol``
+    of the step, far from the gap ratio: the pass over the spacings (a median of
+    ``n`` values) is skipped, with the same result.
+    """
+    grid = particles.grid
+    edge = max(abs(float(particles.lower[0])), abs(float(particles.upper[0])))
+    if grid is not None and 2 * grid.tolerance(edge) < 0.5 * grid.step:
+        return np.zeros(0, dtype=np.intp)
+    return wide_gaps(particles.x1)
 
 
 @dataclass(eq=False)
