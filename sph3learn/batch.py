@@ -208,11 +208,12 @@ def _shared_x(unit: _Unit, params: dict[str, Any]) -> _Done:
         raise _MemberError(0, exc) from exc
     model.issue_warnings()
     entry = _entry(model)
-    zone = entry["end_zone"] if model.ends_doubtful() else None
+    doubtful = model.ends_doubtful()  # per column of the model: one, or one per series
+    zone = entry["end_zone"] if doubtful.any() else None
     in_zone = 0 if zone is None else int(np.sum((unit.x < zone[0]) | (unit.x > zone[1])))
-    zoned = m if in_zone else 0
+    zoned = 0 if not in_zone else (m if len(doubtful) == 1 else int(doubtful.sum()))
     return _Done(
-        values=values, info=[dict(entry) for _ in range(m)], in_zone=m * in_zone, zoned=zoned
+        values=values, info=[dict(entry) for _ in range(m)], in_zone=zoned * in_zone, zoned=zoned
     )
 
 
@@ -257,7 +258,7 @@ def _fit_unit(
     except ValueError as exc:
         raise _MemberError(0, exc) from exc
     info = {**_entry(model), "noise_std": _noise(model)}
-    zone = info["end_zone"] if model.ends_doubtful() else None
+    zone = info["end_zone"] if model.ends_doubtful().any() else None
     in_zone = 0 if zone is None else int(np.sum((x < zone[0]) | (x > zone[1])))
     return _Done(values=values, extra=extra, info=[info], in_zone=in_zone, zoned=int(in_zone > 0))
 

@@ -376,7 +376,13 @@ class ThirdDerivativeEstimator(RegressorMixin, BaseEstimator):
         The paper's schemes and CSPM take the interval of the corrected fit
         at their ``h``.  Where ``sigma(x)`` varies (heteroscedastic noise) the
         standard error counts each particle's own noise,
-        ``sqrt(sum_j w_j^2 sigma^2(x_j))``.
+        ``sqrt(sum_j w_j^2 sigma^2(x_j))``.  Where the bias of ``theta_q`` cannot
+        be checked it also holds ``predict``'s value: on fewer than 100 distinct x
+        it adds ``2 |theta_p - theta_q|``; where a 1-D fit's ``h`` reaches half the
+        span (one polynomial over the whole record) it adds ``|theta_p - theta_q|``
+        wherever that gap exceeds ``se_q``.  Where the points cannot carry degree
+        ``q`` (a few points), it is centred on ``predict`` and holds twice its gap
+        to degree ``degree_ - 2``.
 
         Parameters
         ----------
@@ -589,8 +595,8 @@ SCORE_GAP_RATIO = 4.0
 """``score``: spacings of the training x over this many times their median are holes."""
 CONTIGUOUS_FOLDS = (
     "score: a held-out fold lies outside the fitted data or in a gap of it, where sph3learn "
-    "does not extrapolate, so its score is set to the search's error_score (NaN by default) "
-    "and best_params_ is not to be trusted. Contiguous folds do this: GridSearchCV's cv=5 is "
+    "does not extrapolate, so its score is set to scikit-learn's error_score (NaN by default) "
+    "and a search's best_params_ is not to be trusted. Contiguous folds do this: cv=5 is "
     "KFold(5) without shuffling; pass cv=sph3learn.InterleavedKFold(5) (or KFold(5, "
     "shuffle=True))"
 )

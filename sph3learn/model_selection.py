@@ -90,7 +90,8 @@ __all__ = ["InterleavedKFold"]
 SEARCH_FRAMES = 40
 """Frames :func:`search_error_score` walks up from its caller."""
 
-_WARNED: weakref.WeakSet[Any] = weakref.WeakSet()
+_WARNED: weakref.WeakKeyDictionary[Any, int | None] = weakref.WeakKeyDictionary()
+"""Search -> the ``cv_results_`` it held when warned (a refit of it warns again)."""
 
 
 def search_error_score() -> tuple[Any, bool]:
@@ -101,17 +102,18 @@ def search_error_score() -> tuple[Any, bool]:
     exception, sets the fold's score to its ``error_score`` and prints the whole
     traceback.  :meth:`ThirdDerivativeEstimator.score` refuses contiguous held-out
     folds (points it would have to extrapolate to); inside such a search it warns
-    once per search (once per fold in worker processes, which do not see the
-    search) with the fix and returns this ``error_score`` itself, so that the one
-    thing the user sees is the remedy.  With ``error_score="raise"`` (or outside
-    a search) it still raises.  Reads the caller's frames; any other layout of
+    once per fit of the search (once per fold in worker processes, which do not
+    see the search, and in ``cross_val_score``, which is no search) with the fix
+    and returns this ``error_score`` itself, so that the one thing the user sees
+    is the remedy.  With ``error_score="raise"`` (or called directly) it still
+    raises.  Reads the caller's frames; any other layout of
     scikit-learn gives ``None`` (the refusal is raised as before).
 
     Returns
     -------
     error_score : float or str or None
     first : bool
-        No warning was given for this search yet.
+        No warning was given for this fit of the search yet.
     """
     from sklearn.model_selection._search import BaseSearchCV
 
@@ -127,8 +129,10 @@ def search_error_score() -> tuple[Any, bool]:
             continue
         search = frame.f_locals.get("self")
         if isinstance(search, BaseSearchCV):
-            first = search not in _WARNED
-            _WARNED.add(search)
+            previous = getattr(search, "cv_results_", None)  # set once a fit has finished
+            key = None if previous is None else id(previous)
+            first = search not in _WARNED or _WARNED[search] != key
+            _WARNED[search] = key
             return error_score, first
     return error_score, True
 

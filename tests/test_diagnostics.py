@@ -67,33 +67,42 @@ def test_end_zone_flags_high_variance_once_per_fit():
     assert np.max(std_all[out] ** 2) > END_VARIANCE * np.median(std_in**2)
 
 
-def test_ends_warn_only_where_their_std_is_a_share_of_the_signal():
-    """The end zone of a precise fit (its std at most 5% of the typical |f\'\'\'| there) is a
-    fact end_zone_ reports, with no warning; a fit whose ends' std exceeds it warns."""
+def test_ends_warn_only_where_their_band_reaches_far_from_the_estimate():
+    """The end zone of a precise fit (its 95% interval reaching at most 10% of the typical
+    |f'''| from predict's estimate there) is a fact end_zone_ reports, with no warning; a fit
+    whose ends' interval reaches farther warns."""
     x = np.linspace(0.0, 1.0, 400)
     noise = np.random.default_rng(0).normal(size=400)
-    precise = ThirdDerivativeEstimator().fit(x, np.sin(3 * x) + 1e-4 * noise)
+    precise = ThirdDerivativeEstimator().fit(x, x**5 + 1e-5 * noise)
     assert precise.end_zone_ is not None
-    assert precise.model_.frame.diagnostics.end_doubt < END_DOUBT  # measured 0.023
+    assert precise.model_.frame.diagnostics.end_doubt[0] < END_DOUBT  # measured 0.022
     with warnings.catch_warnings():
         warnings.simplefilter("error", Sph3learnWarning)
         precise.predict(x, return_std=True)
     loose = ThirdDerivativeEstimator().fit(x, np.sin(10 * x) + 1e-3 * noise)
-    assert loose.model_.frame.diagnostics.end_doubt > 4 * END_DOUBT  # measured 0.38
-    with pytest.warns(Sph3learnWarning, match=r"standard error reaches 0\.38 of the typical"):
-        _, std = loose.predict(x, return_std=True)
+    assert loose.model_.frame.diagnostics.end_doubt[0] > 20 * END_DOUBT  # measured 4.4
+    with pytest.warns(Sph3learnWarning, match=r"the 95% interval reaches 4\.\d of the typical"):
+        point = loose.predict(x)
+    lo, hi = loose.predict_interval(x)
     left, right = loose.end_zone_
     ends = (x < left) | (x > right)
-    typical = np.mean(np.abs(loose.predict(x[(x > 0.25) & (x < 0.75)])))
-    assert np.max(std[ends]) > 4 * END_DOUBT * typical  # predict's own std says the same
+    reach = np.maximum(np.abs(hi - point), np.abs(point - lo))[ends]
+    typical = np.mean(np.abs(point[(x > 0.25) & (x < 0.75)]))
+    assert np.max(reach) > 20 * END_DOUBT * typical  # predict_interval itself says the same
 
 
-def test_end_doubt_is_the_largest_std_in_the_zone_per_the_interior_signal():
+def test_end_doubt_is_the_largest_reach_in_the_zone_per_the_interior_signal():
     x = np.linspace(0.0, 1.0, 9)
-    values = np.array([[5.0], [2.0], [1.0], [-1.0], [1.0], [-1.0], [1.0], [2.0], [3.0]])
-    se = np.array([[0.5], [0.3], [0.01], [0.01], [0.01], [0.01], [0.01], [0.02], [0.05]])
-    assert end_doubt(x, values, se, (0.2, 0.85)) == pytest.approx(0.5)
-    assert end_doubt(x, values, se, (0.0, 1.0)) is None
+    values = np.array(
+        [[5.0, 0.0], [2, 0], [1, 0], [-1, 0], [1, 0], [-1, 0], [1, 0], [2, 0], [3, 0]]
+    )
+    reach = np.full((9, 2), 0.01)
+    reach[0], reach[8] = [0.5, 0.2], [0.05, 0.3]
+    doubt = end_doubt(x, values, reach, (0.2, 0.85), np.array([False, False]))
+    assert doubt[0] == pytest.approx(0.5) and doubt[1] == np.inf  # f''' = 0 has no size
+    doubt = end_doubt(x, values, reach, (0.2, 0.85), np.array([False, True]))
+    assert np.isnan(doubt[1])  # an exact or noise-dominated column is not judged
+    assert end_doubt(x, values, reach, (0.0, 1.0), np.array([False, False])) is None
 
 
 def test_a_fit_that_smooths_a_signal_away_leaves_structure_in_its_residuals():
@@ -188,3 +197,20 @@ def test_profile_of_columns_with_a_constant_h_group():
         else:
             k1, h1 = alone.h_profile_
             np.testing.assert_allclose(h[:, c], np.interp(knots, k1, h1), rtol=1e-12)
+
+
+def test_an_exact_column_beside_a_noisy_one_raises_no_doubt():
+    """Its residuals are the fit's truncation, correlated by nature, and its ends have no
+    noise: neither the structure test nor the ends' doubt judges it."""
+    rng = np.random.default_rng(0)
+    x = np.sort(rng.uniform(0.0, 1.0, 400))
+    y = np.column_stack([x**3, np.full(400, 2.0), np.sin(3 * x) + 0.01 * rng.normal(size=400)])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        est = ThirdDerivativeEstimator().fit(x, y)
+    assert not [w for w in caught if "structure" in str(w.message)]
+    assert est.noise_std_[0] == est.noise_std_[1] == 0.0  # a constant is not rounded noise
+    diag = est.model_.frame.diagnostics
+    assert np.all(np.isnan(diag.structure[:, :2])) and np.isfinite(diag.structure[1, 2])
+    if diag.end_doubt is not None:
+        assert np.all(np.isnan(diag.end_doubt[:2]))

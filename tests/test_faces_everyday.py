@@ -220,6 +220,11 @@ def test_default_cv_shows_one_warning_with_the_fix_and_no_traceback():
     assert not [w for w in caught if "Scoring failed" in str(w.message)]
     assert np.all(np.isnan(search.cv_results_["split0_test_score"]))
     assert np.all(np.isfinite(search.cv_results_["split2_test_score"]))
+    # a second fit of the same search warns again
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        search.fit(x, y)
+    assert sum("InterleavedKFold(5)" in str(w.message) for w in caught) == 1
     # the user's own error_score is what the fold gets
     search = quiet(GridSearchCV(ThirdDerivativeEstimator(degree=6), grid, cv=5,
                                 error_score=-7.0).fit, x, y)  # fmt: skip

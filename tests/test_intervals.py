@@ -181,3 +181,36 @@ def test_paper_schemes_get_the_corrected_fits_interval(scheme):
     lo, hi = est.predict_interval(q)
     np.testing.assert_allclose((lo + hi) / 2, est.predict(q), rtol=1e-12)
     assert np.all((np.exp(q) >= lo) & (np.exp(q) <= hi))
+
+
+def test_a_capped_column_does_not_widen_another_columns_band():
+    """Columns that chose apart: the global fit of one (h at half the span) widens only its
+    own band; the other's equals its band fitted alone."""
+    rng = np.random.default_rng(0)
+    x = np.sort(rng.uniform(0.0, 1.0, 400))
+    wide = np.sin(3 * x) + 0.1 * rng.normal(size=400)  # noisy: h reaches the cap
+    sharp = np.tanh(8 * (x - 0.5)) + 1e-3 * rng.normal(size=400)
+    q = np.linspace(0.05, 0.95, 20)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        both = ThirdDerivativeEstimator().fit(x, np.column_stack([wide, sharp]))
+        alone = ThirdDerivativeEstimator().fit(x, sharp)
+    assert both.h_[0] > 0.49 and both.h_[1] < 0.2
+    lo, hi = both.predict_interval(q)
+    lo1, hi1 = alone.predict_interval(q)
+    np.testing.assert_allclose(hi[:, 1] - lo[:, 1], hi1 - lo1, rtol=1e-9)
+
+
+def test_an_exact_column_beside_a_noisy_one_gets_the_exact_bound():
+    """Its noise profile's rounding-level running value (about 4e-16) made it a noisy
+    column, whose band of a few ulps held the truth at 75% of the points."""
+    rng = np.random.default_rng(0)
+    x = np.sort(rng.uniform(0.0, 1.0, 400))
+    y = np.column_stack([x**3, np.sin(3 * x) + 0.01 * rng.normal(size=400)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Sph3learnWarning)
+        est = ThirdDerivativeEstimator().fit(x, y)
+    assert est.noise_std_[0] == 0.0
+    q = np.linspace(x[0], x[-1], 200)
+    lo, hi = est.predict_interval(q)
+    assert np.mean((lo[:, 0] <= 6.0) & (6.0 <= hi[:, 0])) >= 0.9  # measured 0.955

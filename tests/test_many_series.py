@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sph3learn import Sph3learnWarning, ThirdDerivativeEstimator, batch, third_derivative
+from sph3learn import Sph3learnWarning, batch, third_derivative
 from sph3learn import progress as progress_module
 from sph3learn.batch import derivative_columns, weight_matrix
 
@@ -211,11 +211,8 @@ def test_warnings_from_workers_reach_the_caller_once(jobs):
     messages = [str(w.message) for w in caught if issubclass(w.category, Sph3learnWarning)]
     assert len(messages) == len(set(messages)) and 2 <= len(messages) < 6
     zone = [m for m in messages if "ends' zone" in m]
-    doubtful = [
-        quiet(ThirdDerivativeEstimator().fit, g["t"], g["pos"]).model_.ends_doubtful()
-        for _, g in df.groupby("traj")
-    ]  # the series whose ends' std reaches 5% of the typical |f'''| (4 of the 6)
-    assert len(zone) == 1 and f" {sum(doubtful)} of 6 series" in zone[0] and any(doubtful)
+    # every series' ends are doubtful here (their interval reaches 0.57-8.2 of |f'''|)
+    assert len(zone) == 1 and " 6 of 6 series" in zone[0]
     assert "[group][label]['end_zone']" in zone[0]
     alike = [m for m in messages if "and 5 more of 6 series]" in m]
     assert len(alike) == 1  # the duplicated positions of every group, said once

@@ -67,10 +67,12 @@ towards each end (:func:`~sph3learn.schemes.intervals.probes_dense_at_ends`)."""
 END_VARIANCE = 10.0
 """Variance, per the interior's median, beyond which an estimate belongs to the end zone."""
 
-END_DOUBT = 0.05
-"""Standard error in the end zone, per the typical ``|f'''|``, above which ``predict``
-warns where it is queried there (:func:`end_doubt`): a 95% band wider than +-10% of the
-signal."""
+END_DOUBT = 0.1
+"""Reach of the 95% interval from ``predict`` in the end zone, per the typical ``|f'''|``,
+above which ``predict`` warns where it is queried there (:func:`end_doubt`)."""
+
+BAND_Z = 1.959963984540054
+"""``z`` of the 95% interval whose reach :func:`end_doubt` measures."""
 
 NOISE_DOMINATED = 2.0
 """``|f'''|`` below this many standard errors at every probe: noise-dominated."""
@@ -126,12 +128,14 @@ class FitDiagnostics:
     noise_dominated : ndarray (k,) of bool or None
         Columns whose estimate is below :data:`NOISE_DOMINATED` standard errors
         at every probe.
-    structure : ndarray (k,) or None
-        1-D noisy data with ``h="auto"``: ``(rho, z)`` rows of
-        :func:`residual_structure`, shape ``(2, k)``.
-    end_doubt : float or None
-        1-D noisy data: the largest standard error at a probe in the end zone,
-        per the column's typical ``|f'''|`` (:func:`end_doubt`).
+    structure : ndarray (2, k) or None
+        1-D noisy data with ``h="auto"``: the ``(rho, z)`` rows of
+        :func:`residual_structure` (``None`` where it did not run: too few interior
+        pairs, or windows so wide that :data:`STRUCTURE_WORK` allows too few).
+    end_doubt : ndarray (k,) or None
+        1-D noisy data: per column, the 95% interval's largest reach from
+        ``predict`` at a probe in the end zone, per the column's typical
+        ``|f'''|`` (:func:`end_doubt`; NaN for exact and noise-dominated columns).
     """
 
     used_h: float | None = None
@@ -140,7 +144,7 @@ class FitDiagnostics:
     end_variance: float | None = None
     noise_dominated: NDArray[np.bool_] | None = None
     structure: FloatArray | None = None
-    end_doubt: float | None = None
+    end_doubt: FloatArray | None = None
 
 
 def end_zone(x: FloatArray, variance: FloatArray) -> tuple[tuple[float, float], float]:
@@ -323,34 +327,61 @@ def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
     zone, ratio = end_zone(q[:, 0], np.max(se * se, axis=1))
     dominated = np.all(np.abs(est.values[:, 0, :]) < NOISE_DOMINATED * se, axis=0)
     structure = None if user_h else residual_structure(scheme)
-    doubt = end_doubt(q[:, 0], est.values[:, 0, :], se, zone)
+    doubt = None
+    outside = (q[:, 0] < zone[0]) | (q[:, 0] > zone[1])
+    if outside.any():
+        reach = np.zeros_like(se)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", Sph3learnWarning)
+                raised = bias_corrected(scheme).evaluate(
+                    q[outside], order, need_norm=True, direct=True
+                )
+            se_q = standard_error(raised, noise_at(scheme, q[outside]))
+            gap = np.abs(est.values[outside, 0, :] - raised.values[:, 0, :])
+            reach[outside] = gap + BAND_Z * se_q
+        except ValueError:  # the raised fit cannot be solved there: its std is all we have
+            reach[outside] = BAND_Z * se[outside]
+        exact = np.all(noise_at(scheme, q) == 0, axis=0)
+        doubt = end_doubt(q[:, 0], est.values[:, 0, :], reach, zone, exact | dominated)
     return FitDiagnostics(used_h, widened, zone, ratio, dominated, structure, doubt)
 
 
 def end_doubt(
-    x: FloatArray, values: FloatArray, se: FloatArray, zone: tuple[float, float]
-) -> float | None:
-    """The largest standard error in the end zone, per the typical ``|f'''|``.
+    x: FloatArray,
+    values: FloatArray,
+    reach: FloatArray,
+    zone: tuple[float, float],
+    skip: NDArray[np.bool_],
+) -> FloatArray | None:
+    """Per column, the band's largest reach from ``predict`` in the end zone, per the
+    typical ``|f'''|``.
 
-    ``max_{x_i outside zone} max_c se_ic / s_c`` with ``s_c`` the mean ``|f'''|``
-    of column ``c`` over the probes in the middle half of the span (:data:`INTERIOR`).
-    Above :data:`END_DOUBT` the estimates in the end zone are likely off by more
-    than that share of the signal, and ``predict`` says so where it is queried
-    there; below it the ends are as good as the user needs, however much their
-    variance exceeds the interior's.
+    ``max_{x_i outside zone} r_ic / s_c``, where ``r_ic = |theta_p - theta_q| + z
+    se_q`` is how far the 95% interval of :mod:`~sph3learn.schemes.intervals`
+    reaches from ``predict``'s estimate (the bias the degree-``q`` fit reveals plus
+    its noise) and ``s_c`` the mean ``|f'''|`` of column ``c`` over the probes in
+    the middle half of the span (:data:`INTERIOR`).  Above :data:`END_DOUBT` the
+    estimates in the end zone are likely off by that share of the signal, and
+    ``predict`` says so where it is queried there.
 
     Parameters
     ----------
     x : ndarray (P,)
         Sorted probe positions.
-    values, se : ndarray (P, k)
-        The estimate and its standard error at the probes.
+    values : ndarray (P, k)
+        ``theta_p`` at the probes.
+    reach : ndarray (P, k)
+        ``r`` at the probes (used outside the zone only).
     zone : (float, float)
         The end zone's ``(left, right)``.
+    skip : ndarray (k,) of bool
+        Columns not to judge (exact: their own doubt warning; noise-dominated:
+        warned as such): NaN.
 
     Returns
     -------
-    float or None
+    ndarray (k,) or None
         ``None`` where no probe lies in the zone.
     """
     outside = (x < zone[0]) | (x > zone[1])
@@ -359,8 +390,9 @@ def end_doubt(
     lo, hi = x[0] + np.array(INTERIOR) * (x[-1] - x[0])  # the probes crowd the ends
     inner = (x >= lo) & (x <= hi)
     typical = np.mean(np.abs(values[inner if inner.any() else slice(None)]), axis=0)
-    ratio = se[outside] / np.where(typical > 0, typical, np.inf)[None, :]
-    return float(np.max(np.where(typical[None, :] > 0, ratio, np.inf)))
+    worst = np.max(reach[outside], axis=0)
+    ratio = np.divide(worst, typical, out=np.full_like(worst, np.inf), where=typical > 0)
+    return np.where(skip, np.nan, ratio)
 
 
 def residual_structure(scheme: Any) -> FloatArray | None:
@@ -382,7 +414,8 @@ def residual_structure(scheme: Any) -> FloatArray | None:
     Returns
     -------
     ndarray (2, k) or None
-        ``rho`` and ``z`` per column; ``None`` with fewer than
+        ``rho`` and ``z`` per column (NaN for an exact column, whose noise is 0);
+        ``None`` with fewer than
         :data:`STRUCTURE_MIN_PAIRS` interior pairs or where the fit cannot be
         evaluated.
     """
@@ -391,7 +424,10 @@ def residual_structure(scheme: Any) -> FloatArray | None:
     span = float(x[-1] - x[0])
     lo, hi = x[0] + STRUCTURE_ENDS * span, x[-1] - STRUCTURE_ENDS * span
     first = np.flatnonzero((x[:-1] >= lo) & (x[1:] <= hi))
-    h = max(float(fit.h) for fit in corrected_fits(scheme))
+    h = max(
+        float(np.max(fit.profile.h)) if fit.profile is not None else float(fit.h)
+        for fit in corrected_fits(scheme)
+    )
     window = max(1.0, len(x) * min(1.0, 2 * TAPER * h / span))  # particles a window sums
     pairs = min(STRUCTURE_PAIRS, len(first), int(STRUCTURE_WORK / (2 * window)))
     if pairs < STRUCTURE_MIN_PAIRS:
@@ -413,6 +449,9 @@ def residual_structure(scheme: Any) -> FloatArray | None:
     a, b = r[np.searchsorted(rows, first)], r[np.searchsorted(rows, first + 1)]
     denom = np.sqrt(np.sum(a * a, axis=0) * np.sum(b * b, axis=0))
     rho = np.where(denom > 0, np.sum(a * b, axis=0) / np.where(denom > 0, denom, 1.0), 0.0)
+    # exact columns (noise 0) have no noise to tell structure from: their residuals are
+    # the fit's rounding and smooth truncation, correlated by nature
+    rho = np.where(np.asarray(scheme.noise_std()) > 0, rho, np.nan)
     return np.stack([rho, rho * np.sqrt(len(first))])
 
 
@@ -456,9 +495,12 @@ def warn_fit(diag: FitDiagnostics, h: float) -> None:
         )
 
 
-def ends_doubtful(diag: FitDiagnostics) -> bool:
-    """Whether the end zone's standard error exceeds :data:`END_DOUBT` of the signal."""
-    return diag.end_doubt is not None and diag.end_doubt > END_DOUBT
+def ends_doubtful(diag: FitDiagnostics) -> NDArray[np.bool_]:
+    """Per column ``(k,)``: whether the band's reach in the end zone exceeds
+    :data:`END_DOUBT` of the signal (:func:`end_doubt`); all False without a zone."""
+    if diag.end_doubt is None:
+        return np.zeros(0, dtype=bool)
+    return np.asarray(diag.end_doubt > END_DOUBT)  # NaN (exact, noise-dominated): False
 
 
 def warn_end_queries(diag: FitDiagnostics, queries: FloatArray, stacklevel: int = 2) -> bool:
@@ -467,17 +509,21 @@ def warn_end_queries(diag: FitDiagnostics, queries: FloatArray, stacklevel: int 
 
     ``stacklevel`` as :func:`warnings.warn`'s, counted from this function's caller.
     """
-    if diag.end_zone is None or diag.end_variance is None or not ends_doubtful(diag):
+    doubtful = ends_doubtful(diag)
+    if diag.end_zone is None or diag.end_variance is None or not doubtful.any():
         return False
     left, right = diag.end_zone
     outside = (queries[:, 0] < left) | (queries[:, 0] > right)
     if not outside.any():
         return False
+    k = len(doubtful)
+    which = "" if k == 1 else f" in {int(doubtful.sum())} of {k} columns"
     warnings.warn(
         f"{int(outside.sum())} of {len(queries)} queries lie within the ends' zone (x < "
         f"{left:.4g} or x > {right:.4g}), where the estimate's variance is over "
-        f"{END_VARIANCE:g}x the interior's (up to {diag.end_variance:.3g}x) and its standard "
-        f"error reaches {diag.end_doubt:.2g} of the typical |f'''|; use "
+        f"{END_VARIANCE:g}x the interior's (up to {diag.end_variance:.3g}x) and the 95% "
+        f"interval reaches {float(np.nanmax(diag.end_doubt)):.2g} of the typical |f'''| "
+        f"from the estimate{which}; use "
         "predict(return_std=True) or predict_interval to weigh them, or drop them "
         "(end_zone_ gives the range). Warned once per fit",
         Sph3learnWarning,

@@ -239,10 +239,17 @@ def lowered_interval(
 
 
 def noise_at(scheme: Any, queries: FloatArray) -> FloatArray:
-    """``sigma`` at the queries ``(Q, k)``: the noise profile, else the global level."""
+    """``sigma`` at the queries ``(Q, k)``: the noise profile, else the global level.
+
+    A column whose noise level is 0 (exact to rounding) is 0 everywhere: its
+    profile's running level (rounding-sized, about 1e-16) would make it count as a
+    noisy column, whose band of a few ulps misses its truncation error.
+    """
     profile = getattr(scheme, "noise_profile", None)
     if profile is not None:
-        return profile.local_at(queries[:, 0])
+        sigma = profile.local_at(queries[:, 0])
+        exact = np.asarray(scheme.noise_std()) == 0
+        return np.where(exact[None, :], 0.0, sigma) if exact.any() else sigma
     return np.broadcast_to(scheme.noise_std()[None, :], (len(queries), scheme.particles.f.shape[1]))
 
 

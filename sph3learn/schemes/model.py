@@ -429,7 +429,7 @@ class Model:
             half[:, exact] = np.maximum(half[:, exact], EXACT_SAFETY * measured[0])
         noisy = ~exact
         small = self.particles.n < SMALL_SET
-        capped = np.zeros(len(queries), dtype=bool) if small else self._capped(local, queries)
+        capped = None if small else self._capped(local, queries)
         if bool(np.any(noisy)) and (small or bool(np.any(capped))):
             # theta_q's own bias is not negligible: on a small set (a few particles per basis
             # function) the band holds theta_p as well; where the window is the whole record
@@ -440,22 +440,32 @@ class Model:
             if small:
                 half[:, noisy] += EXACT_SAFETY * gap[:, noisy]
             else:
-                widen = noisy[None, :] & capped[:, None] & (gap > se_q)
+                widen = noisy[None, :] & capped & (gap > se_q)
                 half[widen] += (GLOBAL_SAFETY * gap)[widen]
         return centre - half, centre + half
 
     def _capped(self, local: Any, queries: FloatArray) -> NDArray[np.bool_]:
-        """1-D queries ``(Q,)`` where a part's half-width reaches :data:`GLOBAL_REACH` of
-        the cap, half the span: the fit there is one polynomial over the whole record."""
+        """``(Q, k)``: where a column's fit reaches :data:`GLOBAL_REACH` of the cap, half
+        the span (1-D; the fit there is one polynomial over the whole record).
+
+        Each group of columns (:class:`ColumnGroups`) reads its own parts' ``h(x)``: a
+        capped column never widens another column's band.
+        """
+        k = self.particles.f.shape[1]
+        out = np.zeros((len(queries), k), dtype=bool)
         if self.particles.dim != 1:
-            return np.zeros(len(queries), dtype=bool)
+            return out
         q = queries[:, 0]
-        reach = np.zeros(len(q))
-        for fit in corrected_fits(local):
-            h = fit.profile.at(q) if fit.profile is not None else np.full(len(q), fit.h)
-            reach = np.maximum(reach, h)
         cap = 0.5 * float(self.particles.upper[0] - self.particles.lower[0])
-        return reach >= GLOBAL_REACH * cap
+        groups = local.groups if isinstance(local, ColumnGroups) else [(np.arange(k), local)]
+        for cols, part in groups:
+            reach = np.zeros(len(q))
+            for fit in corrected_fits(part):
+                h = fit.profile.at(q) if fit.profile is not None else np.full(len(q), fit.h)
+                h = np.asarray(h, dtype=np.float64)
+                reach = np.maximum(reach, h if h.ndim == 1 else h.max(axis=1))
+            out[:, cols] = (reach >= GLOBAL_REACH * cap)[:, None]
+        return out
 
     def weights(self, queries: FloatArray, order: IntArray | None = None) -> SparseWeights:
         """``W (Q, n_rows)`` over the rows of ``y`` as given: ``W.apply(y)`` is :meth:`evaluate`.
@@ -615,12 +625,14 @@ class Model:
         diag = self.frame.diagnostics
         return None if diag is None else diag.end_zone
 
-    def ends_doubtful(self) -> bool:
-        """Whether the end zone's standard error exceeds
-        :data:`~sph3learn.schemes.diagnostics.END_DOUBT` of the typical ``|f'''|`` (the
-        ends' warning fires only then)."""
+    def ends_doubtful(self) -> NDArray[np.bool_]:
+        """Per column ``(k,)``: whether the 95% interval reaches more than
+        :data:`~sph3learn.schemes.diagnostics.END_DOUBT` of the typical ``|f'''|`` from the
+        estimate in the end zone (the ends' warning fires only then)."""
+        k = self.particles.f.shape[1]
         diag = self.frame.diagnostics
-        return diag is not None and ends_doubtful(diag)
+        flags = np.zeros(0, dtype=bool) if diag is None else ends_doubtful(diag)
+        return flags if len(flags) == k else np.zeros(k, dtype=bool)
 
     def h_profile(self) -> tuple[FloatArray, FloatArray] | None:
         """``h(x)`` as ``(knots (P,), h (P,) or (P, k))``; ``None`` for one constant ``h``."""

@@ -69,7 +69,8 @@ def lattice_quantum(values: FloatArray) -> FloatArray | None:
     The coarsest decimal lattice ``10^-D``, ``D <= MAX_DECIMALS``, that every
     value lies on (to the float64 rounding of ``v 10^D``), else the float32
     spacing of each value if all are exactly representable in float32, else
-    ``None`` (full precision, or all zero).
+    ``None`` (full precision, or constant: a constant lies on every lattice and
+    its rounding error is that of no sample, 0).
 
     Parameters
     ----------
@@ -87,9 +88,11 @@ def lattice_quantum(values: FloatArray) -> FloatArray | None:
     [1.0, 1.0, 1.0]
     >>> lattice_quantum(np.sqrt(np.array([2.0, 3.0]))) is None
     True
+    >>> lattice_quantum(np.full(4, 2.0)) is None  # a constant: no rounding noise
+    True
     """
     big = float(np.abs(values).max()) if len(values) else 0.0
-    if not big > 0:
+    if not big > 0 or float(values.max()) == float(values.min()):
         return None
     # every test runs first on an evenly strided sample (a necessary condition), so
     # full-precision data cost a few small passes, not one pass over all values per D
