@@ -580,8 +580,8 @@ def series_derivatives(
         whose = one + ("'" if one.endswith("s") else "'s")
         warnings.warn(
             f"{in_zone} estimates in {zoned} of {len(series)} {noun} lie within their ends' "
-            f"zone, where the variance is over 10x the interior's and the standard error over "
-            f"5% of the typical |f'''| (each {whose} zone: the "
+            f"zone, where the variance is over 10x the interior's and the 95% interval reaches "
+            f"over 10% of the typical |f'''| from the estimate (each {whose} zone: the "
             f"result's attrs['sph3learn']{zone_attrs}['end_zone'], or the CLI's summary); weigh "
             "them with return_std=True or level=0.95 (CLI: --std), or drop them",
             Sph3learnWarning,

@@ -10,6 +10,9 @@ variance grows) -- never at every particle -- and reports:
   variance-only standard error ``sigma(x) ||w(x)||`` exceeds
   :data:`END_VARIANCE` times the interior's median variance (the standard
   error ``se(x)`` of ``predict(return_std=True)``);
+* ``end_doubt``: per column, how far the 95% interval reaches from ``predict``'s
+  estimate in the end zone, per the typical ``|f'''|`` (:func:`end_doubt`); the
+  ends' warning at ``predict`` fires only above :data:`END_DOUBT`;
 * ``noise_dominated``: per column, whether ``|f'''| < NOISE_DOMINATED se`` at
   every probe (the estimate cannot be told from zero anywhere);
 * ``structure``: 1-D noisy data with ``h="auto"``, per column, the lag-1
