@@ -36,6 +36,7 @@ from ._params import check_params
 from .exceptions import Sph3learnWarning
 from .local.windows import TAPER
 from .parallel import available_cores, one_blas_thread, resolve_n_jobs
+from .schemes.diagnostics import END_DOUBT, END_VARIANCE
 from .schemes.model import Model, default_order, fit_model
 from .schemes.shared import MODEL_MEMO_SIZE, shared_model, shares_weights
 
@@ -580,8 +581,9 @@ def series_derivatives(
         whose = one + ("'" if one.endswith("s") else "'s")
         warnings.warn(
             f"{in_zone} estimates in {zoned} of {len(series)} {noun} lie within their ends' "
-            f"zone, where the variance is over 10x the interior's and the 95% interval reaches "
-            f"over 10% of the typical |f'''| from the estimate (each {whose} zone: the "
+            f"zone, where the variance is over {END_VARIANCE:g}x the interior's and the 95% "
+            f"interval reaches over {END_DOUBT:.0%} of the typical |f'''| from the estimate "
+            f"(each {whose} zone: the "
             f"result's attrs['sph3learn']{zone_attrs}['end_zone'], or the CLI's summary); weigh "
             "them with return_std=True or level=0.95 (CLI: --std), or drop them",
             Sph3learnWarning,

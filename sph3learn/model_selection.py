@@ -90,6 +90,9 @@ __all__ = ["InterleavedKFold"]
 SEARCH_FRAMES = 40
 """Frames :func:`search_error_score` walks up from its caller."""
 
+_VALIDATION = "sklearn.model_selection._validation"
+"""The module whose ``_score`` catches a scorer's exception."""
+
 _WARNED: weakref.WeakKeyDictionary[Any, int | None] = weakref.WeakKeyDictionary()
 """Search -> the ``cv_results_`` it held when warned (a refit of it warns again)."""
 
@@ -135,6 +138,3 @@ def search_error_score() -> tuple[Any, bool]:
             _WARNED[search] = key
             return error_score, first
     return error_score, True
-
-
-_VALIDATION = "sklearn.model_selection._validation"

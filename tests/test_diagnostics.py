@@ -1,5 +1,6 @@
 """Diagnostics that tell the truth (issue 14): widened h, noise-dominated fits, the ends."""
 
+import re
 import warnings
 
 import numpy as np
@@ -117,8 +118,17 @@ def test_a_fit_that_smooths_a_signal_away_leaves_structure_in_its_residuals():
     rho, z = residual_structure(wide.model_.scheme)[:, 0]
     assert z > 20 and rho > 0.7
     pulses = load_script("benchmarks/choice_cases.py").pulses(level=1e-3)
-    with pytest.warns(Sph3learnWarning, match=r"the fit leaves structure in its residuals"):
-        ThirdDerivativeEstimator().fit(pulses.x, pulses.f)
+    with pytest.warns(Sph3learnWarning, match=r"the fit leaves structure in its residuals") as rec:
+        auto = ThirdDerivativeEstimator().fit(pulses.x, pulses.f)
+    message = next(str(w.message) for w in rec if "structure" in str(w.message))
+    suggested = float(re.search(r"compare h=([0-9.e-]+), degree=10", message).group(1))
+    inner = pulses.interior
+
+    def error(est):
+        return np.mean(np.abs(est.predict(pulses.x) - pulses.truth)[inner])
+
+    remedy = ThirdDerivativeEstimator(h=suggested, degree=10).fit(pulses.x, pulses.f)
+    assert error(remedy) < 0.5 * error(auto)  # the remedy it names helps: measured 0.34x
 
 
 def test_exact_smooth_data_stay_silent():

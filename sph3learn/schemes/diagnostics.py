@@ -92,6 +92,11 @@ STRUCTURE_WORK = 4e6
 count, so wide windows at large ``n`` get fewer pairs (and below
 :data:`STRUCTURE_MIN_PAIRS`, no test)."""
 
+STRUCTURE_REMEDY = 3.0
+"""The structure warning suggests ``h_ / STRUCTURE_REMEDY`` at degree 10: on the five-pulse
+train of ``benchmarks/choice_cases.py`` (three draws) it cut the interior error 2-7x
+(docs/measurements.md)."""
+
 STRUCTURE_MIN_PAIRS = 20
 """Fewest interior pairs for :func:`residual_structure`."""
 
@@ -326,7 +331,8 @@ def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
                        float(est.reach[wider].max()))  # fmt: skip
     if not noisy:
         return FitDiagnostics(used_h, widened)
-    se = standard_error(est, noise_at(scheme, q))
+    sigma = noise_at(scheme, q)
+    se = standard_error(est, sigma)
     zone, ratio = end_zone(q[:, 0], np.max(se * se, axis=1))
     dominated = np.all(np.abs(est.values[:, 0, :]) < NOISE_DOMINATED * se, axis=0)
     structure = None if user_h else residual_structure(scheme)
@@ -340,12 +346,12 @@ def diagnose(scheme: Any, noisy: bool) -> FitDiagnostics:
                 raised = bias_corrected(scheme).evaluate(
                     q[outside], order, need_norm=True, direct=True
                 )
-            se_q = standard_error(raised, noise_at(scheme, q[outside]))
+            se_q = standard_error(raised, sigma[outside])
             gap = np.abs(est.values[outside, 0, :] - raised.values[:, 0, :])
             reach[outside] = gap + BAND_Z * se_q
         except ValueError:  # the raised fit cannot be solved there: its std is all we have
             reach[outside] = BAND_Z * se[outside]
-        exact = np.all(noise_at(scheme, q) == 0, axis=0)
+        exact = np.all(sigma == 0, axis=0)
         doubt = end_doubt(q[:, 0], est.values[:, 0, :], reach, zone, exact | dominated)
     return FitDiagnostics(used_h, widened, zone, ratio, dominated, structure, doubt)
 
@@ -458,8 +464,12 @@ def residual_structure(scheme: Any) -> FloatArray | None:
     return np.stack([rho, rho * np.sqrt(len(first))])
 
 
-def warn_fit(diag: FitDiagnostics, h: float) -> None:
-    """Warn of a widened user ``h``, of residual structure and of noise-dominated columns."""
+def warn_fit(diag: FitDiagnostics, h: float, chosen_h: float = float("nan")) -> None:
+    """Warn of a widened user ``h``, of residual structure and of noise-dominated columns.
+
+    ``h`` is the user's (NaN for ``h="auto"``), ``chosen_h`` the fit's typical one (the
+    remedy the structure warning names: a third of it, degree 10).
+    """
     if diag.widened is not None:
         count, total, low, high = diag.widened
         warnings.warn(
@@ -477,9 +487,9 @@ def warn_fit(diag: FitDiagnostics, h: float) -> None:
         warnings.warn(
             f"the fit leaves structure in its residuals{which}: their lag-1 correlation over "
             f"the interior is {structure[0, c]:.2f} ({structure[1, c]:.1f} standard errors of "
-            "white noise), so the chosen h (h_) smooths part of the signal away and f''' may "
-            "be biased; compare a smaller h (h_/2 to h_/3, degree=10) through predict_interval, or "
-            "sample more densely",
+            f"white noise), so the chosen h (h_ = {chosen_h:.4g}) smooths part of the signal "
+            f"away and f''' may be biased; compare h={chosen_h / STRUCTURE_REMEDY:.3g}, "
+            "degree=10 through predict_interval, or sample more densely",
             Sph3learnWarning,
             stacklevel=3,
         )

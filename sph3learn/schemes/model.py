@@ -206,7 +206,8 @@ def _fit(X: Any, y: Any, params: dict[str, Any], df: Any, d2f: Any, n_jobs: int)
     if isinstance(scheme, LOCAL_FITS):
         noisy = not fixed_h and bool(np.any(scheme.noise_std() > 0))
         diag = diagnose(scheme, noisy)
-        warn_fit(diag, float(params["h"]) if fixed_h else float("nan"))
+        user_h = float(params["h"]) if fixed_h else float("nan")
+        warn_fit(diag, user_h, float(np.median(np.asarray(scheme.h, dtype=np.float64))))
     gaps = _gaps(scheme.particles) if dim == 1 else None
     if gaps is not None and gaps.size:
         parts = [s for _, s in scheme.groups] if isinstance(scheme, ColumnGroups) else [scheme]
@@ -629,10 +630,10 @@ class Model:
         """Per column ``(k,)``: whether the 95% interval reaches more than
         :data:`~sph3learn.schemes.diagnostics.END_DOUBT` of the typical ``|f'''|`` from the
         estimate in the end zone (the ends' warning fires only then)."""
-        k = self.particles.f.shape[1]
         diag = self.frame.diagnostics
-        flags = np.zeros(0, dtype=bool) if diag is None else ends_doubtful(diag)
-        return flags if len(flags) == k else np.zeros(k, dtype=bool)
+        if diag is None or diag.end_doubt is None:  # no end zone: nothing to doubt
+            return np.zeros(self.particles.f.shape[1], dtype=bool)
+        return ends_doubtful(diag)
 
     def h_profile(self) -> tuple[FloatArray, FloatArray] | None:
         """``h(x)`` as ``(knots (P,), h (P,) or (P, k))``; ``None`` for one constant ``h``."""

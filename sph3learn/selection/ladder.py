@@ -25,8 +25,8 @@ from ..local.binning import BinnedLadder
 from ..local.estimate import FitSettings, LocalEstimate
 from ..local.knn import default_neighbours
 from ..local.profile import HProfile
-from ..local.window1d import corrected_1d, exact_data_neighbours, min_particles
-from ..local.windows import TAPER, interval_bounds
+from ..local.window1d import corrected_1d, exact_data_neighbours, min_particles, window_bounds
+from ..local.windows import TAPER
 
 FloatArray = NDArray[np.float64]
 
@@ -444,8 +444,7 @@ def window_counts(
         ``m`` per query, as float.
     """
     h = np.broadcast_to(np.asarray(h, dtype=np.float64), np.shape(queries))
-    centre = np.clip(queries, x[0] + h, x[-1] - h)
-    lo, hi = interval_bounds(x, centre - TAPER * h, centre + TAPER * h)
+    lo, hi, _ = window_bounds(x, queries, h)
     m = (hi - lo).astype(np.float64)
     if cap is not None:
         m = np.ceil(m / np.maximum(1.0, np.ceil(m / cap)))
